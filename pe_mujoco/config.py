@@ -1,0 +1,166 @@
+"""Scenario configuration: one frozen dataclass, its validation and the preset registry.
+
+Every rule that the paper leaves open is a named field here (DESIGN §2-§4), so a scenario is
+fully described by its ``Scenario`` value and two runs with equal scenarios play the same game.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, fields
+from typing import Any
+
+CAPTURE_MODES = ("adjacent", "surround")
+
+
+class ConfigError(ValueError):
+    """An invalid configuration value; the message names the field and the allowed values."""
+
+
+def _check_int(name: str, value: Any, low: int, high: int | None = None) -> None:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{name} must be an int, got {value!r} ({type(value).__name__})")
+    if value < low or (high is not None and value > high):
+        allowed = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise ConfigError(f"{name} must be {allowed}, got {value}")
+
+
+def _check_float(name: str, value: Any, low: float, *, strict: bool, high: float | None = None):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+    v = float(value)
+    if v != v or v in (float("inf"), float("-inf")):
+        raise ConfigError(f"{name} must be finite, got {value}")
+    if (strict and v <= low) or (not strict and v < low) or (high is not None and v > high):
+        op = ">" if strict else ">="
+        upper = f" and <= {high}" if high is not None else ""
+        raise ConfigError(f"{name} must be {op} {low}{upper}, got {value}")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A pursuit-evasion game (DESIGN §2, §4). Field names are public API."""
+
+    width: int = 20
+    """Grid width W in cells (x in [0, W))."""
+    height: int = 20
+    """Grid height H in cells (y in [0, H), up is +y)."""
+    n_pursuers: int = 10
+    """Number of learning pursuers."""
+    n_evaders: int = 2
+    """Number of fleeing evaders."""
+    max_steps: int = 100
+    """Episode length; ``truncated`` when t reaches it."""
+    r_s: float = 5.0
+    """Sensing radius (Euclidean, cells): observation and forces see only agents with d <= r_s."""
+    r_rep: float = 1.5
+    """Repulsion radius of Eq. 11 and Eq. 14."""
+    capture: str = "adjacent"
+    """``"adjacent"`` (paper §5.1, d_cap = 1) or ``"surround"`` (paper §3.1, k of 4 neighbours)."""
+    k: int = 4
+    """Neighbour cells that must hold pursuers for a ``surround`` capture (1..4)."""
+    walls_count: bool = False
+    """With ``surround``: neighbour cells outside the grid or holding an obstacle also count."""
+    evader_speed: int = 1
+    """Sub-moves each evader makes per step."""
+    n_static_obstacles: int = 0
+    """Static one-cell obstacles placed at reset."""
+    n_dynamic_obstacles: int = 0
+    """Moving one-cell obstacles (keep heading while free, else turn at random)."""
+    capture_reward: float = 10.0
+    """R_c of Eq. 6, paid to each contributor of a capture."""
+    invalid_move_penalty: float = 0.1
+    """r_m of Eq. 6, paid (negated) for a move into a blocked cell."""
+    stay_norm: float = 1e-8
+    """Eq. 19: a control vector shorter than this maps to ``stay``."""
+
+    def __post_init__(self) -> None:
+        _check_int("width", self.width, 3, 1024)
+        _check_int("height", self.height, 3, 1024)
+        _check_int("n_pursuers", self.n_pursuers, 1)
+        _check_int("n_evaders", self.n_evaders, 1)
+        _check_int("max_steps", self.max_steps, 1)
+        _check_float("r_s", self.r_s, 0.0, strict=True)
+        _check_float("r_rep", self.r_rep, 0.0, strict=True)
+        if float(self.r_rep) >= float(self.r_s):
+            raise ConfigError(f"r_rep must be < r_s ({self.r_s}), got {self.r_rep}")
+        if self.capture not in CAPTURE_MODES:
+            raise ConfigError(f"capture must be one of {CAPTURE_MODES}, got {self.capture!r}")
+        _check_int("k", self.k, 1, 4)
+        if not isinstance(self.walls_count, bool):
+            raise ConfigError(f"walls_count must be a bool, got {self.walls_count!r}")
+        _check_int("evader_speed", self.evader_speed, 1, 8)
+        _check_int("n_static_obstacles", self.n_static_obstacles, 0)
+        _check_int("n_dynamic_obstacles", self.n_dynamic_obstacles, 0)
+        _check_float("capture_reward", self.capture_reward, 0.0, strict=False)
+        _check_float("invalid_move_penalty", self.invalid_move_penalty, 0.0, strict=False)
+        _check_float("stay_norm", self.stay_norm, 0.0, strict=True)
+        cells = self.width * self.height
+        bodies = self.n_agents + self.n_static_obstacles + self.n_dynamic_obstacles
+        if bodies > cells:
+            raise ConfigError(
+                f"n_pursuers + n_evaders + n_static_obstacles + n_dynamic_obstacles = {bodies} "
+                f"must fit in width*height = {cells} cells"
+            )
+        # Floats are stored as floats so that equal scenarios compare and hash equal.
+        for name in ("r_s", "r_rep", "capture_reward", "invalid_move_penalty", "stay_norm"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+
+    @property
+    def n_agents(self) -> int:
+        return self.n_pursuers + self.n_evaders
+
+    def replace(self, **overrides: Any) -> Scenario:
+        """A copy with some fields changed (validated; unknown names are an error)."""
+        _check_field_names(overrides)
+        return dataclasses.replace(self, **overrides)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+SCENARIO_FIELDS = tuple(f.name for f in fields(Scenario))
+
+
+def _check_field_names(overrides: dict[str, Any]) -> None:
+    unknown = sorted(set(overrides) - set(SCENARIO_FIELDS))
+    if unknown:
+        raise ConfigError(f"unknown scenario field(s) {unknown}; allowed: {list(SCENARIO_FIELDS)}")
+
+
+PRESETS: dict[str, Scenario] = {}
+
+
+def register_preset(name: str, scenario: Scenario) -> Scenario:
+    PRESETS[name] = scenario
+    return scenario
+
+
+PAPER = register_preset("paper", Scenario())
+for _k in (2, 3, 4):
+    register_preset(f"surround-k{_k}", PAPER.replace(capture="surround", k=_k))
+register_preset("dense-15", PAPER.replace(n_pursuers=15))
+register_preset("fast-evaders", PAPER.replace(evader_speed=2))
+register_preset("dynamic-obstacles", PAPER.replace(n_dynamic_obstacles=6))
+register_preset("static-obstacles", PAPER.replace(n_static_obstacles=20))
+
+
+def make_scenario(scenario: str | Scenario | dict | None = "paper", **overrides: Any) -> Scenario:
+    """Resolve a preset name, a ``Scenario`` or a dict of fields, then apply overrides."""
+    if scenario is None:
+        scenario = "paper"
+    if isinstance(scenario, str):
+        if scenario not in PRESETS:
+            raise ConfigError(f"unknown scenario preset {scenario!r}; allowed: {sorted(PRESETS)}")
+        base = PRESETS[scenario]
+    elif isinstance(scenario, Scenario):
+        base = scenario
+    elif isinstance(scenario, dict):
+        _check_field_names(scenario)
+        base = Scenario(**scenario)
+    else:
+        raise ConfigError(
+            f"scenario must be a preset name {sorted(PRESETS)}, a Scenario or a dict, "
+            f"got {type(scenario).__name__}"
+        )
+    return base.replace(**overrides) if overrides else base

@@ -1,0 +1,106 @@
+"""What every front shares: argument resolution, spaces, observation, state and info.
+
+``GameFront`` wraps one backend of B environments and turns its cell arrays into the §3
+observation, the global state and the per-env info arrays. The gymnasium, vector and
+PettingZoo fronts are thin shells over it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from ..config import SCENARIO_FIELDS, Scenario, make_scenario
+from ..grid.game import StepOutcome
+from ..observe import OBS_DIM, OBS_LAYOUT, Observer, global_state, state_dim
+from .backends import Backend, make_backend
+
+RENDER_MODES = ("rgb_array",)
+# A grid step lasts T = 0.2 s on the physics backend (DESIGN §5); both backends say so.
+RENDER_FPS = 5
+
+
+def resolve_arguments(scenario: str | Scenario | dict | None, kwargs: dict[str, Any]
+                      ) -> tuple[Scenario, dict[str, Any]]:
+    """Split keyword arguments into scenario overrides and backend options."""
+    overrides = {k: v for k, v in kwargs.items() if k in SCENARIO_FIELDS}
+    options = {k: v for k, v in kwargs.items() if k not in SCENARIO_FIELDS}
+    return make_scenario(scenario, **overrides), options
+
+
+def check_render_mode(render_mode: str | None) -> str | None:
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, "
+                         f"got {render_mode!r}")
+    return render_mode
+
+
+def observation_bounds() -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of one pursuer's 53 floats: unit-scaled slots, F_sep up to 6 neighbours at d=1."""
+    low = np.full(OBS_DIM, -1.0, np.float32)
+    high = np.ones(OBS_DIM, np.float32)
+    for name in ("walls", "patch"):
+        low[OBS_LAYOUT[name]] = 0.0
+    for s in range(6):  # presence flags of the 4 pursuer and 2 evader slots
+        low[3 * s + 2] = 0.0
+    low[OBS_LAYOUT["f_sep"]] = -6.0
+    high[OBS_LAYOUT["f_sep"]] = 6.0
+    return low, high
+
+
+def pursuer_observation_space(n_pursuers: int) -> spaces.Box:
+    low, high = observation_bounds()
+    return spaces.Box(np.tile(low, (n_pursuers, 1)), np.tile(high, (n_pursuers, 1)),
+                      dtype=np.float32)
+
+
+class GameFront:
+    """A backend of B envs plus the observation, state and info they produce."""
+
+    def __init__(self, scenario: Scenario, backend: str, num_envs: int,
+                 backend_options: dict[str, Any]):
+        self.scenario = scenario
+        self.backend_name = backend
+        self.num_envs = num_envs
+        self.backend: Backend = make_backend(backend, scenario, num_envs, **backend_options)
+        self.observer = Observer(num_envs, scenario.n_pursuers, scenario.r_s, scenario.r_rep)
+        self.state_dim = state_dim(scenario.n_pursuers, scenario.n_evaders)
+
+    def observe(self) -> np.ndarray:
+        """(B, P, 53) observations of the current cells (a reused buffer)."""
+        b = self.backend
+        return self.observer.observe(b.pursuers, b.evaders, b.alive, b.occ)
+
+    @property
+    def forces(self) -> np.ndarray:
+        """(B, P, 3, 2) F_goal, F_coh, F_sep of the last observation."""
+        return self.observer.forces
+
+    def state(self) -> np.ndarray:
+        """(B, 3(P+E)+1) global state (centralised critics only)."""
+        b, sc = self.backend, self.scenario
+        return global_state(b.pursuers, b.evaders, b.alive, b.t, sc.width, sc.height,
+                            sc.max_steps)
+
+    def infos(self, outcome: StepOutcome | None) -> dict[str, np.ndarray]:
+        """Per-env info arrays, with leading axis B, of the current state."""
+        b, sc = self.backend, self.scenario
+        B, P = self.num_envs, sc.n_pursuers
+        info: dict[str, np.ndarray] = {
+            "agent_rewards": (outcome.rewards.copy() if outcome is not None
+                              else np.zeros((B, P), np.float32)),
+            "state": self.state(),
+            "forces": self.forces.astype(np.float32),
+            "captured": ~b.alive,
+            "invalid_moves": (outcome.invalid.copy() if outcome is not None
+                              else np.zeros((B, P), np.bool_)),
+            "step": b.t.copy(),
+        }
+        for key, value in b.diagnostics().items():
+            info[key] = value
+        return info
+
+    def close(self) -> None:
+        self.backend.close()

@@ -1,0 +1,21 @@
+"""Registration of ``pe_mujoco/PursuitEvasion-v0`` with gymnasium (single and vector)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+ENV_ID = "pe_mujoco/PursuitEvasion-v0"
+
+
+def register_envs() -> None:
+    """Register the env id once (also called through the ``gymnasium.envs`` entry point)."""
+    if ENV_ID in gym.registry:
+        return
+    gym.register(
+        id=ENV_ID,
+        entry_point="pe_mujoco.envs.gym_env:PursuitEvasionEnv",
+        vector_entry_point="pe_mujoco.envs.vector_env:PursuitEvasionVectorEnv",
+        # The game truncates itself at max_steps; a TimeLimit would hide that field.
+        max_episode_steps=None,
+        kwargs={"scenario": "paper", "backend": "grid"},
+    )

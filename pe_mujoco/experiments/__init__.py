@@ -1,0 +1,1 @@
+"""Entry points: evaluate, train, trace, render, bench, export-xml (``pe-mujoco --help``)."""

@@ -1,0 +1,67 @@
+"""``pe-mujoco`` command line: one sub-command per module, imported only when used.
+
+Each command module exposes ``add_arguments(parser)`` and ``run(args) -> int``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from ..config import ConfigError
+
+# name -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "evaluate": ("pe_mujoco.experiments.evaluate_cmd",
+                 "evaluate a heuristic or a trained run on the evaluation seeds"),
+    "train": ("pe_mujoco.experiments.train_cmd", "train mhddpg, ddpg, ppo or dqn"),
+    "trace": ("pe_mujoco.experiments.trace_cmd",
+              "record a trained policy's weights, forces and actions per step"),
+    "render": ("pe_mujoco.experiments.render_cmd", "render an episode to MP4 or GIF"),
+    "export-xml": ("pe_mujoco.experiments.export_xml_cmd", "write a scenario's arena as MJCF"),
+    "bench": ("pe_mujoco.experiments.bench_cmd", "throughput benchmarks (env, physics, train)"),
+}
+
+
+def _load(name: str):
+    return importlib.import_module(COMMANDS[name][0])
+
+
+def build_parser(argv: list[str]) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="pe-mujoco",
+        description="Multi-agent pursuit-evasion on an exact grid and on MuJoCo physics.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    wanted = next((a for a in argv if a in COMMANDS), None)
+    for name, (module, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        # Only the chosen command's module is imported (torch and MuJoCo load slowly).
+        if name == wanted:
+            try:
+                _load(name).add_arguments(p)
+            except ModuleNotFoundError as err:
+                if err.name != module:
+                    raise
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(argv).parse_args(argv)
+    try:
+        module = _load(args.command)
+    except ModuleNotFoundError as err:
+        if err.name == COMMANDS[args.command][0]:
+            print(f"pe-mujoco: command {args.command!r} is not available yet", file=sys.stderr)
+            return 2
+        raise
+    try:
+        return int(module.run(args) or 0)
+    except (ConfigError, ValueError, FileNotFoundError) as err:
+        print(f"pe-mujoco {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,194 @@
+"""Local observation of each pursuer (DESIGN §3) and the global state of centralised critics.
+
+The observation has a fixed size whatever the number of agents (53 floats), so a policy trained
+with 10 pursuers runs with 15. Its named slices are ``OBS_LAYOUT``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .forces import behaviour_forces, forces_one
+from .grid.rules import DYNAMIC, STATIC
+
+N_OBS_PURSUERS = 4
+N_OBS_EVADERS = 2
+PATCH_RADIUS = 2
+PATCH_SIDE = 2 * PATCH_RADIUS + 1
+
+OBS_LAYOUT: dict[str, slice] = {
+    # (dx/r_s, dy/r_s, present) of the 4 nearest other pursuers within r_s, nearest first.
+    "pursuers": slice(0, 12),
+    # (dx/r_s, dy/r_s, present) of the 2 nearest live evaders within r_s, nearest first.
+    "evaders": slice(12, 18),
+    # min(d, r_s)/r_s to the walls up, down, left, right.
+    "walls": slice(18, 22),
+    # 5x5 blocked cells (1 = obstacle or outside), row-major, first row dy=+2, first col dx=-2.
+    "patch": slice(22, 47),
+    # F_goal, F_coh, F_sep (Eq. 9-14) as (x, y) each.
+    "forces": slice(47, 53),
+    "f_goal": slice(47, 49),
+    "f_coh": slice(49, 51),
+    "f_sep": slice(51, 53),
+}
+OBS_DIM = 53
+
+
+def state_dim(n_pursuers: int, n_evaders: int) -> int:
+    """Size of the global state: (x, y, alive) per agent, then t/max_steps."""
+    return 3 * (n_pursuers + n_evaders) + 1
+
+
+@njit(cache=True)
+def _fill_local(pursuers, evaders, alive, occ, r_s, r_rep, obs, rel_p, pres_p, rel_e, pres_e,
+                forces):
+    """Neighbour slots, wall distances, obstacle patch and forces of every pursuer."""
+    n_b, n_p = pursuers.shape[0], pursuers.shape[1]
+    n_e = evaders.shape[1]
+    W, H = occ.shape[1], occ.shape[2]
+    r_s2 = r_s * r_s
+    best_d = np.empty(N_OBS_PURSUERS + 1, np.int64)
+    best_j = np.empty(N_OBS_PURSUERS + 1, np.int64)
+    for b in range(n_b):
+        for a in range(n_p):
+            x, y = pursuers[b, a, 0], pursuers[b, a, 1]
+            row = obs[b, a]
+            row[:] = 0.0
+            # Nearest pursuers: insertion into a sorted top list; strict < keeps index order.
+            n_best = 0
+            for j in range(n_p):
+                if j == a:
+                    continue
+                dx, dy = pursuers[b, j, 0] - x, pursuers[b, j, 1] - y
+                d2 = dx * dx + dy * dy
+                if d2 > r_s2:
+                    continue
+                pos = n_best
+                while pos > 0 and d2 < best_d[pos - 1]:
+                    best_d[pos] = best_d[pos - 1]
+                    best_j[pos] = best_j[pos - 1]
+                    pos -= 1
+                best_d[pos] = d2
+                best_j[pos] = j
+                if n_best < N_OBS_PURSUERS:
+                    n_best += 1
+            for s in range(N_OBS_PURSUERS):
+                present = s < n_best
+                pres_p[b, a, s] = present
+                if present:
+                    j = best_j[s]
+                    dx, dy = pursuers[b, j, 0] - x, pursuers[b, j, 1] - y
+                else:
+                    dx, dy = 0, 0
+                rel_p[b, a, s, 0] = dx
+                rel_p[b, a, s, 1] = dy
+                row[3 * s] = dx / r_s
+                row[3 * s + 1] = dy / r_s
+                row[3 * s + 2] = 1.0 if present else 0.0
+            n_best = 0
+            for j in range(n_e):
+                if not alive[b, j]:
+                    continue
+                dx, dy = evaders[b, j, 0] - x, evaders[b, j, 1] - y
+                d2 = dx * dx + dy * dy
+                if d2 > r_s2:
+                    continue
+                pos = n_best
+                while pos > 0 and d2 < best_d[pos - 1]:
+                    best_d[pos] = best_d[pos - 1]
+                    best_j[pos] = best_j[pos - 1]
+                    pos -= 1
+                best_d[pos] = d2
+                best_j[pos] = j
+                if n_best < N_OBS_EVADERS:
+                    n_best += 1
+            for s in range(N_OBS_EVADERS):
+                present = s < n_best
+                pres_e[b, a, s] = present
+                if present:
+                    j = best_j[s]
+                    dx, dy = evaders[b, j, 0] - x, evaders[b, j, 1] - y
+                else:
+                    dx, dy = 0, 0
+                rel_e[b, a, s, 0] = dx
+                rel_e[b, a, s, 1] = dy
+                row[12 + 3 * s] = dx / r_s
+                row[12 + 3 * s + 1] = dy / r_s
+                row[12 + 3 * s + 2] = 1.0 if present else 0.0
+            row[18] = min(H - 1 - y, r_s) / r_s
+            row[19] = min(y, r_s) / r_s
+            row[20] = min(x, r_s) / r_s
+            row[21] = min(W - 1 - x, r_s) / r_s
+            i = 22
+            for dy in range(PATCH_RADIUS, -PATCH_RADIUS - 1, -1):
+                for dx in range(-PATCH_RADIUS, PATCH_RADIUS + 1):
+                    cx, cy = x + dx, y + dy
+                    if not (0 <= cx < W and 0 <= cy < H):
+                        row[i] = 1.0
+                    else:
+                        c = occ[b, cx, cy]
+                        row[i] = 1.0 if (c == STATIC or c == DYNAMIC) else 0.0
+                    i += 1
+            f = forces[b, a]
+            forces_one(rel_p[b, a], pres_p[b, a], rel_e[b, a], pres_e[b, a], r_rep, f)
+            for i in range(3):
+                row[47 + 2 * i] = f[i, 0]
+                row[48 + 2 * i] = f[i, 1]
+
+
+class Observer:
+    """Builds the (B, P, 53) observations and (B, P, 3, 2) forces into reused buffers."""
+
+    def __init__(self, num_envs: int, n_pursuers: int, r_s: float, r_rep: float):
+        B, P = num_envs, n_pursuers
+        self.r_s, self.r_rep = float(r_s), float(r_rep)
+        self.obs = np.zeros((B, P, OBS_DIM), np.float32)
+        self.rel_p = np.zeros((B, P, N_OBS_PURSUERS, 2), np.float64)
+        self.pres_p = np.zeros((B, P, N_OBS_PURSUERS), np.bool_)
+        self.rel_e = np.zeros((B, P, N_OBS_EVADERS, 2), np.float64)
+        self.pres_e = np.zeros((B, P, N_OBS_EVADERS), np.bool_)
+        self.forces = np.zeros((B, P, 3, 2), np.float64)
+
+    def observe(self, pursuers: np.ndarray, evaders: np.ndarray, alive: np.ndarray,
+                occ: np.ndarray) -> np.ndarray:
+        """Fill and return ``self.obs``; ``self.forces`` holds the same forces in float64."""
+        _fill_local(pursuers, evaders, alive, occ, self.r_s, self.r_rep, self.obs, self.rel_p,
+                    self.pres_p, self.rel_e, self.pres_e, self.forces)
+        return self.obs
+
+
+def decode_neighbours(obs: np.ndarray, r_s: float):
+    """Relative neighbour positions (cells) and presence masks read back from observations.
+
+    Neighbours sit on cells, so positions are rounded back to integers: float32 scaling
+    must not move a neighbour across the r_rep boundary.
+    """
+    obs = np.asarray(obs, dtype=np.float64)
+    p = obs[..., OBS_LAYOUT["pursuers"]].reshape(*obs.shape[:-1], N_OBS_PURSUERS, 3)
+    e = obs[..., OBS_LAYOUT["evaders"]].reshape(*obs.shape[:-1], N_OBS_EVADERS, 3)
+    return (np.rint(p[..., :2] * r_s), p[..., 2] > 0.5, np.rint(e[..., :2] * r_s),
+            e[..., 2] > 0.5)
+
+
+def forces_from_observation(obs: np.ndarray, r_s: float, r_rep: float) -> np.ndarray:
+    """Recompute (F_goal, F_coh, F_sep) (..., 3, 2) from observations alone (Eq. 9-14)."""
+    rel_p, pres_p, rel_e, pres_e = decode_neighbours(obs, r_s)
+    return behaviour_forces(rel_p, pres_p, rel_e, pres_e, r_rep)
+
+
+def observation_forces(obs: np.ndarray) -> np.ndarray:
+    """The forces stored in observations, (..., 3, 2)."""
+    obs = np.asarray(obs)
+    return obs[..., OBS_LAYOUT["forces"]].reshape(*obs.shape[:-1], 3, 2)
+
+
+def global_state(pursuers: np.ndarray, evaders: np.ndarray, alive: np.ndarray,
+                 t: np.ndarray, width: int, height: int, max_steps: int) -> np.ndarray:
+    """(B, 3(P+E)+1) float32: (x/(W-1), y/(H-1), alive) per pursuer then evader, t/max_steps."""
+    B = pursuers.shape[0]
+    scale = np.array([width - 1, height - 1], np.float64)
+    p = np.concatenate([pursuers / scale, np.ones((*pursuers.shape[:2], 1))], axis=-1)
+    e = np.concatenate([evaders / scale, alive[..., None].astype(np.float64)], axis=-1)
+    tail = (np.asarray(t, np.float64) / max_steps)[:, None]
+    return np.concatenate([p.reshape(B, -1), e.reshape(B, -1), tail], axis=1).astype(np.float32)
