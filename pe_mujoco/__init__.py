@@ -1,6 +1,37 @@
-"""pe-mujoco: multi-agent pursuit-evasion on an exact grid and on MuJoCo physics."""
+"""pe-mujoco: multi-agent pursuit-evasion on an exact grid and on MuJoCo physics.
+
+Heavy parts (gymnasium fronts, PettingZoo, dm_env, evaluation) load on first use, so
+``import pe_mujoco`` stays fast and needs neither torch nor MuJoCo.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 from .config import PRESETS, ConfigError, Scenario, make_scenario
 
 __version__ = "0.1.0"
-__all__ = ["PRESETS", "ConfigError", "Scenario", "make_scenario", "__version__"]
+
+# public name -> "module:attribute", resolved lazily
+_LAZY = {
+    "parallel_env": "pe_mujoco.envs.pettingzoo_env:parallel_env",
+    "dm_env": "pe_mujoco.envs.dm_env_front:dm_env",
+    "evaluate": "pe_mujoco.experiments.evaluation:evaluate",
+    "make_policy": "pe_mujoco.policies:make_policy",
+    "PursuitEvasionEnv": "pe_mujoco.envs.gym_env:PursuitEvasionEnv",
+    "PursuitEvasionVectorEnv": "pe_mujoco.envs.vector_env:PursuitEvasionVectorEnv",
+    "AngularActions": "pe_mujoco.envs.wrappers:AngularActions",
+    "ENV_ID": "pe_mujoco.envs.registration:ENV_ID",
+}
+
+__all__ = ["PRESETS", "ConfigError", "Scenario", "make_scenario", "__version__", *_LAZY]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        module, _, attr = _LAZY[name].partition(":")
+        value = getattr(importlib.import_module(module), attr)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'pe_mujoco' has no attribute {name!r}")

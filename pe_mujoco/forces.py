@@ -101,7 +101,9 @@ def _flat(rel, present):
         raise ValueError(f"rel must be (..., K, 2) and present (..., K); got {rel.shape} and "
                          f"{present.shape}")
     lead = rel.shape[:-2]
-    return lead, rel.reshape(-1, *rel.shape[-2:]), present.reshape(-1, present.shape[-1])
+    # An explicit row count: reshape(-1, 0, 2) cannot infer -1 when there are no slots.
+    n = int(np.prod(lead))
+    return lead, rel.reshape(n, *rel.shape[-2:]), present.reshape(n, present.shape[-1])
 
 
 def behaviour_forces(rel_pursuers: np.ndarray, pursuers_present: np.ndarray,

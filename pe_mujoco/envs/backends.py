@@ -14,7 +14,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..config import ConfigError, Scenario
+from ..config import SCENARIO_FIELDS, ConfigError, Scenario
 from ..grid.game import GridGame, StepOutcome
 
 BACKENDS: dict[str, str] = {
@@ -61,7 +61,7 @@ class GridBackend(GridGame):
         if options:
             raise ConfigError(
                 f"unknown option(s) {sorted(options)} for backend 'grid'; it takes none "
-                f"(scenario fields are the only keyword arguments)")
+                f"(the only keyword arguments are scenario fields: {list(SCENARIO_FIELDS)})")
         super().__init__(scenario, num_envs)
         self._renderer = None
 

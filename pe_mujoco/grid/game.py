@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from ..config import Scenario
 from . import rules
@@ -44,15 +45,17 @@ class StepOutcome:
 def validate_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
     """Check discrete moves: integer dtype, ``shape``, each in {0..4}; return int64 array."""
     arr = np.asarray(actions)
-    if arr.dtype == np.bool_ or not np.issubdtype(arr.dtype, np.integer):
+    # Fast path for plain int arrays: np.issubdtype alone costs a third of a compiled step.
+    if arr.dtype.kind not in "iu" and (
+            arr.dtype == np.bool_ or not np.issubdtype(arr.dtype, np.integer)):
         raise ActionError(
             f"actions must be integers in {{0, 1, 2, 3, 4}} (up, down, left, right, stay), "
             f"got dtype {arr.dtype}"
         )
     if arr.shape != shape:
         raise ActionError(f"actions must have shape {shape}, got {arr.shape}")
-    bad = np.argwhere((arr < 0) | (arr >= N_ACTIONS))
-    if bad.size:
+    if arr.size and (arr.min() < 0 or arr.max() >= N_ACTIONS):
+        bad = np.argwhere((arr < 0) | (arr >= N_ACTIONS))
         where = tuple(int(i) for i in bad[0])
         agent = f"pursuer_{where[-1]}" + (f" of env {where[0]}" if len(where) > 1 else "")
         raise ActionError(
@@ -60,6 +63,30 @@ def validate_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
             f"2 left, 3 right, 4 stay"
         )
     return arr.astype(np.int64, copy=False)
+
+
+@njit(cache=True)
+def _end_of_step(alive, t, active, max_steps, rewards64, rewards, terminated, truncated, ended):
+    """Count the step of active envs and flag termination before truncation (DESIGN §2).
+
+    One compiled pass: the eight numpy calls it replaces took three times the referee's step.
+    """
+    for b in range(alive.shape[0]):
+        for a in range(rewards.shape[1]):
+            rewards[b, a] = rewards64[b, a]
+        if not active[b]:
+            terminated[b] = False
+            truncated[b] = False
+            continue
+        t[b] += 1
+        every_captured = True
+        for e in range(alive.shape[1]):
+            if alive[b, e]:
+                every_captured = False
+        terminated[b] = every_captured
+        truncated[b] = t[b] >= max_steps and not every_captured
+        if terminated[b] or truncated[b]:
+            ended[b] = True
 
 
 class GridGame:
@@ -100,6 +127,7 @@ class GridGame:
             truncated=np.zeros(B, np.bool_),
         )
         self._rewards64 = np.zeros((B, P), np.float64)
+        self._all_active = np.ones(B, np.bool_)  # read-only default of step(active=None)
 
     # ------------------------------------------------------------------ reset
     def reset(
@@ -147,10 +175,15 @@ class GridGame:
             if fixed.get(key) is not None:
                 placed[key] = fixed[key]
                 continue
+            if not count:  # draws nothing, so skipping it leaves the random stream as is
+                placed[key] = np.zeros((0, 2), np.int64)
+                continue
             free = np.flatnonzero(~taken)
-            flat = gen.choice(free, size=count, replace=False) if count else free[:0]
+            flat = gen.choice(free, size=count, replace=False)
             taken[flat] = True
-            placed[key] = np.stack([flat // sc.height, flat % sc.height], axis=1)
+            cells = np.empty((count, 2), np.int64)
+            np.divmod(flat, sc.height, out=(cells[:, 0], cells[:, 1]))
+            placed[key] = cells
         heads = fixed.get("headings")
         if heads is None:
             heads = gen.integers(0, 4, size=sc.n_dynamic_obstacles)
@@ -181,9 +214,15 @@ class GridGame:
         if not self.started.all():
             b = int(np.flatnonzero(~self.started)[0])
             raise GameStateError(f"env {b}: step() called before reset()")
-        active = (np.ones(self.num_envs, np.bool_) if active is None
-                  else np.asarray(active, np.bool_))
-        if (self.ended & active).any():
+        if active is None:
+            active = self._all_active
+        else:
+            active = np.asarray(active, np.bool_)
+            # The compiled loops index it per env without bounds checks.
+            if active.shape != (self.num_envs,):
+                raise ValueError(f"active must be a bool array of shape ({self.num_envs},) "
+                                 f"(one flag per env), got shape {active.shape}")
+        if self.ended.any() and (self.ended & active).any():
             b = int(np.flatnonzero(self.ended & active)[0])
             raise GameStateError(f"env {b}: step() called after the episode ended; "
                                  f"call reset() first")
@@ -197,14 +236,8 @@ class GridGame:
             sc.invalid_move_penalty, self._rewards64, out.invalid, out.captured_phase,
             out.evader_trace, out.evader_slot,
         )
-        out.rewards[:] = self._rewards64
-        self.t += active
-        np.logical_not(self.alive.any(axis=1), out=out.terminated)
-        np.greater_equal(self.t, sc.max_steps, out=out.truncated)
-        out.truncated &= ~out.terminated
-        out.terminated &= active
-        out.truncated &= active
-        self.ended |= out.terminated | out.truncated
+        _end_of_step(self.alive, self.t, active, sc.max_steps, self._rewards64, out.rewards,
+                     out.terminated, out.truncated, self.ended)
         return out
 
     # --------------------------------------------------------------- helpers

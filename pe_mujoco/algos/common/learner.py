@@ -1,0 +1,68 @@
+"""The contract between the trainer and an algorithm.
+
+The trainer owns the environment loop (vector env, SameStep autoreset), logging, evaluation
+and checkpoints; an algorithm only chooses actions and learns from transitions. All four
+algorithms share parameters across pursuers, so arrays carry a batch axis B (envs) and a
+pursuer axis P, and the learner flattens them to B*P samples where it needs to.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """Sizes an algorithm needs: local observation, global state, pursuers, moves."""
+
+    obs_dim: int
+    state_dim: int
+    n_pursuers: int
+    n_actions: int = 5
+    stay_norm: float = 1e-8
+
+
+@dataclass
+class ActOutput:
+    """What ``act`` returns: the moves to execute and what the learner wants stored."""
+
+    moves: np.ndarray  # (B, P) int, Table 1 order
+    stored: np.ndarray  # (B, P, A) what goes into the buffer (noisy 2-D vector, move index...)
+    extras: dict[str, np.ndarray] = field(default_factory=dict)  # log-probs, values, α β γ ...
+
+
+@dataclass
+class Transition:
+    """One vector-env step; ``next_*`` are the true successors (final obs where done)."""
+
+    obs: np.ndarray  # (B, P, obs_dim)
+    state: np.ndarray  # (B, state_dim)
+    act: ActOutput
+    rewards: np.ndarray  # (B, P) per-pursuer Eq. 6
+    next_obs: np.ndarray  # (B, P, obs_dim)
+    next_state: np.ndarray  # (B, state_dim)
+    terminated: np.ndarray  # (B,) bool: no bootstrap
+    truncated: np.ndarray  # (B,) bool: bootstrap (DESIGN §6)
+
+
+class Learner(Protocol):
+    """One algorithm. ``record`` does its learning (one gradient step per env step for the
+    off-policy ones, a PPO update when a rollout is full) and returns the losses it computed.
+    """
+
+    def act(self, obs: np.ndarray, state: np.ndarray, explore: bool) -> ActOutput: ...
+
+    def record(self, transition: Transition) -> dict[str, float]: ...
+
+    def policy(self) -> Any:
+        """A noise-free ``pe_mujoco.policies.base.Policy`` over the current weights."""
+        ...
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything to resume exactly: networks, optimisers, buffer, noise and RNG states."""
+        ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...

@@ -1,0 +1,108 @@
+"""The run configuration of one training (everything that is not an algorithm hyperparameter).
+
+Defaults are the paper protocol (§5.1, DESIGN §6): 1,000 episodes of one env on the grid.
+Field names are CLI flags (``episodes`` -> ``--episodes``) and keys of the ``train/`` files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..config import SCENARIO_FIELDS, ConfigError, Scenario, make_scenario
+from ..envs.backends import BACKENDS
+from .common.config import check_positive_int
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Where, how long and how observed one training runs."""
+
+    algo: str = "mhddpg"
+    """Algorithm: a key of ``pe_mujoco.algos.ALGORITHMS``."""
+    scenario: str = "paper"
+    """Scenario preset name (DESIGN §4)."""
+    scenario_overrides: dict[str, Any] = field(default_factory=dict)
+    """Scenario fields changed from the preset (``--set FIELD=VALUE``)."""
+    backend: str = "grid"
+    """Backend of the training env: 'grid' or 'mujoco'."""
+    seed: int = 0
+    """Seed of everything random in the run (networks, noise, buffer, env episodes)."""
+    episodes: int = 1000
+    """Training episodes, summed over the envs (paper §5.1: 1,000)."""
+    num_envs: int = 1
+    """Envs stepped together (1 = the paper protocol: one gradient step per game step)."""
+    eval_every: int = 50
+    """Noise-free evaluation on the validation seeds every this many episodes (0 = never)."""
+    eval_episodes: int = 100
+    """Episodes of each periodic validation evaluation (seeds 20_000 + i)."""
+    checkpoint_every: int = 50
+    """Write the resumable checkpoint every this many episodes (and at the end)."""
+    torch_threads: int = 1
+    """torch intra-op threads (1 is fastest for 2x128 MLPs on a shared 2-core machine)."""
+    progress: bool = True
+    """Show the progress bar (episode, success, return, SPS) on stderr."""
+    tensorboard: bool = True
+    """Also write TensorBoard event files under OUT/tb (the CSV logs are always written)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.algo, str) or not self.algo:
+            raise ConfigError(f"--algo must be an algorithm name, got {self.algo!r}")
+        if self.backend not in BACKENDS:
+            raise ConfigError(f"--backend must be one of {tuple(BACKENDS)}, "
+                              f"got {self.backend!r}")
+        if not isinstance(self.scenario_overrides, dict):
+            raise ConfigError(f"--set: scenario_overrides must be a dict of scenario fields, "
+                              f"got {self.scenario_overrides!r}")
+        unknown = sorted(set(self.scenario_overrides) - set(SCENARIO_FIELDS))
+        if unknown:
+            raise ConfigError(f"--set: unknown scenario field(s) {unknown}; allowed: "
+                              f"{list(SCENARIO_FIELDS)}")
+        self.scenario_value()  # validates the preset name and the overrides
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"--seed must be an int >= 0, got {self.seed!r}")
+        for name in ("episodes", "num_envs", "eval_episodes", "checkpoint_every",
+                     "torch_threads"):
+            check_positive_int(self, name)
+        check_positive_int(self, "eval_every", minimum=0)
+        for name in ("progress", "tensorboard"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"--{name} must be true or false, got {getattr(self, name)!r}")
+
+    def scenario_value(self) -> Scenario:
+        """The validated ``Scenario`` of this run (preset + overrides)."""
+        try:
+            return make_scenario(self.scenario, **self.scenario_overrides)
+        except ConfigError as err:
+            raise ConfigError(f"--scenario/--set: {err}") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        out = dataclasses.asdict(self)
+        out["scenario_overrides"] = dict(self.scenario_overrides)
+        return out
+
+    def replace(self, **changes: Any) -> RunConfig:
+        return dataclasses.replace(self, **changes)
+
+
+# Fields that may differ between a run and its resumption (they do not change the numbers).
+RESUMABLE_CHANGES = ("episodes", "progress", "tensorboard", "torch_threads")
+
+
+def config_from_dict(cls: type, values: dict[str, Any], where: str) -> Any:
+    """Build dataclass ``cls`` from ``values``; unknown keys are an error naming ``where``."""
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - set(names))
+    if unknown:
+        flags = ", ".join("--" + n.replace("_", "-") for n in unknown)
+        raise ConfigError(f"{where}: unknown setting(s) {flags}; allowed: "
+                          f"{', '.join('--' + n.replace('_', '-') for n in names)}")
+    coerced = {}
+    for key, value in values.items():
+        default = names[key].default
+        # JSON/TOML hold tuples as lists; hidden=(128, 128) is a tuple field.
+        if isinstance(value, list) and isinstance(default, tuple):
+            value = tuple(value)
+        coerced[key] = value
+    return cls(**coerced)

@@ -1,0 +1,148 @@
+"""``pe-mujoco bench physics``: grid steps/s of the MuJoCo backend against bare ``mj_step``.
+
+For each scenario and conflict mode, chunks of backend grid steps (random actions, resets
+included) alternate with chunks of a bare ``mujoco.mj_step(model, data, nstep=substeps)``
+loop over a copy of the same compiled model and state, so both see the same machine load;
+the best chunk of each is kept. Then frames/s of the renderer at the configured size, fast
+and high quality. Goals (issue 3): backend <= 1.3x the bare loop per grid step, >= 1,500
+grid steps/s on ``paper``, >= 100 frames/s at 480x480 fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import time
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from ..config import make_scenario
+from ..physics.backend import MujocoBackend
+from ..physics.config import CONFLICT_MODES
+from .output import format_table, write_json
+
+GOAL_RATIO, GOAL_PAPER_SPS, GOAL_FPS = 1.3, 1500.0, 100.0
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenarios", default="paper,dense-15",
+                        help="comma-separated presets (default: paper,dense-15)")
+    parser.add_argument("--steps", type=int, default=200, help="grid steps per chunk")
+    parser.add_argument("--rounds", type=int, default=5, help="alternating chunks per side")
+    parser.add_argument("--frames", type=int, default=30, help="frames per render timing")
+    parser.add_argument("--width", type=int, default=480)
+    parser.add_argument("--height", type=int, default=480)
+    parser.add_argument("--no-render", action="store_true", help="skip the render timing")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", default=None, help="also write the report as JSON ('-': stdout)")
+
+
+def _backend_chunk(backend: MujocoBackend, actions: np.ndarray) -> float:
+    start = time.perf_counter()
+    for a in actions:
+        out = backend.step(a)
+        if out.terminated[0] or out.truncated[0]:
+            backend.reset()
+    return time.perf_counter() - start
+
+
+def _bare_chunk(model: mujoco.MjModel, data: mujoco.MjData, steps: int, substeps: int
+                ) -> float:
+    start = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(model, data, nstep=substeps)
+    return time.perf_counter() - start
+
+
+def bench_stepping(scenario: str, conflicts: str, steps: int, rounds: int, seed: int
+                   ) -> dict[str, Any]:
+    """Best-chunk grid steps/s of the backend and of the bare loop, and their ratio."""
+    sc = make_scenario(scenario)
+    backend = MujocoBackend(sc, 1, conflicts=conflicts)
+    backend.reset(seeds=[seed])
+    rng = np.random.default_rng(seed)
+    _backend_chunk(backend, rng.integers(0, 5, size=(20, 1, sc.n_pursuers)))  # warm-up, JIT
+    model, data = copy.deepcopy(backend.model), copy.deepcopy(backend.data)
+    substeps = backend.config.substeps
+    best_backend = best_bare = float("inf")
+    for _ in range(rounds):
+        acts = rng.integers(0, 5, size=(steps, 1, sc.n_pursuers))
+        best_backend = min(best_backend, _backend_chunk(backend, acts) / steps)
+        best_bare = min(best_bare, _bare_chunk(model, data, steps, substeps) / steps)
+    backend.close()
+    return {"scenario": scenario, "conflicts": conflicts, "substeps": substeps,
+            "backend_steps_per_s": 1.0 / best_backend, "bare_steps_per_s": 1.0 / best_bare,
+            "bare_physics_steps_per_s": substeps / best_bare,
+            "ratio": best_backend / best_bare}
+
+
+def bench_render(quality: str, frames: int, width: int, height: int, seed: int
+                 ) -> dict[str, Any]:
+    """Frames/s of ``backend.render`` (top camera) on ``paper`` at one quality."""
+    sc = make_scenario("paper")
+    backend = MujocoBackend(sc, 1, frame_width=width, frame_height=height,
+                            quality=quality)
+    backend.reset(seeds=[seed])
+    for _ in range(3):
+        backend.render(0)
+    best = float("inf")
+    for _ in range(3):
+        start = time.perf_counter()
+        for _ in range(max(1, frames // 3)):
+            backend.render(0)
+        best = min(best, (time.perf_counter() - start) / max(1, frames // 3))
+    backend.close()
+    return {"quality": quality, "width": width, "height": height, "frames_per_s": 1.0 / best}
+
+
+def goals(report: dict[str, Any]) -> list[dict[str, Any]]:
+    rows = []
+    for r in report["stepping"]:
+        rows.append({"goal": f"ratio {r['scenario']} {r['conflicts']} <= {GOAL_RATIO}",
+                     "value": r["ratio"], "met": r["ratio"] <= GOAL_RATIO})
+        if r["scenario"] == "paper":
+            rows.append({"goal": f"paper {r['conflicts']} >= {GOAL_PAPER_SPS:.0f} steps/s",
+                         "value": r["backend_steps_per_s"],
+                         "met": r["backend_steps_per_s"] >= GOAL_PAPER_SPS})
+    for r in report.get("render", []):
+        if r["quality"] == "fast":
+            rows.append({"goal": f"fast {r['width']}x{r['height']} >= {GOAL_FPS:.0f} frames/s",
+                         "value": r["frames_per_s"], "met": r["frames_per_s"] >= GOAL_FPS})
+    return rows
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.steps < 1 or args.rounds < 1 or args.frames < 1:
+        raise ValueError("--steps, --rounds and --frames must be >= 1")
+    scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    for name in scenarios:
+        make_scenario(name)  # unknown presets fail before any timing
+    report: dict[str, Any] = {"stepping": [], "render": []}
+    for name in scenarios:
+        for mode in CONFLICT_MODES:
+            report["stepping"].append(bench_stepping(name, mode, args.steps, args.rounds,
+                                                     args.seed))
+    if not args.no_render:
+        for quality in ("fast", "high"):
+            report["render"].append(bench_render(quality, args.frames, args.width,
+                                                 args.height, args.seed))
+    report["goals"] = goals(report)
+    print(format_table(
+        ["scenario", "conflicts", "backend steps/s", "bare steps/s", "bare mj_step/s", "ratio"],
+        [[r["scenario"], r["conflicts"], f"{r['backend_steps_per_s']:.0f}",
+          f"{r['bare_steps_per_s']:.0f}", f"{r['bare_physics_steps_per_s']:.0f}",
+          f"{r['ratio']:.2f}"] for r in report["stepping"]]))
+    if report["render"]:
+        print()
+        print(format_table(["render", "size", "frames/s"],
+                           [[r["quality"], f"{r['width']}x{r['height']}",
+                             f"{r['frames_per_s']:.1f}"] for r in report["render"]]))
+    print()
+    print(format_table(["goal", "value", "met"],
+                       [[g["goal"], f"{g['value']:.2f}", "yes" if g["met"] else "no"]
+                        for g in report["goals"]]))
+    if args.json:
+        write_json(args.json, report)
+    return 0

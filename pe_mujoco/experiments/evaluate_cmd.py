@@ -1,0 +1,181 @@
+"""``pe-mujoco evaluate``: heuristics or trained runs on the evaluation seeds (DESIGN §2).
+
+One row per ``--policy`` in a table of success rate (95 % Wilson interval), avg reward,
+steps to capture and invalid-move rate; ``--json`` writes the same numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import sys
+import time
+from typing import Any
+
+from ..config import PRESETS, SCENARIO_FIELDS, ConfigError, Scenario, make_scenario
+from ..envs.backends import BACKENDS
+from .evaluation import SEED_SETS, EvalResult, evaluate
+from .output import format_table, write_json
+
+DEFAULT_POLICIES = ("pursuit-only", "equal-weights", "random")
+_FIELD_TYPES = {f.name: f.type for f in dataclasses.fields(Scenario)}
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an int >= 1 (argparse names the flag in its error)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an int >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an int >= 1, got {value}")
+    return value
+
+
+def _parse_value(field: str, kind: str, text: str) -> Any:
+    if kind == "bool":
+        lowered = text.strip().lower()
+        if lowered in ("1", "true", "yes", "on"):
+            return True
+        if lowered in ("0", "false", "no", "off"):
+            return False
+        raise ConfigError(f"--set {field}={text}: {field} must be true or false")
+    try:
+        if kind == "int":
+            return int(text)
+        if kind == "float":
+            return float(text)
+    except ValueError:
+        raise ConfigError(f"--set {field}={text}: {field} must be {'an' if kind == 'int' else 'a'}"
+                          f" {kind}") from None
+    return text
+
+
+def parse_set_overrides(items: list[str] | None) -> dict[str, Any]:
+    """``--set FIELD=VALUE`` pairs -> scenario overrides, each value parsed as its field's type."""
+    out: dict[str, Any] = {}
+    for item in items or ():
+        field, sep, text = item.partition("=")
+        field = field.strip()
+        if not sep or not field:
+            raise ConfigError(f"--set expects FIELD=VALUE, got {item!r}")
+        if field not in SCENARIO_FIELDS:
+            raise ConfigError(f"--set {field}: unknown scenario field; allowed: "
+                              f"{list(SCENARIO_FIELDS)}")
+        out[field] = _parse_value(field, _FIELD_TYPES[field], text)
+    return out
+
+
+def parse_backend_options(items: list[str] | None) -> dict[str, Any]:
+    """``--backend-option KEY=VALUE`` pairs; VALUE is a Python literal or else a string."""
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--backend-option expects KEY=VALUE, got {item!r}")
+        try:
+            out[key.strip()] = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            out[key.strip()] = text
+    return out
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = (
+        "examples:\n"
+        "  pe-mujoco evaluate --policy pursuit-only --scenario paper --episodes 1000\n"
+        "  pe-mujoco evaluate --policy pursuit-only --policy equal-weights --json out.json\n"
+        "  pe-mujoco evaluate runs/mhddpg-seed0 --scenario dense-15\n"
+        "  pe-mujoco evaluate --policy random --set n_pursuers=15 --seeds validation")
+    parser.add_argument("run_dir", nargs="?", metavar="RUN_DIR",
+                        help="a trained run directory (same as --policy RUN_DIR)")
+    parser.add_argument("--policy", action="append", metavar="SPEC",
+                        help="a heuristic (pursuit-only, equal-weights, random) or a run "
+                             "directory; repeat to compare (default: all three heuristics)")
+    parser.add_argument("--scenario", default="paper", choices=sorted(PRESETS),
+                        metavar="PRESET",
+                        help=f"scenario preset, one of: {', '.join(sorted(PRESETS))} "
+                             f"(default: paper)")
+    parser.add_argument("--set", action="append", metavar="FIELD=VALUE", dest="overrides",
+                        help="override a scenario field, e.g. --set n_pursuers=15 (repeatable)")
+    parser.add_argument("--episodes", type=positive_int, default=1000,
+                        help="evaluation episodes per policy (default: 1000)")
+    parser.add_argument("--backend", default="grid", choices=list(BACKENDS),
+                        help="game backend (default: grid)")
+    parser.add_argument("--backend-option", action="append", metavar="KEY=VALUE",
+                        dest="backend_options", help="an option of the backend (repeatable)")
+    parser.add_argument("--seeds", default="evaluation", choices=list(SEED_SETS),
+                        help="episode seeds: evaluation = 10000+i, validation = 20000+i "
+                             "(default: evaluation)")
+    parser.add_argument("--num-envs", type=positive_int, default=None, metavar="N",
+                        help="games stepped together (default: 1000 on grid, 16 otherwise)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seed of the random policy's generator (default: 0)")
+    parser.add_argument("--json", metavar="PATH", default=None,
+                        help="also write the results as JSON to PATH ('-' = stdout, then the "
+                             "table goes to stderr)")
+    parser.add_argument("--per-episode", action="store_true",
+                        help="include per-episode success, steps and reward in the JSON")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _fmt(value: float | None, digits: int) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def results_table(results: list[EvalResult]) -> str:
+    """One row per policy: the DESIGN §2 metrics and the wall time."""
+    header = ["policy", "success", "95% CI", "avg reward", "steps to capture", "invalid",
+              "episodes", "time s"]
+    rows = []
+    for r in results:
+        lo, hi = r.success_ci95
+        steps = ("-" if r.steps_to_capture_mean is None
+                 else f"{r.steps_to_capture_mean:.1f} ± {r.steps_to_capture_std:.1f}")
+        rows.append([r.policy, f"{100 * r.success_rate:.1f}%", f"[{100 * lo:.1f}, {100 * hi:.1f}]",
+                     f"{r.avg_reward_mean:.3f} ± {r.avg_reward_std:.3f}", steps,
+                     f"{100 * r.invalid_move_rate:.2f}%", str(r.episodes),
+                     _fmt(r.wall_time_s, 2)])
+    return format_table(header, rows)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..policies import make_policy
+
+    specs = list(args.policy or [])
+    if args.run_dir:
+        specs.append(args.run_dir)
+    if not specs:
+        specs = list(DEFAULT_POLICIES)
+    overrides = parse_set_overrides(args.overrides)
+    options = parse_backend_options(args.backend_options)
+    clash = sorted(set(options) & set(SCENARIO_FIELDS))
+    if clash:
+        raise ConfigError(f"--backend-option {clash}: scenario fields go through --set")
+    scenario = make_scenario(args.scenario, **overrides)
+    results = []
+    start = time.perf_counter()
+    for spec in specs:
+        try:
+            policy = make_policy(spec, scenario, seed=args.seed)
+        except (ValueError, FileNotFoundError) as err:
+            raise ValueError(f"--policy {spec}: {err}") from err
+        results.append(evaluate(policy, scenario, episodes=args.episodes, backend=args.backend,
+                                seeds=args.seeds, num_envs=args.num_envs,
+                                progress=not args.no_progress, **options))
+    total = time.perf_counter() - start
+    table_out = sys.stderr if args.json == "-" else sys.stdout
+    title = (f"scenario {args.scenario}" + (f" {overrides}" if overrides else "")
+             + f", backend {args.backend}, {args.seeds} seeds "
+               f"{results[0].first_seed}..{results[0].first_seed + args.episodes - 1}")
+    print(title, file=table_out)
+    print(results_table(results), file=table_out)
+    print(f"total {total:.2f} s", file=table_out)
+    if args.json:
+        write_json(args.json, {
+            "scenario_preset": args.scenario, "overrides": overrides, "backend": args.backend,
+            "seeds": args.seeds, "episodes": args.episodes,
+            "results": [r.to_dict(per_episode=args.per_episode) for r in results]})
+    return 0

@@ -1,0 +1,223 @@
+"""``pe-mujoco train``: train mhddpg, ddpg, ppo or dqn (DESIGN §6) into a run directory.
+
+Every field of ``RunConfig`` and of each algorithm's config dataclass is a flag
+(``noise_sigma`` -> ``--noise-sigma``), generated from the dataclasses, so the defaults are
+DESIGN §6 / Table 2 and a new hyperparameter is a new flag without further code. Settings
+are taken, later winning: dataclass defaults, ``--config FILE`` (TOML or JSON, e.g. the
+presets in ``train/``), the flags given. With ``--resume`` the run directory's own
+``config.json`` replaces the defaults, so ``pe-mujoco train --out runs/X --resume`` continues
+a killed run unchanged.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import json
+import sys
+import tomllib
+import typing
+from pathlib import Path
+from typing import Any
+
+from ..config import ConfigError
+
+RUN_ONLY = ("algo", "scenario_overrides")  # flags with their own spelling below
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _algo_configs() -> dict[str, type]:
+    """Config classes of the algorithms whose modules exist (ppo/dqn may not yet)."""
+    from ..algos import ALGORITHMS
+
+    out = {}
+    for name, (module, _, cfg_name) in ALGORITHMS.items():
+        try:
+            out[name] = getattr(importlib.import_module(module), cfg_name)
+        except ModuleNotFoundError as err:
+            if err.name != module:
+                raise
+    return out
+
+
+def _tuple_of_ints(text: str) -> tuple[int, ...]:
+    try:
+        values = tuple(int(v) for v in text.replace(" ", "").split(",") if v)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated ints such as 128,128, "
+                                         f"got {text!r}") from None
+    return values
+
+
+def _argument(parser: Any, name: str, hint: Any, help_text: str) -> None:
+    kwargs: dict[str, Any] = {"default": None, "dest": name, "help": help_text}
+    if hint is bool:
+        kwargs["action"] = argparse.BooleanOptionalAction
+    elif hint in (int, float, str):
+        kwargs.update(type=hint, metavar=hint.__name__.upper())
+    elif typing.get_origin(hint) is tuple:
+        kwargs.update(type=_tuple_of_ints, metavar="N,N")
+    else:
+        return
+    parser.add_argument(_flag(name), **kwargs)
+
+
+def _field_help(cls: type) -> dict[str, str]:
+    """Attribute docstrings of a dataclass (the string literal after each field)."""
+    import ast
+    import inspect
+
+    tree = ast.parse(inspect.getsource(cls))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    out = {}
+    for node, nxt in zip(body, body[1:], strict=False):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)):
+            out[node.target.id] = " ".join(str(nxt.value.value).split())
+    return out
+
+
+def _all_help(cls: type) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for base in reversed(cls.__mro__):
+        if dataclasses.is_dataclass(base):
+            out.update(_field_help(base))
+    return out
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from ..algos import ALGORITHMS
+    from ..algos.run_config import RunConfig
+
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = (
+        "examples:\n"
+        "  pe-mujoco train --algo mhddpg --scenario paper --seed 0 --episodes 1000 "
+        "--out runs/mhddpg-s0\n"
+        "  pe-mujoco train --config train/quick.toml --out runs/quick\n"
+        "  pe-mujoco train --out runs/mhddpg-s0 --resume")
+    parser.add_argument("--out", required=True, metavar="DIR", help="run directory to write")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --out from its checkpoint.pt")
+    parser.add_argument("--config", metavar="FILE", default=None,
+                        help="TOML/JSON settings file (e.g. train/paper.toml); flags win")
+    parser.add_argument("--algo", default=None, choices=sorted(ALGORITHMS),
+                        help="algorithm (default: mhddpg)")
+    parser.add_argument("--set", action="append", metavar="FIELD=VALUE", dest="overrides",
+                        help="override a scenario field, e.g. --set n_pursuers=15 (repeatable)")
+    run_group = parser.add_argument_group("run settings")
+    hints = typing.get_type_hints(RunConfig)
+    helps = _all_help(RunConfig)
+    for f in dataclasses.fields(RunConfig):
+        if f.name not in RUN_ONLY:
+            default = f.default if f.default is not dataclasses.MISSING else None
+            _argument(run_group, f.name, hints[f.name], f"{helps.get(f.name, '')} "
+                                                        f"(default: {default})")
+    owners: dict[str, list[str]] = {}
+    info: dict[str, tuple[Any, str, list[str]]] = {}
+    for algo, cls in _algo_configs().items():
+        algo_hints, algo_help = typing.get_type_hints(cls), _all_help(cls)
+        for f in dataclasses.fields(cls):
+            if f.name in hints:
+                continue
+            owners.setdefault(f.name, []).append(algo)
+            entry = info.setdefault(f.name, (algo_hints[f.name], algo_help.get(f.name, ""), []))
+            entry[2].append(f"{algo}: {f.default}")
+    group = parser.add_argument_group("algorithm hyperparameters (defaults: DESIGN §6)")
+    for name, (hint, text, defaults) in info.items():
+        _argument(group, name, hint, f"{text} (default {'; '.join(defaults)})")
+    parser.set_defaults(_hyper_owners=owners)
+
+
+def _read_file(path: str) -> dict[str, Any]:
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"--config {path!r} does not exist")
+    try:
+        text = p.read_text()
+        data = json.loads(text) if p.suffix == ".json" else tomllib.loads(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as err:
+        raise ConfigError(f"--config {path!r} is not valid {p.suffix[1:] or 'TOML'}: "
+                          f"{err}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"--config {path!r} must hold a table of settings")
+    return data
+
+
+def resolve_configs(args: argparse.Namespace) -> tuple[Any, Any]:
+    """(RunConfig, algorithm config) from defaults, the run's config.json on --resume, the
+    --config file and the flags, in that order."""
+    from ..algos.run_config import RunConfig, config_from_dict
+    from ..algos.trainer import resolve_algorithm
+    from .evaluate_cmd import parse_set_overrides
+
+    run_values: dict[str, Any] = {}
+    hyper: dict[str, Any] = {}
+    saved = Path(args.out) / "config.json"
+    if args.resume and saved.is_file():
+        data = json.loads(saved.read_text())
+        run_values.update(data.get("run", {}))
+        hyper.update(data.get("algo_config", {}))
+    if args.config:
+        data = dict(_read_file(args.config))
+        file_hyper = data.pop("hyperparameters", {})
+        if not isinstance(file_hyper, dict):
+            raise ConfigError(f"--config {args.config!r}: [hyperparameters] must be a table")
+        run_values.update(data)
+        hyper.update(file_hyper)
+    given = {k: v for k, v in vars(args).items() if v is not None}
+    if "algo" in given:
+        if given["algo"] != run_values.get("algo", given["algo"]):
+            hyper = {}  # another algorithm's hyperparameters do not carry over
+        run_values["algo"] = given["algo"]
+    run_fields = {f.name for f in dataclasses.fields(RunConfig)}
+    for name in run_fields - set(RUN_ONLY):
+        if name in given:
+            run_values[name] = given[name]
+    if args.overrides:
+        run_values["scenario_overrides"] = {**run_values.get("scenario_overrides", {}),
+                                            **parse_set_overrides(args.overrides)}
+    algo = run_values.get("algo", "mhddpg")
+    _, cfg_cls = resolve_algorithm(algo)
+    cfg_fields = {f.name for f in dataclasses.fields(cfg_cls)}
+    for name, owners in getattr(args, "_hyper_owners", {}).items():
+        if name in given:
+            if name not in cfg_fields:
+                raise ConfigError(f"{_flag(name)} is not a hyperparameter of --algo {algo} "
+                                  f"(it belongs to {', '.join(owners)})")
+            hyper[name] = given[name]
+    run = config_from_dict(RunConfig, run_values, f"--config {args.config}"
+                           if args.config else "run settings")
+    cfg = config_from_dict(cfg_cls, hyper, f"--algo {algo} hyperparameters")
+    return run, cfg
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..algos.trainer import TrainingDivergedError, train
+
+    run_cfg, algo_cfg = resolve_configs(args)
+    sc = run_cfg.scenario_value()
+    print(f"training {run_cfg.algo} on {run_cfg.scenario}"
+          f"{' ' + str(run_cfg.scenario_overrides) if run_cfg.scenario_overrides else ''} "
+          f"({sc.n_pursuers} pursuers, {sc.n_evaders} evaders, {sc.width}x{sc.height}), "
+          f"backend {run_cfg.backend}, seed {run_cfg.seed}, {run_cfg.episodes} episodes "
+          f"-> {args.out}", file=sys.stderr)
+    try:
+        result = train(run_cfg, algo_cfg, args.out, resume=args.resume)
+    except TrainingDivergedError as err:
+        print(f"pe-mujoco train: error: {err}", file=sys.stderr)
+        return 3
+    best = result.best_validation_success
+    final = result.final_validation
+    print(f"done: {result.episodes} episodes, {result.env_steps} env steps, {result.updates} "
+          f"updates in {result.wall_time_s:.1f} s")
+    if final:
+        print(f"validation (seeds 20000+, {final['episodes']} episodes): final success "
+              f"{100 * final['success_rate']:.1f}%, best {100 * (best or 0):.1f}%")
+    print(f"run directory: {result.out_dir} (best.pt, final.pt, checkpoint.pt, episodes.csv, "
+          f"eval.csv, tb/)")
+    return 0

@@ -1,0 +1,230 @@
+"""The arena of a scenario assembled with ``mujoco.MjSpec`` from the pieces in ``assets/``.
+
+Like dm_control, the geometry, colours and actuators live in the MJCF files; this module only
+places pieces and names them: ``pursuer_<i>/agent``, ``evader_<e>/agent``,
+``static_<s>/box``, ``dynamic_<d>/block``, ``floor``, ``wall_*``, cameras ``top`` and
+``perspective`` (DESIGN §5). Each agent's slide joints have ``ref`` = its initial cell, so a
+joint's ``qpos`` is the body's world coordinate and a position target is a cell centre.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from ..config import Scenario
+from .config import PhysicsConfig
+
+ASSET_DIR = Path(__file__).resolve().parents[2] / "assets"
+PIECES = ("arena", "materials", "pursuer", "evader", "static_obstacle", "dynamic_obstacle")
+_AGENT = {"body": ("agent",), "joint": ("x", "y"), "geom": ("collider", "visual"),
+          "actuator": ("x", "y")}
+# What the Python side refers to by name in each piece (materials.xml is checked through
+# the arena that includes it).
+REQUIRED_NAMES: dict[str, dict[str, tuple[str, ...]]] = {
+    "arena": {"geom": ("floor", "grid_line", "wall_north", "wall_south", "wall_east",
+                       "wall_west"),
+              "camera": ("top", "perspective"),
+              "material": ("floor", "floor_plain", "grid_line", "wall", "pursuer", "evader",
+                           "static_obstacle", "dynamic_obstacle")},
+    "pursuer": _AGENT,
+    "evader": _AGENT,
+    "static_obstacle": {"geom": ("box",)},
+    "dynamic_obstacle": {"body": ("block",), "geom": ("box",)},
+}
+
+
+class AssetError(ValueError):
+    """A missing or malformed MJCF asset; the message names the file."""
+
+
+def asset_path(piece: str, asset_dir: Path | str | None = None) -> Path:
+    """Path of ``assets/<piece>.xml`` (an error naming it when it does not exist)."""
+    path = Path(asset_dir or ASSET_DIR) / f"{piece}.xml"
+    if not path.is_file():
+        raise AssetError(f"MJCF asset {path} is missing (the {piece!r} piece of the arena; "
+                         f"expected pieces {list(PIECES)} in {path.parent})")
+    return path
+
+
+def load_piece(piece: str, asset_dir: Path | str | None = None) -> mujoco.MjSpec:
+    """Parse one piece file into an ``MjSpec``; a parse error names the file."""
+    path = asset_path(piece, asset_dir)
+    if piece == "arena":  # the arena includes materials.xml; check it before MuJoCo does
+        asset_path("materials", asset_dir)
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except Exception as err:
+        raise AssetError(f"MJCF asset {path} is malformed: {err}") from err
+    missing = [f"{kind} {name!r}" for kind, names in REQUIRED_NAMES[piece].items()
+               for name in names if getattr(spec, kind)(name) is None]
+    if missing:
+        raise AssetError(f"MJCF asset {path} lacks the named element(s) "
+                         f"{', '.join(missing)} that the arena refers to")
+    return spec
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Cells of every body at build time (the joints' ``ref``, the obstacles' places)."""
+
+    pursuers: np.ndarray  # (P, 2)
+    evaders: np.ndarray  # (E, 2)
+    obstacles: np.ndarray  # (S, 2)
+    dynamic_obstacles: np.ndarray  # (D, 2)
+
+    @staticmethod
+    def row_major(sc: Scenario) -> Layout:
+        """Distinct cells in row-major order: a valid layout before any reset."""
+        counts = (sc.n_pursuers, sc.n_evaders, sc.n_static_obstacles, sc.n_dynamic_obstacles)
+        flat = np.arange(sum(counts))
+        cells = np.stack([flat % sc.width, flat // sc.width], axis=1).astype(np.int64)
+        parts = np.split(cells, np.cumsum(counts)[:-1])
+        return Layout(*parts)
+
+
+def _attach(spec: mujoco.MjSpec, piece: mujoco.MjSpec, prefix: str, pos) -> None:
+    frame = spec.worldbody.add_frame(pos=[float(pos[0]), float(pos[1]), 0.0])
+    spec.attach(piece, prefix=prefix, frame=frame)
+
+
+def _share_materials(spec: mujoco.MjSpec) -> None:
+    # attach() prefixes material references; every piece uses the arena's materials.xml.
+    for geom in spec.geoms:
+        if "/" in geom.material:
+            geom.material = geom.material.rsplit("/", 1)[1]
+
+
+def _look_at(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Camera quaternion looking from ``pos`` at ``target`` with image x along world +x."""
+    z_cam = pos - target
+    z_cam /= np.linalg.norm(z_cam)
+    x_cam = np.array([1.0, 0.0, 0.0])
+    y_cam = np.cross(z_cam, x_cam)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.column_stack([x_cam, y_cam, z_cam]).ravel())
+    return quat
+
+
+def _size_world(spec: mujoco.MjSpec, sc: Scenario) -> None:
+    W, H = sc.width, sc.height
+    cx, cy = (W - 1) / 2, (H - 1) / 2
+    floor = spec.geom("floor")
+    floor.pos = [cx, cy, 0.0]
+    floor.size = [W / 2 + 1, H / 2 + 1, 1.0]
+    line = spec.geom("grid_line")
+    width, z = line.size[0], line.pos[2]
+    for i in range(W + 1):
+        spec.worldbody.add_geom(name=f"grid_x_{i}", type=line.type, material=line.material,
+                                contype=0, conaffinity=0, group=line.group,
+                                size=[width, H / 2, line.size[2]], pos=[i - 0.5, cy, z])
+    for j in range(H + 1):
+        spec.worldbody.add_geom(name=f"grid_y_{j}", type=line.type, material=line.material,
+                                contype=0, conaffinity=0, group=line.group,
+                                size=[W / 2, width, line.size[2]], pos=[cx, j - 0.5, z])
+    spec.delete(line)
+    # builtin checker: 2 squares per repeat, so one square per cell, edges on cell borders.
+    spec.material("floor").texrepeat = [(W + 2) / 2, (H + 2) / 2]
+    t = spec.geom("wall_north").size[1]
+    half_x, half_y = W / 2 + 2 * t, H / 2 + 2 * t
+    for name, pos, size in (("wall_north", (cx, H - 0.5 + t), (half_x, t)),
+                            ("wall_south", (cx, -0.5 - t), (half_x, t)),
+                            ("wall_east", (W - 0.5 + t, cy), (t, half_y)),
+                            ("wall_west", (-0.5 - t, cy), (t, half_y))):
+        wall = spec.geom(name)
+        wall.pos = [pos[0], pos[1], wall.size[2]]
+        wall.size = [size[0], size[1], wall.size[2]]
+    centre = np.array([cx, cy, 0.0])
+    top = spec.camera("top")
+    top.fovy = max(W, H) + 4 * t + 0.4
+    top.pos = [cx, cy, 2.0 * max(W, H)]
+    top.quat = [1.0, 0.0, 0.0, 0.0]
+    persp = spec.camera("perspective")
+    span = max(W, H)
+    eye = np.array([cx, cy - 1.05 * span, 0.95 * span])
+    persp.pos = eye
+    persp.quat = _look_at(eye, centre + np.array([0.0, 0.08 * span, 0.0]))
+
+
+def build_arena(sc: Scenario, cfg: PhysicsConfig, layout: Layout | None = None,
+                asset_dir: Path | str | None = None) -> mujoco.MjSpec:
+    """The arena spec of scenario ``sc`` with every DESIGN §5 constant of ``cfg`` applied."""
+    layout = layout or Layout.row_major(sc)
+    spec = load_piece("arena", asset_dir)
+    spec.copy_during_attach = True  # each piece file is attached once per body
+    spec.option.timestep = cfg.timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    _size_world(spec, sc)
+    pieces = {name: load_piece(name, asset_dir)
+              for name in ("pursuer", "evader", "static_obstacle", "dynamic_obstacle")}
+    for kind, cells in (("pursuer", layout.pursuers), ("evader", layout.evaders)):
+        for i, cell in enumerate(cells):
+            _attach(spec, pieces[kind], f"{kind}_{i}/", cell)
+    for i, cell in enumerate(layout.obstacles):
+        _attach(spec, pieces["static_obstacle"], f"static_{i}/", cell)
+    for i, cell in enumerate(layout.dynamic_obstacles):
+        _attach(spec, pieces["dynamic_obstacle"], f"dynamic_{i}/", cell)
+    _share_materials(spec)
+    for geom in spec.geoms:
+        if geom.contype or geom.conaffinity:
+            geom.solref = list(cfg.solref)
+            geom.margin = cfg.contact_margin / 2  # MuJoCo adds the margins of a pair
+    for kind, cells, speed in (("pursuer", layout.pursuers, 1),
+                               ("evader", layout.evaders, sc.evader_speed)):
+        for i, cell in enumerate(cells):
+            prefix = f"{kind}_{i}/"
+            body = spec.body(prefix + "agent")
+            spec.geom(prefix + "collider").size = [cfg.collider_radius, 0.0, 0.0]
+            kp, kv = cfg.gains(body.mass, speed)
+            for axis, value, cells in zip("xy", cell, (sc.width, sc.height), strict=True):
+                joint = spec.joint(prefix + axis)
+                joint.ref = float(value)
+                # The walls: faces at -0.5 and cells - 0.5, the collider's radius away.
+                joint.range = [-0.5 + cfg.collider_radius, cells - 0.5 - cfg.collider_radius]
+                joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+                joint.solref_limit = list(cfg.solref)
+                act = spec.actuator(prefix + axis)
+                act.gainprm[0] = kp
+                act.biasprm[:3] = [0.0, -kp, -kv]
+    return spec
+
+
+def compile_arena(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    try:
+        return spec.compile()
+    except Exception as err:
+        raise AssetError(f"the arena assembled from {ASSET_DIR} does not compile: {err}"
+                         ) from err
+
+
+@dataclass(frozen=True)
+class ArenaIndex:
+    """Where each named thing sits in the compiled model's arrays."""
+
+    n_agents: int
+    evader_geoms: np.ndarray  # (E, k) geom ids of each evader (collider and visual)
+    static_geoms: np.ndarray  # (S,)
+    dynamic_mocap: np.ndarray  # (D,)
+
+    @staticmethod
+    def of(model: mujoco.MjModel, sc: Scenario) -> ArenaIndex:
+        names = ([f"pursuer_{i}" for i in range(sc.n_pursuers)]
+                 + [f"evader_{e}" for e in range(sc.n_evaders)])
+        # The backend reads qpos/ctrl as (N, 2) views: check the attach order gave that.
+        for n, name in enumerate(names):
+            for k, axis in enumerate("xy"):
+                joint, act = model.joint(f"{name}/{axis}"), model.actuator(f"{name}/{axis}")
+                if joint.qposadr[0] != 2 * n + k or act.id != 2 * n + k:
+                    raise AssetError(f"{name}/{axis}: agent joints and actuators must come "
+                                     f"first, two per agent, in {ASSET_DIR}")
+        body_of = model.geom_bodyid
+        evader_geoms = np.array([np.flatnonzero(body_of == model.body(f"evader_{e}/agent").id)
+                                 for e in range(sc.n_evaders)], dtype=np.int64)
+        static = np.array([model.geom(f"static_{s}/box").id
+                           for s in range(sc.n_static_obstacles)], dtype=np.int64)
+        mocap = np.array([model.body(f"dynamic_{d}/block").mocapid[0]
+                          for d in range(sc.n_dynamic_obstacles)], dtype=np.int64)
+        return ArenaIndex(len(names), evader_geoms, static, mocap)

@@ -1,0 +1,161 @@
+"""Backend ``"mujoco"``: the grid game played by bodies in a MuJoCo arena (DESIGN §5).
+
+``MujocoBackend(scenario, num_envs, **options)`` implements the ``Backend`` protocol of
+``pe_mujoco.envs.backends``; its options are the fields of ``PhysicsConfig``. The cell arrays
+the fronts read (``pursuers``, ``evaders``, ``alive``, ``occ``, ``t``) are the referee's
+(``GridGame``) arrays, kept equal to the cells the discretisation layer reads off the bodies.
+Each environment owns one ``mujoco.MjModel`` / ``MjData`` pair (obstacles differ per env).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from ..config import Scenario
+from ..grid.game import GameStateError, GridGame, StepOutcome
+from .arena import ArenaIndex, build_arena, compile_arena
+from .config import PHYSICS_FIELDS, PhysicsConfig
+from .controller import ArenaControl
+from .discretise import cells_differ, fill_occupancy, snap_cells
+from .physics_mode import PhysicsMode
+from .reserve_mode import ReserveMode
+
+
+class MujocoBackend:
+    """B arenas stepped grid step by grid step; see the module docstring."""
+
+    OPTIONS: tuple[str, ...] = PHYSICS_FIELDS
+
+    def __init__(self, scenario: Scenario, num_envs: int = 1, **options: Any):
+        self.config = cfg = PhysicsConfig.from_options(**options)
+        self.scenario = sc = scenario
+        self.game = game = GridGame(scenario, num_envs)
+        self.num_envs = B = num_envs
+        self.spec = build_arena(sc, cfg)
+        base = compile_arena(self.spec)
+        self.index = ArenaIndex.of(base, sc)
+        self.arenas = [ArenaControl(base if b == 0 else copy.deepcopy(base), self.index, cfg)
+                       for b in range(B)]
+        # The fronts read the referee's arrays; they always equal the physics cells.
+        self.pursuers, self.evaders, self.alive = game.pursuers, game.evaders, game.alive
+        self.occ, self.t = game.occ, game.t
+        P, N = sc.n_pursuers, sc.n_agents
+        self.cells = np.zeros((B, N, 2), np.int64)
+        self._snaps = np.ones((B, N), np.bool_)
+        self._holds = np.ones((B, N), np.bool_)
+        self._diag = {"max_snap_error": np.zeros(B, np.float64),
+                      "cell_mismatch": np.zeros(B, np.int64)}
+        self._n_pursuers = P
+        self._mode = ReserveMode(self) if cfg.conflicts == "reserve" else PhysicsMode(self)
+        self._renderers: dict[int, Any] = {}
+
+    # ------------------------------------------------------------ inspection
+    @property
+    def model(self) -> mujoco.MjModel | tuple[mujoco.MjModel, ...]:
+        """The compiled arena (one per env when num_envs > 1)."""
+        models = tuple(a.model for a in self.arenas)
+        return models[0] if self.num_envs == 1 else models
+
+    @property
+    def data(self) -> mujoco.MjData | tuple[mujoco.MjData, ...]:
+        """The live simulation state (one per env when num_envs > 1)."""
+        datas = tuple(a.data for a in self.arenas)
+        return datas[0] if self.num_envs == 1 else datas
+
+    # ----------------------------------------------------------------- reset
+    def reset(self, seeds: Sequence[int | None] | None = None,
+              envs: Sequence[int] | np.ndarray | None = None,
+              options: Sequence[dict | None] | None = None) -> None:
+        """New episodes (placement by the referee, DESIGN §2), bodies at rest on their cells."""
+        game = self.game
+        game.reset(seeds=seeds, envs=envs, options=options)
+        idx = range(self.num_envs) if envs is None else np.asarray(envs, np.int64)
+        P = self._n_pursuers
+        for b in idx:
+            b = int(b)
+            self.cells[b, :P] = game.pursuers[b]
+            self.cells[b, P:] = game.evaders[b]
+            self.arenas[b].place(self.cells[b], game.static_obstacles[b],
+                                 game.dynamic_obstacles[b])
+            for value in self._diag.values():
+                value[b] = 0
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepOutcome:
+        """One grid step of the ``active`` envs (default all) in the configured conflict mode."""
+        game = self.game
+        if not game.started.all():
+            b = int(np.flatnonzero(~game.started)[0])
+            raise GameStateError(f"env {b}: step() called before reset()")
+        if active is not None:
+            active = np.asarray(active, np.bool_)
+        for arena in self.arenas:
+            arena.max_penetration = 0.0
+        return self._mode.step(self, actions, active)
+
+    def settle_cells(self, envs, alive_before: np.ndarray, referee: bool = True) -> None:
+        """Discretise every body of ``envs`` and keep the referee's cells equal to them.
+
+        ``referee``: the referee decided the step (reserve mode), so a difference between
+        its cells and the bodies' is a ``cell_mismatch``; in physics mode the bodies decide.
+        """
+        game, P = self.game, self._n_pursuers
+        W, H = self.scenario.width, self.scenario.height
+        margin = self.config.snap_margin
+        snap_error, mismatch = self._diag["max_snap_error"], self._diag["cell_mismatch"]
+        for b in envs:
+            arena, cells = self.arenas[b], self.cells[b]
+            self._snaps[b, P:] = alive_before[b]
+            self._holds[b, P:] = game.alive[b]
+            snap_error[b] = snap_cells(arena.positions, cells, self._snaps[b], self._holds[b],
+                                       margin, W, H)
+            if cells_differ(cells, game.pursuers[b], game.evaders[b]):
+                mismatch[b] += referee
+                game.pursuers[b] = cells[:P]
+                game.evaders[b] = cells[P:]
+                self.rebuild_occupancy(b)
+
+    def rebuild_occupancy(self, b: int) -> None:
+        """Write env ``b``'s ``occ`` from its obstacles and live agents' cells."""
+        game = self.game
+        fill_occupancy(game.occ[b], game.static_obstacles[b], game.dynamic_obstacles[b],
+                       game.pursuers[b], game.evaders[b], game.alive[b])
+
+    def diagnostics(self) -> dict[str, np.ndarray]:
+        """Per env, after the last step: ``contacts`` (active contacts), ``max_penetration``
+        (m = cells, over the step), ``max_snap_error`` (body to cell centre, cells),
+        ``cell_mismatch`` (steps this episode where physics cells differed from the
+        referee's), ``mujoco_warnings`` (``data.warning`` counts this episode)."""
+        diag = {key: value.copy() for key, value in self._diag.items()}
+        diag["contacts"] = np.array([a.data.ncon for a in self.arenas], np.int64)
+        diag["max_penetration"] = np.array([a.max_penetration for a in self.arenas])
+        diag["mujoco_warnings"] = np.array([a.warnings() for a in self.arenas], np.int64)
+        return diag
+
+    # ---------------------------------------------------------------- render
+    def render(self, env_index: int = 0, overlay: dict | None = None, **kwargs: Any
+               ) -> np.ndarray:
+        """RGB frame (height, width, 3) uint8 of env ``env_index`` (DESIGN §5 rendering).
+
+        Keywords: ``camera``, ``width``, ``height``, ``quality`` (defaults from the config).
+        """
+        from .render import ArenaRenderer
+
+        if not 0 <= env_index < self.num_envs:
+            raise ValueError(f"env_index must be in [0, {self.num_envs}), got {env_index}")
+        renderer = self._renderers.get(env_index)
+        if renderer is None:
+            renderer = ArenaRenderer(self.arenas[env_index], self.config)
+            self._renderers[env_index] = renderer
+        pursuers = self.arenas[env_index].positions[: self._n_pursuers]
+        return renderer.render(overlay=overlay, pursuer_xy=pursuers, **kwargs)
+
+    def close(self) -> None:
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers.clear()

@@ -1,0 +1,117 @@
+"""Cell-snapping controllers of one arena (DESIGN §5) and the substep schedule of a grid step.
+
+Every agent's two position actuators aim at a cell centre (``qpos`` is the world coordinate,
+see ``arena``); a move is a jump of the target by one cell, executed by the critically
+damped actuator within the grid step. Dynamic obstacles are mocap bodies whose position is
+interpolated every substep.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from ..config import ConfigError
+from .arena import ArenaIndex
+from .config import PhysicsConfig
+
+
+def phase_starts(n_phases: int, cfg: PhysicsConfig) -> np.ndarray:
+    """Substep at which each referee phase gets its targets (reserve mode).
+
+    Phases start ``phase_gap`` substeps apart: a body entering a cell always starts after the
+    body leaving it, and the last phase still has most of the step to settle.
+    """
+    if cfg.substeps < n_phases:
+        raise ConfigError(f"substeps must be >= {n_phases} (one per referee phase: pursuers, "
+                         f"each evader sub-move, dynamic obstacles), got {cfg.substeps}")
+    gap = min(cfg.phase_gap, cfg.substeps // n_phases)
+    return np.arange(n_phases, dtype=np.int64) * gap
+
+
+class ArenaControl:
+    """One environment's ``MjModel``/``MjData`` with (N, 2) views of agents and obstacles."""
+
+    def __init__(self, model: mujoco.MjModel, index: ArenaIndex, cfg: PhysicsConfig):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.index = index
+        self.monitor = cfg.monitor_substeps
+        n = index.n_agents
+        self.positions = self.data.qpos[: 2 * n].reshape(n, 2)  # world x, y of each agent
+        self.velocities = self.data.qvel[: 2 * n].reshape(n, 2)
+        self.targets = self.data.ctrl[: 2 * n].reshape(n, 2)
+        self.mocap = self.data.mocap_pos
+        self._collide = {int(g): (int(model.geom_contype[g]), int(model.geom_conaffinity[g]))
+                         for g in index.evader_geoms.ravel()}
+        self._alpha = {int(g): float(model.geom_rgba[g, 3]) for g in index.evader_geoms.ravel()}
+        self.max_penetration = 0.0
+
+    # -------------------------------------------------------------- episode
+    def place(self, agents: np.ndarray, obstacles: np.ndarray, dynamic: np.ndarray) -> None:
+        """Start an episode: bodies at rest on their cells, targets on them, obstacles set."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        self.positions[:] = agents
+        self.targets[:] = agents
+        if len(obstacles):
+            m.geom_pos[self.index.static_geoms, :2] = obstacles
+        if len(dynamic):
+            self.mocap[self.index.dynamic_mocap, :2] = dynamic
+        for e in range(len(self.index.evader_geoms)):
+            self.show_evader(e, True)
+        mujoco.mj_forward(m, d)
+        self.max_penetration = 0.0
+
+    def show_evader(self, e: int, visible: bool) -> None:
+        """A captured evader leaves the grid: its geoms stop colliding and turn invisible."""
+        m = self.model
+        for g in self.index.evader_geoms[e]:
+            g = int(g)
+            contype, conaff = self._collide[g] if visible else (0, 0)
+            m.geom_contype[g] = contype
+            m.geom_conaffinity[g] = conaff
+            m.geom_rgba[g, 3] = self._alpha[g] if visible else 0.0
+
+    # ------------------------------------------------------------- stepping
+    def advance(self, nstep: int) -> None:
+        """Run ``nstep`` substeps with the current targets."""
+        if nstep <= 0:
+            return
+        m, d = self.model, self.data
+        if self.monitor:
+            for _ in range(nstep):
+                mujoco.mj_step(m, d)
+                self._track_penetration()
+        else:
+            mujoco.mj_step(m, d, nstep=nstep)
+            self._track_penetration()
+
+    def glide(self, old: np.ndarray, new: np.ndarray, nstep: int, done: int = 0,
+              total: int | None = None) -> None:
+        """Move dynamic obstacles ``old`` -> ``new`` cells: substeps ``done + 1 .. done +
+        nstep`` of a glide lasting ``total`` (default ``nstep``) substeps."""
+        m, d = self.model, self.data
+        rows = self.index.dynamic_mocap
+        total = nstep if total is None else total
+        delta = (new - old).astype(np.float64)
+        for k in range(done + 1, done + nstep + 1):
+            s = k / total
+            # Smoothstep: zero speed at both ends, so a box never jolts a touching body.
+            self.mocap[rows, :2] = old + delta * (s * s * (3.0 - 2.0 * s))
+            mujoco.mj_step(m, d)
+            if self.monitor:
+                self._track_penetration()
+        if not self.monitor:
+            self._track_penetration()
+
+    def _track_penetration(self) -> None:
+        d = self.data
+        if d.ncon:
+            deepest = -float(d.contact.dist[: d.ncon].min())
+            if deepest > self.max_penetration:
+                self.max_penetration = deepest
+
+    def warnings(self) -> int:
+        """How many MuJoCo warnings (``data.warning``) fired since the episode started."""
+        return int(self.data.warning.number.sum())

@@ -1,0 +1,181 @@
+"""Off-screen frames of an arena with ``mujoco.Renderer`` (DESIGN §5 rendering).
+
+GL: ``MUJOCO_GL=egl`` first, ``osmesa`` as fallback (a value the user set is tried first).
+MuJoCo picks its GL context class when ``mujoco.rendering.classic.gl_context`` is imported,
+so each candidate is selected by setting the variable and re-reading that module before the
+first context is made. Fast settings by default (shadows, reflections and anti-aliasing off:
+about 10x faster on software GL); ``quality="high"`` turns them on. Overlays: per pursuer,
+arrows ``α F_goal``, ``β F_coh``, ``γ F_sep`` and ``F_total`` (Eq. 18/20) drawn in the scene.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from .config import PhysicsConfig, check_camera
+
+GL_BACKENDS = ("egl", "osmesa")
+DEBIAN_PACKAGES = {"egl": "libegl1 libgl1-mesa-dri", "osmesa": "libosmesa6"}
+ARROW_RGBA = {  # goal, cohesion, separation, total (as the grid raster)
+    "goal": (0.90, 0.63, 0.0, 1.0),
+    "coh": (0.0, 0.63, 0.31, 1.0),
+    "sep": (0.67, 0.0, 0.67, 1.0),
+    "total": (0.08, 0.08, 0.08, 1.0),
+}
+ARROW_HEIGHT = 0.7  # above the agents' visuals
+ARROW_WIDTH = 0.1
+ARROW_SCALE = 1.5  # cells of arrow per unit of force
+_working_gl: str | None = None
+
+
+class RenderError(RuntimeError):
+    """No OpenGL backend could start; the message names what was tried and what to install."""
+
+
+def _select_gl(name: str) -> None:
+    os.environ["MUJOCO_GL"] = name
+    from mujoco.rendering.classic import gl_context
+
+    importlib.reload(gl_context)
+
+
+def gl_candidates() -> tuple[str, ...]:
+    """GL backends to try, in order: the user's ``MUJOCO_GL`` (if set), egl, osmesa."""
+    user = os.environ.get("MUJOCO_GL", "").strip().lower()
+    return tuple(dict.fromkeys(([user] if user else []) + list(GL_BACKENDS)))
+
+
+def open_renderer(model: mujoco.MjModel, height: int, width: int,
+                  candidates: Sequence[str] | None = None) -> mujoco.Renderer:
+    """A ``mujoco.Renderer`` on the first GL backend that starts (one error if none does)."""
+    global _working_gl
+    if candidates is None:
+        candidates = (_working_gl,) if _working_gl else gl_candidates()
+    failures = []
+    for name in candidates:
+        try:
+            if os.environ.get("MUJOCO_GL") != name or _working_gl != name:
+                _select_gl(name)
+            renderer = mujoco.Renderer(model, height, width)
+        except Exception as err:  # each backend fails in its own way (ImportError, GL errors)
+            failures.append(f"MUJOCO_GL={name}: {type(err).__name__}: {err}")
+            continue
+        _working_gl = name
+        return renderer
+    packages = "; ".join(f"{k}: {v}" for k, v in DEBIAN_PACKAGES.items())
+    raise RenderError(
+        f"no OpenGL backend started for off-screen rendering; tried MUJOCO_GL values "
+        f"{list(candidates)} ({' | '.join(failures)}). On Debian/Ubuntu install "
+        f"`apt-get install -y libegl1 libgl1-mesa-dri` (egl) or `apt-get install -y "
+        f"libosmesa6` (osmesa) [{packages}]")
+
+
+def project_to_pixels(model: mujoco.MjModel, data: mujoco.MjData, camera: str,
+                      points: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(N, 2) pixel (column, row) of world ``points`` (N, 3) seen by ``camera`` (pinhole)."""
+    cam = model.camera(check_camera(camera)).id
+    pos, rot = data.cam_xpos[cam], data.cam_xmat[cam].reshape(3, 3)
+    local = (np.asarray(points, np.float64) - pos) @ rot  # camera frame: looks along -z
+    fovy = float(model.cam_fovy[cam])
+    if model.cam_projection[cam] == mujoco.mjtProjection.mjPROJ_ORTHOGRAPHIC:  # fovy: metres
+        scale = np.full(len(local), height / fovy)
+    else:
+        scale = 0.5 * height / math.tan(math.radians(fovy) / 2) / -local[:, 2]
+    col = width / 2 + scale * local[:, 0]
+    row = height / 2 - scale * local[:, 1]
+    return np.stack([col, row], axis=1)
+
+
+def _add_arrow(scene: mujoco.MjvScene, start: np.ndarray, vec: np.ndarray, rgba,
+               width: float = ARROW_WIDTH) -> None:
+    if scene.ngeom >= scene.maxgeom or float(np.hypot(vec[0], vec[1])) < 1e-3:
+        return
+    geom = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3),
+                        np.zeros(9), np.asarray(rgba, np.float32))
+    end = start + ARROW_SCALE * np.array([vec[0], vec[1], 0.0])
+    mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, width, start, end)
+    scene.ngeom += 1
+
+
+def draw_overlay(scene: mujoco.MjvScene, pursuer_xy: np.ndarray, overlay: dict) -> None:
+    """Arrows per pursuer: ``weights`` (P, 3) α β γ times ``forces`` (P, 3, 2), and the sum."""
+    forces = overlay.get("forces")
+    if forces is None:
+        return
+    forces = np.asarray(forces, np.float64)
+    P = len(pursuer_xy)
+    if forces.shape != (P, 3, 2):
+        raise ValueError(f"overlay['forces'] must have shape ({P}, 3, 2), got {forces.shape}")
+    weights = overlay.get("weights")
+    weights = np.ones((P, 3)) if weights is None else np.asarray(weights, np.float64)
+    if weights.shape != (P, 3):
+        raise ValueError(f"overlay['weights'] must have shape ({P}, 3), got {weights.shape}")
+    parts = weights[:, :, None] * forces
+    for p in range(P):
+        start = np.array([pursuer_xy[p, 0], pursuer_xy[p, 1], ARROW_HEIGHT])
+        for vec, kind in zip(parts[p], ("goal", "coh", "sep"), strict=True):
+            _add_arrow(scene, start, vec, ARROW_RGBA[kind])
+        # The sum is thinner and on top, so a part it equals (pursuit-only) still shows.
+        _add_arrow(scene, start + np.array([0, 0, 0.1]), parts[p].sum(axis=0),
+                   ARROW_RGBA["total"], ARROW_WIDTH / 2)
+
+
+class ArenaRenderer:
+    """Frames of one arena; one ``mujoco.Renderer`` per (width, height, quality) used."""
+
+    def __init__(self, arena, cfg: PhysicsConfig):
+        self.arena = arena
+        self.config = cfg
+        self._renderers: dict[tuple[int, int, str], mujoco.Renderer] = {}
+        model = arena.model
+        self._floor = model.geom("floor").id
+        self._floor_materials = {False: model.material("floor_plain").id,
+                                 True: model.material("floor").id}
+
+    def render(self, overlay: dict | None = None, pursuer_xy: np.ndarray | None = None,
+               **kwargs: Any) -> np.ndarray:
+        """(height, width, 3) uint8 frame; keywords ``camera``, ``width``, ``height``,
+        ``quality`` override the config (validated, errors name the field)."""
+        unknown = sorted(set(kwargs) - {"camera", "width", "height", "quality"})
+        if unknown:
+            raise ValueError(f"unknown render keyword(s) {unknown}; allowed: camera, width, "
+                             f"height, quality")
+        renames = {"width": "frame_width", "height": "frame_height"}
+        cfg = (self.config.replace(**{renames.get(k, k): v for k, v in kwargs.items()})
+               if kwargs else self.config)
+        width, height = cfg.frame_width, cfg.frame_height
+        key = (width, height, cfg.quality)
+        renderer = self._renderers.get(key)
+        model = self.arena.model
+        high = cfg.quality == "high"
+        if renderer is None:
+            # The MjrContext reads these when it is made: anti-aliasing samples, the
+            # tessellation of spheres and cylinders, the size of the off-screen buffer
+            # (clearing a 1920^2 buffer for a 480^2 frame cost a third of the frame).
+            quality = model.vis.quality
+            quality.offsamples = 4 if high else 0
+            quality.numslices, quality.numstacks = (28, 16) if high else (12, 6)
+            model.vis.global_.offwidth, model.vis.global_.offheight = width, height
+            renderer = open_renderer(model, height, width)
+            self._renderers[key] = renderer
+        model.geom_matid[self._floor] = self._floor_materials[high]
+        renderer.update_scene(self.arena.data, camera=cfg.camera)
+        scene = renderer.scene
+        scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = high
+        scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = high
+        if overlay and pursuer_xy is not None:
+            draw_overlay(scene, np.asarray(pursuer_xy), overlay)
+        return renderer.render()
+
+    def close(self) -> None:
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers.clear()

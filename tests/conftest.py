@@ -1,0 +1,113 @@
+"""Shared helpers: exact game states built through ``reset(options=...)`` (DESIGN §2).
+
+A test names the cells of every body; the scenario's counts follow from those lists, so a
+hand-built state is one call and nothing in it is drawn at random except the referee's own
+choices (permutation order, evader ties, dynamic-obstacle turns).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pytest
+
+from pe_mujoco.config import Scenario
+from pe_mujoco.grid.game import GridGame
+from pe_mujoco.grid.rules import STAY
+
+UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
+
+Cells = Sequence[Sequence[int]]
+
+
+def scenario_for(pursuers: Cells, evaders: Cells, obstacles: Cells = (),
+                 dynamic: Cells = (), **fields: Any) -> Scenario:
+    """A scenario whose body counts match the given cell lists (other fields overridable)."""
+    return Scenario(n_pursuers=len(pursuers), n_evaders=len(evaders),
+                    n_static_obstacles=len(obstacles), n_dynamic_obstacles=len(dynamic),
+                    **fields)
+
+
+def state_options(pursuers: Cells, evaders: Cells, obstacles: Cells = (),
+                  dynamic: Cells = (), headings: Sequence[int] | None = None) -> dict:
+    """The ``options`` dict of ``reset`` that fixes every body of a hand-built state."""
+    opt: dict[str, Any] = {"pursuers": [list(c) for c in pursuers],
+                           "evaders": [list(c) for c in evaders],
+                           "obstacles": [list(c) for c in obstacles],
+                           "dynamic_obstacles": [list(c) for c in dynamic]}
+    if headings is not None:
+        opt["headings"] = list(headings)
+    return opt
+
+
+def build_game(pursuers: Cells, evaders: Cells, obstacles: Cells = (), dynamic: Cells = (),
+               headings: Sequence[int] | None = None, seeds: Sequence[int] = (0,),
+               **fields: Any) -> GridGame:
+    """A ``GridGame`` of ``len(seeds)`` envs, each reset to the same hand-built state.
+
+    Batching one state over many seeds lets a test see every outcome of the referee's
+    random choices in a single step.
+    """
+    sc = scenario_for(pursuers, evaders, obstacles, dynamic, **fields)
+    game = GridGame(sc, len(seeds))
+    opt = state_options(pursuers, evaders, obstacles, dynamic, headings)
+    game.reset(seeds=list(seeds), options=[opt] * len(seeds))
+    return game
+
+
+@dataclass
+class Step:
+    """A copy of one batched step's outcome (the game reuses its buffers)."""
+
+    rewards: np.ndarray
+    invalid: np.ndarray
+    captured_phase: np.ndarray
+    evader_trace: np.ndarray
+    evader_slot: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+
+
+def step(game: GridGame, actions: Sequence[int] | np.ndarray) -> Step:
+    """Step every env of ``game`` with the same per-pursuer ``actions``; copy the outcome."""
+    acts = np.asarray(actions, np.int64)
+    if acts.ndim == 1:
+        acts = np.broadcast_to(acts, (game.num_envs, len(acts)))
+    out = game.step(np.ascontiguousarray(acts))
+    return Step(**{k: np.array(getattr(out, k)) for k in Step.__dataclass_fields__})
+
+
+def stay(game: GridGame) -> list[int]:
+    return [STAY] * game.scenario.n_pursuers
+
+
+def cells(arr: np.ndarray) -> list[tuple[int, int]]:
+    """(N, 2) cells as a list of tuples, for readable equality asserts."""
+    return [tuple(int(v) for v in c) for c in np.asarray(arr)]
+
+
+def assert_consistent(game: GridGame) -> None:
+    """Occupancy grid agrees with the body arrays; no two bodies share a cell; all inside."""
+    from pe_mujoco.grid.rules import DYNAMIC, EVADER, FREE, PURSUER, STATIC
+
+    sc = game.scenario
+    for b in range(game.num_envs):
+        expect = np.full((sc.width, sc.height), FREE, np.int8)
+        bodies = [(game.static_obstacles[b], STATIC), (game.dynamic_obstacles[b], DYNAMIC),
+                  (game.pursuers[b], PURSUER), (game.evaders[b][game.alive[b]], EVADER)]
+        seen: set[tuple[int, int]] = set()
+        for arr, code in bodies:
+            for x, y in cells(arr):
+                assert 0 <= x < sc.width and 0 <= y < sc.height, (b, code, x, y)
+                assert (x, y) not in seen, f"env {b}: two bodies on cell {(x, y)}"
+                seen.add((x, y))
+                expect[x, y] = code
+        np.testing.assert_array_equal(game.occ[b], expect, err_msg=f"env {b}")
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)

@@ -1,0 +1,125 @@
+"""Rendering (issue 3): frames, colours where the agents are, overlays, captured evaders,
+the GL error, and written MP4 / GIF files that decode to the expected frame count."""
+
+from __future__ import annotations
+
+import argparse
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from pe_mujoco.config import make_scenario
+from pe_mujoco.physics.backend import MujocoBackend
+from pe_mujoco.physics.render import RenderError, open_renderer, project_to_pixels
+
+
+@pytest.fixture(scope="module")
+def backend():
+    sc = make_scenario("static-obstacles")
+    b = MujocoBackend(sc, 1)
+    b.reset(seeds=[2])
+    yield b
+    b.close()
+
+
+def _pixels(backend, cells, camera="top", size=(480, 480), z=0.55):
+    points = np.c_[np.asarray(cells, float), np.full(len(cells), z)]
+    arena = backend.arenas[0]
+    return np.rint(project_to_pixels(arena.model, arena.data, camera, points, *size)
+                   ).astype(int)
+
+
+@pytest.mark.parametrize("camera", ["top", "perspective"])
+@pytest.mark.parametrize("quality", ["fast", "high"])
+def test_frame_size_and_dtype(backend, camera, quality):
+    frame = backend.render(0, camera=camera, quality=quality, width=320, height=240)
+    assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8
+    assert frame.std() > 5  # not a blank image
+
+
+def test_agents_colours_at_their_projected_cells(backend):
+    frame = backend.render(0).astype(int)
+    for col, row in _pixels(backend, backend.pursuers[0]):
+        r, g, b = frame[row, col]
+        assert b > r + 60 and b > g + 30, (col, row, frame[row, col])  # pursuer blue
+    for col, row in _pixels(backend, backend.evaders[0][backend.alive[0]]):
+        r, g, b = frame[row, col]
+        assert r > g + 80 and r > b + 80, (col, row, frame[row, col])  # evader red
+    free = [c for c in [(x, y) for x in range(20) for y in range(20)]
+            if backend.occ[0][c] == 0][:20]
+    for col, row in _pixels(backend, free, z=0.0):
+        r, g, b = frame[row, col]
+        assert min(r, g, b) > 150 and max(r, g, b) - min(r, g, b) < 30  # pale floor
+
+
+def test_perspective_projection_finds_the_agents(backend):
+    frame = backend.render(0, camera="perspective").astype(int)
+    blue = 0
+    for col, row in _pixels(backend, backend.pursuers[0], camera="perspective", z=0.3):
+        r, g, b = frame[row, col]
+        blue += b > r + 60
+    assert blue >= 8  # a few may hide behind obstacles
+
+
+def test_captured_evader_disappears():
+    sc = make_scenario("paper", n_pursuers=1, n_evaders=2)
+    b = MujocoBackend(sc, 1)
+    b.reset(seeds=[0], options=[{"pursuers": [[4, 2]], "evaders": [[4, 4], [15, 15]]}])
+    (col, row), = _pixels(b, [[4, 4]])
+    assert b.render(0)[row, col, 0] > 180  # red evader there
+    b.step(np.array([[0]]))  # up: adjacent, captured after the pursuers' phase
+    assert not b.alive[0, 0]
+    r, g, bl = b.render(0)[row, col].astype(int)
+    assert abs(r - bl) < 30  # floor again, no red
+    b.close()
+
+
+def test_overlay_draws_arrows_along_the_forces():
+    sc = make_scenario("paper", n_pursuers=1, n_evaders=1)
+    b = MujocoBackend(sc, 1)
+    b.reset(seeds=[0], options=[{"pursuers": [[10, 10]], "evaders": [[2, 2]]}])
+    plain = b.render(0).astype(int)
+    forces = np.zeros((1, 3, 2))
+    forces[0, 0] = (1.0, 0.0)  # F_goal to the right
+    forces[0, 1] = (0.0, 1.0)  # F_coh up
+    drawn = b.render(0, overlay={"weights": np.array([[1.0, 1.0, 0.0]]),
+                                 "forces": forces}).astype(int)
+    (c_right, r_right), (c_up, r_up), (c_left, r_left) = _pixels(
+        b, [[11.0, 10.0], [10.0, 11.0], [9.0, 10.0]], z=0.7)
+    assert np.abs(drawn[r_right, c_right] - plain[r_right, c_right]).sum() > 60
+    assert np.abs(drawn[r_up, c_up] - plain[r_up, c_up]).sum() > 60
+    np.testing.assert_array_equal(drawn[r_left, c_left], plain[r_left, c_left])
+    with pytest.raises(ValueError, match="forces"):
+        b.render(0, overlay={"forces": np.zeros((2, 3, 2))})
+    b.close()
+
+
+def test_no_gl_backend_is_one_error_naming_values_and_packages(backend):
+    with pytest.raises(RenderError) as err:
+        open_renderer(backend.model, 64, 64, candidates=("nogl-one", "nogl-two"))
+    text = str(err.value)
+    for needle in ("MUJOCO_GL", "nogl-one", "nogl-two", "libosmesa6", "libegl1"):
+        assert needle in text
+    assert backend.render(0).shape == (480, 480, 3)  # the working backend comes back
+
+
+@pytest.mark.parametrize("backend_name, suffix", [("mujoco", ".gif"), ("grid", ".mp4"),
+                                                  ("mujoco", ".mp4")])
+def test_written_video_decodes_to_the_frame_count(tmp_path, capsys, backend_name, suffix):
+    from pe_mujoco.experiments import render_cmd
+
+    parser = argparse.ArgumentParser()
+    render_cmd.add_arguments(parser)
+    out = tmp_path / f"episode{suffix}"
+    args = parser.parse_args(["--policy", "random", "--backend", backend_name, "--steps", "6",
+                              "--out", str(out), "--width", "160", "--height", "160"])
+    assert render_cmd.run(args) == 0
+    frames = iio.imread(out, index=None)
+    expected = 7  # a frame before each of the 6 steps and one after (random never ends)
+    assert frames.shape[0] == expected
+    if backend_name == "mujoco":
+        assert frames.shape[1:3] == (160, 160)
+    assert f"{expected} frames" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="--out"):
+        render_cmd.run(parser.parse_args(["--policy", "random", "--out", "x.avi"]))
