@@ -34,9 +34,6 @@
     <!-- The third size is the render tiling of the plane: one tile per cell. -->
     <geom name="floor" type="plane" size="10 10 1" material="floor" contype="0"
           conaffinity="0" group="0"/>
-    <!-- One cell border line, copied along each axis by name (grid_x_<i>, grid_y_<j>). -->
-    <geom name="grid_line" class="visual" type="box" size="0.035 0.5 0.001" pos="0 0 0.002"
-          material="grid_line" group="0"/>
     <!-- Walls sized and placed by name. A sphere against an axis-aligned wall is exactly the
          limit of the slide joint at (wall face - radius), so the agents' joint ranges hold
          them in and the wall boxes only show; box-sphere collision against four arena-long

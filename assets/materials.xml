@@ -8,7 +8,8 @@
     <!-- texrepeat is rewritten per scenario so one checker square is one cell. -->
     <material name="floor" texture="floor_grid" texrepeat="10 10" reflectance="0.15"/>
     <!-- Fast renders: texture sampling of the full-frame floor is most of a software-GL
-         frame, so the floor turns plain and the grid lines alone mark the cells. -->
+         frame, so the floor turns plain and grid lines (drawn into the scene by the
+         renderer, in this material's colour) mark the cells. -->
     <material name="floor_plain" rgba="0.91 0.91 0.88 1"/>
     <material name="grid_line" rgba="0.70 0.70 0.68 1"/>
     <material name="wall" rgba="0.45 0.45 0.50 1"/>

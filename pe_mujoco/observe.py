@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 
 from .forces import behaviour_forces, forces_one
-from .grid.rules import DYNAMIC, STATIC
+from .grid.rules import is_obstacle
 
 N_OBS_PURSUERS = 4
 N_OBS_EVADERS = 2
@@ -128,7 +128,7 @@ def _fill_local(pursuers, evaders, alive, occ, r_s, r_rep, obs, rel_p, pres_p, r
                         row[i] = 1.0
                     else:
                         c = occ[b, cx, cy]
-                        row[i] = 1.0 if (c == STATIC or c == DYNAMIC) else 0.0
+                        row[i] = 1.0 if is_obstacle(c) else 0.0
                     i += 1
             f = forces[b, a]
             forces_one(rel_p[b, a], pres_p[b, a], rel_e[b, a], pres_e[b, a], r_rep, f)
@@ -183,12 +183,31 @@ def observation_forces(obs: np.ndarray) -> np.ndarray:
     return obs[..., OBS_LAYOUT["forces"]].reshape(*obs.shape[:-1], 3, 2)
 
 
+@njit(cache=True)
+def _fill_state(pursuers, evaders, alive, t, x_scale, y_scale, max_steps, out):
+    n_p, n_e = pursuers.shape[1], evaders.shape[1]
+    for b in range(out.shape[0]):
+        for i in range(n_p):
+            out[b, 3 * i] = pursuers[b, i, 0] / x_scale
+            out[b, 3 * i + 1] = pursuers[b, i, 1] / y_scale
+            out[b, 3 * i + 2] = 1.0
+        for j in range(n_e):
+            k = 3 * (n_p + j)
+            out[b, k] = evaders[b, j, 0] / x_scale
+            out[b, k + 1] = evaders[b, j, 1] / y_scale
+            out[b, k + 2] = 1.0 if alive[b, j] else 0.0
+        out[b, 3 * (n_p + n_e)] = t[b] / max_steps
+
+
 def global_state(pursuers: np.ndarray, evaders: np.ndarray, alive: np.ndarray,
                  t: np.ndarray, width: int, height: int, max_steps: int) -> np.ndarray:
-    """(B, 3(P+E)+1) float32: (x/(W-1), y/(H-1), alive) per pursuer then evader, t/max_steps."""
-    B = pursuers.shape[0]
-    scale = np.array([width - 1, height - 1], np.float64)
-    p = np.concatenate([pursuers / scale, np.ones((*pursuers.shape[:2], 1))], axis=-1)
-    e = np.concatenate([evaders / scale, alive[..., None].astype(np.float64)], axis=-1)
-    tail = (np.asarray(t, np.float64) / max_steps)[:, None]
-    return np.concatenate([p.reshape(B, -1), e.reshape(B, -1), tail], axis=1).astype(np.float32)
+    """(B, 3(P+E)+1) float32: (x/(W-1), y/(H-1), alive) per pursuer then evader, t/max_steps.
+
+    A captured evader keeps its last cell with alive = 0. One compiled pass: the numpy
+    version cost a fifth of a single-env step.
+    """
+    out = np.empty((pursuers.shape[0], state_dim(pursuers.shape[1], evaders.shape[1])),
+                   np.float32)
+    _fill_state(pursuers, evaders, alive, np.asarray(t), float(width - 1), float(height - 1),
+                float(max_steps), out)
+    return out

@@ -223,7 +223,7 @@ def test_mismatched_checkpoint_is_refused_without_partial_load():
     ({"epsilon_decay_steps": 0}, "--epsilon-decay-steps"),
     ({"target_update_period": 1.5}, "--target-update-period"),
     ({"updates_per_step": 0}, "--updates-per-step"), ({"gamma": -0.1}, "--gamma"),
-    ({"hidden": ()}, "hidden"),
+    ({"hidden": ()}, "--hidden"), ({"hidden": (128, 0)}, "--hidden"),
 ])
 def test_bad_hyperparameter_names_the_flag(fields, flag):
     with pytest.raises(ConfigError, match=flag):

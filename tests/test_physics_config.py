@@ -53,9 +53,11 @@ def test_defaults_are_the_design_constants():
     assert model.geom("floor").contype[0] == 0 and model.geom("floor").conaffinity[0] == 0
 
 
-def test_substeps_too_few_for_the_phases_names_substeps():
+@pytest.mark.parametrize("scenario, substeps", [("fast-evaders", 3), ("paper", 1),
+                                                ("fast-evaders", 7)])
+def test_substeps_too_few_for_phases_or_stability_names_substeps(scenario, substeps):
     with pytest.raises(ConfigError, match="substeps"):
-        MujocoBackend(make_scenario("fast-evaders"), 1, substeps=3)
+        MujocoBackend(make_scenario(scenario), 1, substeps=substeps)
 
 
 def test_unknown_option_lists_the_fields():
@@ -120,3 +122,20 @@ def test_export_xml_reloads_with_the_bodies_on_their_cells(tmp_path):
     np.testing.assert_allclose(data.qpos, model.qpos0, atol=1e-9)
     with pytest.raises(ValueError, match="--out"):
         export_xml_cmd.run(parser.parse_args(["--out", str(tmp_path / "arena.txt")]))
+
+
+@pytest.mark.parametrize("conflicts", ["reserve", "physics"])
+def test_bad_steps_are_the_referee_errors(conflicts):
+    from pe_mujoco.grid.game import ActionError, GameStateError
+
+    backend = MujocoBackend(make_scenario("paper", max_steps=1), 1, conflicts=conflicts)
+    with pytest.raises(GameStateError, match="before reset"):
+        backend.step(np.zeros((1, 10), np.int64))
+    backend.reset(seeds=[0])
+    with pytest.raises(ActionError, match="shape"):
+        backend.step(np.zeros((1, 9), np.int64))
+    with pytest.raises(ActionError, match="pursuer_3"):
+        backend.step(np.array([[0, 0, 0, 9, 0, 0, 0, 0, 0, 0]]))
+    assert backend.step(np.full((1, 10), 4)).truncated[0]
+    with pytest.raises(GameStateError, match="ended"):
+        backend.step(np.full((1, 10), 4))

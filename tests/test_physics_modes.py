@@ -6,12 +6,12 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
+from conftest import DOWN, LEFT, RIGHT, UP, scenario_for, state_options
 
 import pe_mujoco.envs  # noqa: F401  (registers the env id)
 from pe_mujoco.config import make_scenario
 from pe_mujoco.envs.registration import ENV_ID
 from pe_mujoco.physics.backend import MujocoBackend
-from conftest import DOWN, LEFT, RIGHT, UP, scenario_for, state_options
 
 STAY = 4
 
@@ -150,3 +150,28 @@ def test_fronts_take_the_mujoco_backend_unchanged():
     observations, rewards, terms, truncs, infos = par.step(actions)
     assert set(rewards) == set(par.possible_agents)
     par.close()
+
+
+def test_single_cell_move_error_and_overshoot_match_design():
+    """DESIGN §5: < 1.5 % cell error at the end of a grid step, < 0.1 % overshoot."""
+    import mujoco
+
+    backend = _backend([[5, 5]], [[15, 15]])
+    arena = backend.arenas[0]
+    arena.targets[0] = (6, 5)
+    xs = []
+    for _ in range(2 * backend.config.substeps):
+        mujoco.mj_step(arena.model, arena.data)
+        xs.append(arena.positions[0, 0])
+    assert abs(xs[backend.config.substeps - 1] - 6) < 0.015
+    assert max(xs) - 6 < 0.001
+
+
+def test_bench_physics_reports_both_loops():
+    from pe_mujoco.experiments.bench_physics import bench_stepping, goals
+
+    row = bench_stepping("paper", "physics", steps=3, rounds=1, seed=0)
+    assert row["backend_steps_per_s"] > 0 and row["bare_steps_per_s"] > 0
+    assert row["ratio"] == pytest.approx(row["bare_steps_per_s"] / row["backend_steps_per_s"])
+    assert row["bare_physics_steps_per_s"] == pytest.approx(40 * row["bare_steps_per_s"])
+    assert any("paper physics" in g["goal"] for g in goals({"stepping": [row]}))

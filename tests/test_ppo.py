@@ -252,7 +252,7 @@ def test_mismatched_checkpoint_is_refused_without_partial_load():
     ("ent_coef", -0.1, "--ent-coef"), ("vf_coef", float("nan"), "--vf-coef"),
     ("rollout_steps", 0, "--rollout-steps"), ("update_epochs", 2.5, "--update-epochs"),
     ("max_grad_norm", -1.0, "--max-grad-norm"), ("gamma", 1.2, "--gamma"),
-    ("batch_size", 0, "--batch-size"),
+    ("batch_size", 0, "--batch-size"), ("hidden", (64, -1), "--hidden"),
     ("normalize_advantages", "yes", "--normalize-advantages"),
 ])
 def test_bad_hyperparameter_names_the_flag(field, value, flag):

@@ -16,7 +16,7 @@ from pe_mujoco.config import Scenario
 from pe_mujoco.envs import ENV_ID
 from pe_mujoco.grid.game import GridGame
 
-SETTINGS = settings(max_examples=25, deadline=None,
+SETTINGS = settings(max_examples=50, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
 
 

@@ -85,11 +85,16 @@ def test_overlay_draws_arrows_along_the_forces():
     forces[0, 1] = (0.0, 1.0)  # F_coh up
     drawn = b.render(0, overlay={"weights": np.array([[1.0, 1.0, 0.0]]),
                                  "forces": forces}).astype(int)
-    (c_right, r_right), (c_up, r_up), (c_left, r_left) = _pixels(
-        b, [[11.0, 10.0], [10.0, 11.0], [9.0, 10.0]], z=0.7)
-    assert np.abs(drawn[r_right, c_right] - plain[r_right, c_right]).sum() > 60
-    assert np.abs(drawn[r_up, c_up] - plain[r_up, c_up]).sum() > 60
-    np.testing.assert_array_equal(drawn[r_left, c_left], plain[r_left, c_left])
+    # Arrows are ARROW_SCALE = 1.5 cells per unit force: drawn 1.3 cells out, not 1.8.
+    changed = np.abs(drawn - plain).sum(axis=2) > 60
+    (c_right, r_right), (c_far, r_far), (c_up, r_up), (c_left, r_left) = _pixels(
+        b, [[11.3, 10.0], [11.8, 10.0], [10.0, 11.3], [9.0, 10.0]], z=0.7)
+    assert changed[r_right, c_right] and changed[r_up, c_up]
+    assert not changed[r_far - 3:r_far + 4, c_far].any()
+    assert not changed[r_left, c_left]
+    # The total (1, 1) points up-right: its middle is on the diagonal.
+    (c_diag, r_diag), = _pixels(b, [[10.5, 10.5]], z=0.8)
+    assert changed[r_diag - 1:r_diag + 2, c_diag - 1:c_diag + 2].any()
     with pytest.raises(ValueError, match="forces"):
         b.render(0, overlay={"forces": np.zeros((2, 3, 2))})
     b.close()

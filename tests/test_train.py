@@ -308,3 +308,12 @@ def test_cli_train_logs_and_trace(tmp_path, capsys):
     assert (tmp_path / "tr" / "trace.png").stat().st_size > 10_000
     lines = (tmp_path / "tr" / "trace.csv").read_text().splitlines()
     assert len(lines) == 1 + 40 * 3 and lines[0].startswith("step,episode,t,agent,alpha")
+
+
+def test_trains_and_validates_on_the_mujoco_backend(tmp_path):
+    pytest.importorskip("mujoco")
+    result = train(_run(episodes=2, backend="mujoco", eval_every=2, eval_episodes=2),
+                   MHDDPGConfig(), tmp_path / "mj")
+    assert result.episodes == 2 and result.final_validation["episodes"] == 2
+    assert load_checkpoint(tmp_path / "mj" / "checkpoint.pt")["run_config"]["backend"] == \
+        "mujoco"

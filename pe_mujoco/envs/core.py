@@ -11,11 +11,10 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from numba import njit
 
 from ..config import SCENARIO_FIELDS, Scenario, make_scenario
 from ..grid.game import StepOutcome
-from ..observe import OBS_DIM, OBS_LAYOUT, Observer, state_dim
+from ..observe import OBS_DIM, OBS_LAYOUT, Observer, global_state, state_dim
 from .backends import Backend, make_backend
 
 RENDER_MODES = ("rgb_array",)
@@ -57,24 +56,6 @@ def pursuer_observation_space(n_pursuers: int) -> spaces.Box:
                       dtype=np.float32)
 
 
-@njit(cache=True)
-def _fill_state(pursuers, evaders, alive, t, x_scale, y_scale, max_steps, out):
-    """``observe.global_state`` in one compiled pass (its numpy version was a fifth of a
-    single-env step); same float64 arithmetic, rounded once to float32."""
-    n_p, n_e = pursuers.shape[1], evaders.shape[1]
-    for b in range(out.shape[0]):
-        for i in range(n_p):
-            out[b, 3 * i] = pursuers[b, i, 0] / x_scale
-            out[b, 3 * i + 1] = pursuers[b, i, 1] / y_scale
-            out[b, 3 * i + 2] = 1.0
-        for j in range(n_e):
-            k = 3 * (n_p + j)
-            out[b, k] = evaders[b, j, 0] / x_scale
-            out[b, k + 1] = evaders[b, j, 1] / y_scale
-            out[b, k + 2] = 1.0 if alive[b, j] else 0.0
-        out[b, 3 * (n_p + n_e)] = t[b] / max_steps
-
-
 class GameFront:
     """A backend of B envs plus the observation, state and info they produce."""
 
@@ -100,10 +81,8 @@ class GameFront:
     def state(self) -> np.ndarray:
         """(B, 3(P+E)+1) global state (centralised critics only)."""
         b, sc = self.backend, self.scenario
-        out = np.empty((self.num_envs, self.state_dim), np.float32)
-        _fill_state(b.pursuers, b.evaders, b.alive, b.t, float(sc.width - 1),
-                    float(sc.height - 1), float(sc.max_steps), out)
-        return out
+        return global_state(b.pursuers, b.evaders, b.alive, b.t, sc.width, sc.height,
+                            sc.max_steps)
 
     def infos(self, outcome: StepOutcome | None) -> dict[str, np.ndarray]:
         """Per-env info arrays, with leading axis B, of the current state."""

@@ -10,8 +10,14 @@ from gymnasium import spaces
 
 from ..config import Scenario
 from ..grid.game import validate_actions
-from .core import (RENDER_FPS, RENDER_MODES, GameFront, check_render_mode,
-                   pursuer_observation_space, resolve_arguments)
+from .core import (
+    RENDER_FPS,
+    RENDER_MODES,
+    GameFront,
+    check_render_mode,
+    pursuer_observation_space,
+    resolve_arguments,
+)
 
 
 class PursuitEvasionEnv(gym.Env):

@@ -15,8 +15,14 @@ from gymnasium.vector.utils import batch_space
 
 from ..config import Scenario
 from ..grid.game import validate_actions
-from .core import (RENDER_FPS, RENDER_MODES, GameFront, check_render_mode,
-                   pursuer_observation_space, resolve_arguments)
+from .core import (
+    RENDER_FPS,
+    RENDER_MODES,
+    GameFront,
+    check_render_mode,
+    pursuer_observation_space,
+    resolve_arguments,
+)
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 

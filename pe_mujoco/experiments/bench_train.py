@@ -11,6 +11,7 @@ the 5-minute goal of issue 4, for the worst case (every episode runs its 100 ste
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from typing import Any
 
@@ -94,8 +95,10 @@ def run(args: argparse.Namespace) -> int:
         rows.append([algo, f"{r['env_steps_per_s']:.0f}", f"{r['updates_per_s']:.0f}",
                      f"{r['env_only_steps_per_s']:.0f}", f"{worst / 60:.1f} min",
                      f"{typical / 60:.1f} min", "yes" if typical <= GOAL_S else "no"])
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"training throughput on {args.scenario}, 1 env, torch threads {args.threads}, "
-          f"{args.steps} measured steps each")
+          f"{args.steps} measured steps each; load average {load:.1f} on {os.cpu_count()} "
+          f"cores (other processes slow every number down)")
     print(format_table(["algo", "train steps/s", "updates/s", "env-only steps/s",
                         "1000 eps x 100 steps", f"1000 eps x {args.mean_episode_steps:g}",
                         "<= 5 min"], rows))

@@ -4,8 +4,8 @@ The arena is assembled exactly as the ``mujoco`` backend assembles it (DESIGN §
 bodies on the cells of the episode that ``--seed`` starts, so ``python -m mujoco.viewer
 --mjcf=arena.xml`` shows that first state. In the file a position actuator's ``ctrl`` is the
 offset from the agent's start cell (the backend's ``ctrl`` is the target cell itself), so
-with ``ctrl = 0`` every agent rests on its cell. The file is reloaded with ``mujoco.MjModel.from_xml_path`` before it replaces
-``--out``.
+with ``ctrl = 0`` every agent rests on its cell. The file is reloaded with
+``mujoco.MjModel.from_xml_path`` before it replaces ``--out``.
 """
 
 from __future__ import annotations
@@ -22,6 +22,13 @@ from ..grid.game import GridGame
 from ..physics.arena import Layout, build_arena
 from ..physics.config import PhysicsConfig
 from .evaluate_cmd import parse_backend_options, parse_set_overrides
+
+
+def _make_readable(path: str) -> None:
+    """mkstemp creates 0600 files; give the result the permissions the umask allows."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -68,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         model = mujoco.MjModel.from_xml_path(tmp)
+        _make_readable(tmp)
         os.replace(tmp, out)
     finally:
         if os.path.exists(tmp):

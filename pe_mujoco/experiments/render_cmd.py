@@ -26,6 +26,13 @@ from .evaluate_cmd import parse_backend_options, parse_set_overrides, positive_i
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
 
+def _make_readable(path: str) -> None:
+    """mkstemp creates 0600 files; give the result the permissions the umask allows."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", required=True,
                         help="pursuit-only, equal-weights, random, or a trained RUN_DIR")
@@ -135,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
             frames = record(env, policy, writer, args.seed, steps, overlay=not args.no_overlay)
         finally:
             writer.close()
+        _make_readable(tmp)
         os.replace(tmp, path)
     finally:
         env.close()

@@ -30,6 +30,12 @@ def _inside(x: int, y: int, W: int, H: int) -> bool:
     return 0 <= x < W and 0 <= y < H
 
 
+@njit(cache=True, inline="always")
+def is_obstacle(code: int) -> bool:
+    """A cell code that blocks like a wall (static or dynamic obstacle)."""
+    return code == STATIC or code == DYNAMIC  # noqa: SIM109 (numba: no tuple membership)
+
+
 @njit(cache=True)
 def _capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
                    capture_reward, rewards, captured_phase, phase):
@@ -51,7 +57,7 @@ def _capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
                 c = occ[b, nx, ny]
                 if c == PURSUER:
                     n_pursuer_sides += 1
-                elif c == STATIC or c == DYNAMIC:
+                elif is_obstacle(c):
                     n_wall_sides += 1
         if surround:
             sides = n_pursuer_sides + (n_wall_sides if walls_count else 0)

@@ -25,8 +25,7 @@ _AGENT = {"body": ("agent",), "joint": ("x", "y"), "geom": ("collider", "visual"
 # What the Python side refers to by name in each piece (materials.xml is checked through
 # the arena that includes it).
 REQUIRED_NAMES: dict[str, dict[str, tuple[str, ...]]] = {
-    "arena": {"geom": ("floor", "grid_line", "wall_north", "wall_south", "wall_east",
-                       "wall_west"),
+    "arena": {"geom": ("floor", "wall_north", "wall_south", "wall_east", "wall_west"),
               "camera": ("top", "perspective"),
               "material": ("floor", "floor_plain", "grid_line", "wall", "pursuer", "evader",
                            "static_obstacle", "dynamic_obstacle")},
@@ -115,17 +114,6 @@ def _size_world(spec: mujoco.MjSpec, sc: Scenario) -> None:
     floor = spec.geom("floor")
     floor.pos = [cx, cy, 0.0]
     floor.size = [W / 2 + 1, H / 2 + 1, 1.0]
-    line = spec.geom("grid_line")
-    width, z = line.size[0], line.pos[2]
-    for i in range(W + 1):
-        spec.worldbody.add_geom(name=f"grid_x_{i}", type=line.type, material=line.material,
-                                contype=0, conaffinity=0, group=line.group,
-                                size=[width, H / 2, line.size[2]], pos=[i - 0.5, cy, z])
-    for j in range(H + 1):
-        spec.worldbody.add_geom(name=f"grid_y_{j}", type=line.type, material=line.material,
-                                contype=0, conaffinity=0, group=line.group,
-                                size=[W / 2, width, line.size[2]], pos=[cx, j - 0.5, z])
-    spec.delete(line)
     # builtin checker: 2 squares per repeat, so one square per cell, edges on cell borders.
     spec.material("floor").texrepeat = [(W + 2) / 2, (H + 2) / 2]
     t = spec.geom("wall_north").size[1]

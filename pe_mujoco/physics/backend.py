@@ -10,20 +10,24 @@ Each environment owns one ``mujoco.MjModel`` / ``MjData`` pair (obstacles differ
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Sequence
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from ..config import Scenario
-from ..grid.game import GameStateError, GridGame, StepOutcome
+from ..config import ConfigError, Scenario
+from ..grid.game import GridGame, StepOutcome
 from .arena import ArenaIndex, build_arena, compile_arena
 from .config import PHYSICS_FIELDS, PhysicsConfig
 from .controller import ArenaControl
-from .discretise import cells_differ, fill_occupancy, snap_cells
+from .discretise import fill_occupancy, settle_agents
 from .physics_mode import PhysicsMode
 from .reserve_mode import ReserveMode
+
+# Largest w * timestep of a position actuator (kp = m w^2) accepted; explicit limit is 2.
+MAX_OMEGA_DT = 1.5
 
 
 class MujocoBackend:
@@ -34,20 +38,27 @@ class MujocoBackend:
     def __init__(self, scenario: Scenario, num_envs: int = 1, **options: Any):
         self.config = cfg = PhysicsConfig.from_options(**options)
         self.scenario = sc = scenario
+        # w * timestep = settle * cells_per_step / substeps.
+        least = math.ceil(cfg.settle * sc.evader_speed / MAX_OMEGA_DT)
+        if cfg.substeps < least:
+            raise ConfigError(f"substeps must be >= {least} for settle={cfg.settle} and "
+                              f"evader_speed={sc.evader_speed} (controller stability: "
+                              f"settle * evader_speed / substeps <= {MAX_OMEGA_DT}), "
+                              f"got {cfg.substeps}")
         self.game = game = GridGame(scenario, num_envs)
         self.num_envs = B = num_envs
         self.spec = build_arena(sc, cfg)
         base = compile_arena(self.spec)
         self.index = ArenaIndex.of(base, sc)
-        self.arenas = [ArenaControl(base if b == 0 else copy.deepcopy(base), self.index, cfg)
-                       for b in range(B)]
+        self.arenas = [ArenaControl(base if b == 0 else copy.deepcopy(base), self.index, cfg,
+                                    (sc.width, sc.height)) for b in range(B)]
         # The fronts read the referee's arrays; they always equal the physics cells.
         self.pursuers, self.evaders, self.alive = game.pursuers, game.evaders, game.alive
         self.occ, self.t = game.occ, game.t
         P, N = sc.n_pursuers, sc.n_agents
         self.cells = np.zeros((B, N, 2), np.int64)
-        self._snaps = np.ones((B, N), np.bool_)
-        self._holds = np.ones((B, N), np.bool_)
+        self._snaps = np.ones(N, np.bool_)  # scratch of the discretisation layer
+        self._holds = np.ones(N, np.bool_)
         self._diag = {"max_snap_error": np.zeros(B, np.float64),
                       "cell_mismatch": np.zeros(B, np.int64)}
         self._n_pursuers = P
@@ -88,10 +99,6 @@ class MujocoBackend:
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepOutcome:
         """One grid step of the ``active`` envs (default all) in the configured conflict mode."""
-        game = self.game
-        if not game.started.all():
-            b = int(np.flatnonzero(~game.started)[0])
-            raise GameStateError(f"env {b}: step() called before reset()")
         if active is not None:
             active = np.asarray(active, np.bool_)
         for arena in self.arenas:
@@ -109,12 +116,11 @@ class MujocoBackend:
         margin = self.config.snap_margin
         snap_error, mismatch = self._diag["max_snap_error"], self._diag["cell_mismatch"]
         for b in envs:
-            arena, cells = self.arenas[b], self.cells[b]
-            self._snaps[b, P:] = alive_before[b]
-            self._holds[b, P:] = game.alive[b]
-            snap_error[b] = snap_cells(arena.positions, cells, self._snaps[b], self._holds[b],
-                                       margin, W, H)
-            if cells_differ(cells, game.pursuers[b], game.evaders[b]):
+            cells = self.cells[b]
+            snap_error[b], differ = settle_agents(
+                self.arenas[b].positions, cells, alive_before[b], game.alive[b],
+                game.pursuers[b], game.evaders[b], margin, W, H, self._snaps, self._holds)
+            if differ:
                 mismatch[b] += referee
                 game.pursuers[b] = cells[:P]
                 game.evaders[b] = cells[P:]

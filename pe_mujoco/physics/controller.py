@@ -20,20 +20,24 @@ def phase_starts(n_phases: int, cfg: PhysicsConfig) -> np.ndarray:
     """Substep at which each referee phase gets its targets (reserve mode).
 
     Phases start ``phase_gap`` substeps apart: a body entering a cell always starts after the
-    body leaving it, and the last phase still has most of the step to settle.
+    body leaving it. The gap shrinks (to 1) when needed so that the last phase still has
+    60 % of the step to settle.
     """
     if cfg.substeps < n_phases:
         raise ConfigError(f"substeps must be >= {n_phases} (one per referee phase: pursuers, "
-                         f"each evader sub-move, dynamic obstacles), got {cfg.substeps}")
-    gap = min(cfg.phase_gap, cfg.substeps // n_phases)
+                          f"each evader sub-move, dynamic obstacles), got {cfg.substeps}")
+    room = int(0.4 * cfg.substeps / max(1, n_phases - 1))
+    gap = max(1, min(cfg.phase_gap, room))
     return np.arange(n_phases, dtype=np.int64) * gap
 
 
 class ArenaControl:
     """One environment's ``MjModel``/``MjData`` with (N, 2) views of agents and obstacles."""
 
-    def __init__(self, model: mujoco.MjModel, index: ArenaIndex, cfg: PhysicsConfig):
+    def __init__(self, model: mujoco.MjModel, index: ArenaIndex, cfg: PhysicsConfig,
+                 grid_size: tuple[int, int]):
         self.model = model
+        self.grid_size = grid_size  # (W, H) cells
         self.data = mujoco.MjData(model)
         self.index = index
         self.monitor = cfg.monitor_substeps

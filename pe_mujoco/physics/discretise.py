@@ -84,3 +84,18 @@ def fill_occupancy(occ: np.ndarray, static: np.ndarray, dynamic: np.ndarray,
     for i in range(evaders.shape[0]):
         if alive[i]:
             occ[evaders[i, 0], evaders[i, 1]] = EVADER
+
+
+@njit(cache=True)
+def settle_agents(pos: np.ndarray, cells: np.ndarray, alive_before: np.ndarray,
+                  alive_now: np.ndarray, pursuers: np.ndarray, evaders: np.ndarray,
+                  margin: float, width: int, height: int, snaps: np.ndarray,
+                  holds: np.ndarray) -> tuple[float, bool]:
+    """One env after a step: pursuers and the evaders live at its start snap, live agents
+    hold; return (max snap error, whether the cells differ from the referee's)."""
+    n_p = pursuers.shape[0]
+    for i in range(cells.shape[0]):
+        snaps[i] = True if i < n_p else alive_before[i - n_p]
+        holds[i] = True if i < n_p else alive_now[i - n_p]
+    error = snap_cells(pos, cells, snaps, holds, margin, width, height)
+    return error, cells_differ(cells, pursuers, evaders)

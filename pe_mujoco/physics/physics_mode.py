@@ -26,9 +26,20 @@ from ..grid.rules import CAPTURED_AFTER_EVADERS, DYNAMIC, MOVES, PURSUER, STAY
 
 
 @njit(cache=True)
-def plan_evaders(b, occ, pursuers, evaders, alive, rng, r_s2, blocked, plan_occ, plan):
-    """``plan[0]``: env ``b``'s evaders after one sub-move each (``rules._evader_submove``),
-    live evaders in a random order, on a copy of the board with ``blocked`` cells added."""
+def aim_pursuers(pursuers_b, acts_b, target_p, targets):
+    """Every pursuer's requested cell (``target_p``) and its controller target."""
+    for p in range(acts_b.shape[0]):
+        for k in range(2):
+            target_p[p, k] = pursuers_b[p, k] + MOVES[acts_b[p], k]
+            targets[p, k] = target_p[p, k]
+
+
+@njit(cache=True)
+def plan_evaders(b, occ, pursuers, evaders, alive, rng, r_s2, blocked, plan_occ, plan,
+                 targets, first):
+    """One sub-move of each live evader of env ``b`` by ``rules._evader_submove`` (live
+    evaders in a random order) on a copy of the board with ``blocked`` cells added; the
+    chosen cells go to ``plan[0]`` and to the controller ``targets[first + e]``."""
     plan_occ[0] = occ[b]
     for i in range(blocked.shape[0]):
         plan_occ[0, blocked[i, 0], blocked[i, 1]] = DYNAMIC
@@ -40,20 +51,43 @@ def plan_evaders(b, occ, pursuers, evaders, alive, rng, r_s2, blocked, plan_occ,
         order[i], order[j] = order[j], order[i]
     for e in order:
         rules._evader_submove(0, e, plan_occ, pursuers[b:b + 1], plan, state, r_s2)
+        targets[first + e, 0] = plan[0, e, 0]
+        targets[first + e, 1] = plan[0, e, 1]
 
 
 @njit(cache=True)
-def plan_obstacles(b, occ, dynamic, headings, rng, targets, plan_occ, plan):
+def plan_obstacles(b, occ, dynamic, headings, rng, target_p, target_e, plan_occ, plan):
     """``plan[0]``: env ``b``'s dynamic obstacles after ``rules._move_dynamic_obstacles`` on
     a copy of the board where every agent's target cell also counts as occupied."""
     plan_occ[0] = occ[b]
     W, H = plan_occ.shape[1], plan_occ.shape[2]
-    for i in range(targets.shape[0]):
-        x, y = targets[i, 0], targets[i, 1]
-        if 0 <= x < W and 0 <= y < H:
-            plan_occ[0, x, y] = PURSUER
+    for cells in (target_p, target_e):
+        for i in range(cells.shape[0]):
+            x, y = cells[i, 0], cells[i, 1]
+            if 0 <= x < W and 0 <= y < H:
+                plan_occ[0, x, y] = PURSUER
     plan[0] = dynamic[b]
     rules._move_dynamic_obstacles(0, plan_occ, plan, headings[b:b + 1], rng[b:b + 1])
+
+
+@njit(cache=True)
+def judge(b, acts, target_p, occ, pursuers, evaders, alive, surround, k, walls_count,
+          capture_reward, penalty, rewards64, invalid, captured_phase, trace) -> bool:
+    """After the collisions: invalid moves (-r_m, Eq. 6) and the referee's capture check
+    on the resulting cells; return whether an evader was captured."""
+    for p in range(acts.shape[1]):
+        if acts[b, p] != STAY and (pursuers[b, p, 0] != target_p[p, 0]
+                                   or pursuers[b, p, 1] != target_p[p, 1]):
+            invalid[b, p] = True
+            rewards64[b, p] -= penalty
+    rules._capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
+                         capture_reward, rewards64, captured_phase, CAPTURED_AFTER_EVADERS)
+    for s in range(trace.shape[1]):
+        trace[b, s] = evaders[b]
+    captured = False
+    for e in range(captured_phase.shape[1]):
+        captured |= captured_phase[b, e] != 0
+    return captured
 
 
 class PhysicsMode:
@@ -64,7 +98,7 @@ class PhysicsMode:
         B, P, E = backend.num_envs, sc.n_pursuers, sc.n_evaders
         if cfg.substeps < sc.evader_speed:
             raise ConfigError(f"substeps must be >= evader_speed ({sc.evader_speed}) in "
-                             f"physics mode (one slice per sub-move), got {cfg.substeps}")
+                              f"physics mode (one slice per sub-move), got {cfg.substeps}")
         self.sc = sc
         self.substeps = cfg.substeps
         self.bounds = [j * cfg.substeps // sc.evader_speed for j in range(sc.evader_speed + 1)]
@@ -74,6 +108,9 @@ class PhysicsMode:
         self._evaders = np.zeros((1, E, 2), np.int64)
         self._dynamic = np.zeros((1, sc.n_dynamic_obstacles, 2), np.int64)
         self._no_cells = np.zeros((0, 2), np.int64)
+        self._target_p = np.zeros((P, 2), np.int64)
+        self.has_dynamic = sc.n_dynamic_obstacles > 0
+        self.surround = sc.capture == "surround"
         slots = E * sc.evader_speed
         self.out = StepOutcome(
             rewards=np.zeros((B, P), np.float32), invalid=np.zeros((B, P), np.bool_),
@@ -84,6 +121,9 @@ class PhysicsMode:
 
     def step(self, backend, actions: np.ndarray, active: np.ndarray | None) -> StepOutcome:
         game, sc = backend.game, self.sc
+        if not game.started.all():
+            b = int(np.flatnonzero(~game.started)[0])
+            raise GameStateError(f"env {b}: step() called before reset()")
         acts = validate_actions(actions, (backend.num_envs, sc.n_pursuers))
         active = np.ones(backend.num_envs, np.bool_) if active is None else active
         if (game.ended & active).any():
@@ -94,58 +134,44 @@ class PhysicsMode:
         self.rewards64[:] = 0.0
         out.invalid[:] = False
         out.captured_phase[:] = 0
-        out.evader_trace[:] = game.evaders[:, None]
+        if not active.all():
+            out.evader_trace[~active] = game.evaders[~active][:, None]
+        alive_before = game.alive.copy()
         for b in np.flatnonzero(active):
-            self._execute(backend, int(b), acts[b])
+            self._execute(backend, int(b), acts, alive_before)
         _end_of_step(game.alive, game.t, active, sc.max_steps, self.rewards64, out.rewards,
                      out.terminated, out.truncated, game.ended)
         return out
 
-    def _choose_evaders(self, game, b: int, blocked: np.ndarray) -> np.ndarray:
-        """Each live evader's next cell by the referee's rule, in a random order."""
-        plan_evaders(b, game.occ, game.pursuers, game.evaders, game.alive, game.rng_state,
-                     self.r_s2, blocked, self._occ, self._evaders)
-        return self._evaders[0]
-
-    def _choose_obstacles(self, game, b: int, targets: np.ndarray) -> np.ndarray:
-        """Dynamic obstacles' next cells by the referee's rule, avoiding every target cell."""
-        plan_obstacles(b, game.occ, game.dynamic_obstacles, game.headings, game.rng_state,
-                       targets, self._occ, self._dynamic)
-        return self._dynamic[0].copy()
-
-    def _execute(self, backend, b: int, acts: np.ndarray) -> None:
+    def _execute(self, backend, b: int, acts: np.ndarray, alive_before: np.ndarray) -> None:
         game, sc, out = backend.game, self.sc, self.out
         arena, P = backend.arenas[b], sc.n_pursuers
-        alive_before = game.alive.copy()
-        target_p = game.pursuers[b] + MOVES[acts]
-        arena.targets[:P] = target_p
-        chosen = self._choose_evaders(game, b, self._no_cells)
-        live = game.alive[b]
-        arena.targets[P:][live] = chosen[live]
-        has_dynamic = sc.n_dynamic_obstacles > 0
-        if has_dynamic:
+        aim_pursuers(game.pursuers[b], acts[b], self._target_p, arena.targets)
+        plan_evaders(b, game.occ, game.pursuers, game.evaders, game.alive, game.rng_state,
+                     self.r_s2, self._no_cells, self._occ, self._evaders, arena.targets, P)
+        if self.has_dynamic:
             old_dyn = game.dynamic_obstacles[b].copy()
-            new_dyn = self._choose_obstacles(game, b, np.concatenate([target_p, chosen]))
+            plan_obstacles(b, game.occ, game.dynamic_obstacles, game.headings, game.rng_state,
+                           self._target_p, self._evaders[0], self._occ, self._dynamic)
+            new_dyn = self._dynamic[0].copy()
         for j in range(sc.evader_speed):
-            if j > 0:
-                backend.settle_cells([b], alive_before, referee=False)
-                chosen = self._choose_evaders(game, b, new_dyn if has_dynamic
-                                              else self._no_cells)
-                arena.targets[P:][live] = chosen[live]
+            if j > 0:  # the next sub-move is chosen from the cells the bodies hold now
+                backend.settle_cells((b,), alive_before, referee=False)
+                plan_evaders(b, game.occ, game.pursuers, game.evaders, game.alive,
+                             game.rng_state, self.r_s2,
+                             new_dyn if self.has_dynamic else self._no_cells,
+                             self._occ, self._evaders, arena.targets, P)
             n = self.bounds[j + 1] - self.bounds[j]
-            if has_dynamic:
+            if self.has_dynamic:
                 arena.glide(old_dyn, new_dyn, n, done=self.bounds[j], total=self.substeps)
             else:
                 arena.advance(n)
-        if has_dynamic:
+        if self.has_dynamic:
             game.dynamic_obstacles[b] = new_dyn
-        backend.settle_cells([b], alive_before, referee=False)
-        invalid = (acts != STAY) & (game.pursuers[b] != target_p).any(axis=1)
-        out.invalid[b] = invalid
-        self.rewards64[b] -= sc.invalid_move_penalty * invalid
-        rules._capture_check(b, game.occ, game.pursuers, game.evaders, game.alive,
-                             sc.capture == "surround", sc.k, sc.walls_count, sc.capture_reward,
-                             self.rewards64, out.captured_phase, CAPTURED_AFTER_EVADERS)
-        for e in np.flatnonzero(out.captured_phase[b]):
-            arena.show_evader(int(e), False)
-        out.evader_trace[b] = game.evaders[b]
+        backend.settle_cells((b,), alive_before, referee=False)
+        if judge(b, acts, self._target_p, game.occ, game.pursuers, game.evaders, game.alive,
+                 self.surround, sc.k, sc.walls_count, sc.capture_reward,
+                 sc.invalid_move_penalty, self.rewards64, out.invalid, out.captured_phase,
+                 out.evader_trace):
+            for e in np.flatnonzero(out.captured_phase[b]):
+                arena.show_evader(int(e), False)

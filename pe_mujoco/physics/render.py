@@ -3,9 +3,10 @@
 GL: ``MUJOCO_GL=egl`` first, ``osmesa`` as fallback (a value the user set is tried first).
 MuJoCo picks its GL context class when ``mujoco.rendering.classic.gl_context`` is imported,
 so each candidate is selected by setting the variable and re-reading that module before the
-first context is made. Fast settings by default (shadows, reflections and anti-aliasing off:
-about 10x faster on software GL); ``quality="high"`` turns them on. Overlays: per pursuer,
-arrows ``α F_goal``, ``β F_coh``, ``γ F_sep`` and ``F_total`` (Eq. 18/20) drawn in the scene.
+first context is made. Fast settings by default (shadows, reflections, anti-aliasing, the
+floor texture and the skybox off: about 10x faster on software GL); ``quality="high"``
+turns them on. Overlays: per pursuer, arrows ``α F_goal``, ``β F_coh``, ``γ F_sep`` and
+``F_total`` (Eq. 18/20) drawn in the scene.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ ARROW_RGBA = {  # goal, cohesion, separation, total (as the grid raster)
     "sep": (0.67, 0.0, 0.67, 1.0),
     "total": (0.08, 0.08, 0.08, 1.0),
 }
+GRID_LINE_WIDTH = 0.035  # half-width in cells
 ARROW_HEIGHT = 0.7  # above the agents' visuals
 ARROW_WIDTH = 0.1
 ARROW_SCALE = 1.5  # cells of arrow per unit of force
@@ -100,9 +102,26 @@ def _add_arrow(scene: mujoco.MjvScene, start: np.ndarray, vec: np.ndarray, rgba,
     geom = scene.geoms[scene.ngeom]
     mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3),
                         np.zeros(9), np.asarray(rgba, np.float32))
-    end = start + ARROW_SCALE * np.array([vec[0], vec[1], 0.0])
+    # An mjGEOM_ARROW connector is drawn over half the from-to distance (measured with
+    # MuJoCo 4.0.1; tests/test_render.py checks where the tip lands).
+    end = start + 2.0 * ARROW_SCALE * np.array([vec[0], vec[1], 0.0])
     mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, width, start, end)
     scene.ngeom += 1
+
+
+def draw_grid_lines(scene: mujoco.MjvScene, width: int, height: int, rgba) -> None:
+    """Cell borders as thin boxes in the scene (the model holds no line geoms: 42 extra
+    world geoms cost 15 % of every physics step)."""
+    cx, cy = (width - 1) / 2, (height - 1) / 2
+    lines = [((i - 0.5, cy), (GRID_LINE_WIDTH, height / 2)) for i in range(width + 1)]
+    lines += [((cx, j - 0.5), (width / 2, GRID_LINE_WIDTH)) for j in range(height + 1)]
+    rot = np.eye(3).ravel()
+    for (x, y), (sx, sy) in lines:
+        if scene.ngeom >= scene.maxgeom:
+            return
+        mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_BOX,
+                            np.array([sx, sy, 0.001]), np.array([x, y, 0.002]), rot, rgba)
+        scene.ngeom += 1
 
 
 def draw_overlay(scene: mujoco.MjvScene, pursuer_xy: np.ndarray, overlay: dict) -> None:
@@ -139,6 +158,8 @@ class ArenaRenderer:
         self._floor = model.geom("floor").id
         self._floor_materials = {False: model.material("floor_plain").id,
                                  True: model.material("floor").id}
+        self._line_rgba = model.mat_rgba[model.material("grid_line").id].copy()
+        self._grid = arena.grid_size
 
     def render(self, overlay: dict | None = None, pursuer_xy: np.ndarray | None = None,
                **kwargs: Any) -> np.ndarray:
@@ -171,6 +192,9 @@ class ArenaRenderer:
         scene = renderer.scene
         scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = high
         scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = high
+        # The skybox is a full-frame textured fill even where the floor hides it.
+        scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = high
+        draw_grid_lines(scene, *self._grid, self._line_rgba)
         if overlay and pursuer_xy is not None:
             draw_overlay(scene, np.asarray(pursuer_xy), overlay)
         return renderer.render()

@@ -22,7 +22,7 @@ class AlgoConfig:
         check_range(self, "gamma", 0.0, 1.0)
         check_positive_int(self, "batch_size")
         if not self.hidden or any(not isinstance(h, int) or h < 1 for h in self.hidden):
-            raise ConfigError(f"hidden must be a non-empty tuple of positive ints, "
+            raise ConfigError(f"--hidden must be a non-empty tuple of positive ints, "
                               f"got {self.hidden!r}")
 
     @classmethod
