@@ -1,8 +1,8 @@
 <!-- Every colour of the arena. Overlay arrow colours live in pe_mujoco/physics/render.py. -->
 <mujoco>
   <asset>
-    <texture name="floor_grid" type="2d" builtin="checker" rgb1="0.93 0.93 0.90" rgb2="0.86 0.86 0.83"
-             mark="edge" markrgb="0.72 0.72 0.70" width="64" height="64"/>
+    <texture name="floor_grid" type="2d" builtin="checker" rgb1="0.93 0.93 0.90"
+             rgb2="0.86 0.86 0.83" mark="edge" markrgb="0.72 0.72 0.70" width="64" height="64"/>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.85 0.88 0.92"
              rgb2="0.55 0.60 0.68" width="64" height="64"/>
     <!-- texrepeat is rewritten per scenario so one checker square is one cell. -->

@@ -128,3 +128,29 @@ def test_written_video_decodes_to_the_frame_count(tmp_path, capsys, backend_name
     assert f"{expected} frames" in capsys.readouterr().out
     with pytest.raises(ValueError, match="--out"):
         render_cmd.run(parser.parse_args(["--policy", "random", "--out", "x.avi"]))
+
+
+def test_osmesa_takes_over_when_egl_cannot_start():
+    """A child process whose EGL device does not exist renders through OSMesa."""
+    import os
+    import subprocess
+    import sys
+
+    from pe_mujoco.physics.render import _probe_gl
+
+    if _probe_gl("osmesa") is not None:
+        pytest.skip("OSMesa is not installed here (apt-get install -y libosmesa6)")
+    code = ("from pe_mujoco.config import make_scenario\n"
+            "from pe_mujoco.physics.backend import MujocoBackend\n"
+            "from pe_mujoco.physics import render\n"
+            "b = MujocoBackend(make_scenario('paper'), 1)\n"
+            "b.reset(seeds=[0])\n"
+            "frame = b.render(0, width=64, height=64)\n"
+            "print(render._working_gl, frame.shape, int(frame.std() > 5))\n"
+            "b.close()\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    env["MUJOCO_EGL_DEVICE_ID"] = "99"  # no such device: EGL fails to start
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["osmesa", "(64,", "64,", "3)", "1"]

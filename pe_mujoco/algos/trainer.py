@@ -192,6 +192,46 @@ def train(run_config: RunConfig, algo_config: AlgoConfig | None, out_dir: str | 
                        time.perf_counter() - start)
 
 
+def _true_successors(next_obs: np.ndarray, infos: dict[str, Any], done: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """SameStep autoreset: ended envs' successors are ``final_obs`` / ``final_info``."""
+    if not done.any():
+        return next_obs, infos["state"]
+    return (np.where(done[:, None, None], infos["final_obs"], next_obs),
+            np.where(done[:, None], infos["final_info"]["state"], infos["state"]))
+
+
+def _record(learner: Any, out: Path, counters: dict[str, int], transition: Transition,
+            algo: str) -> dict[str, float]:
+    """``learner.record`` with the divergence check: a non-finite loss stops the run."""
+    try:
+        losses = learner.record(transition)
+        bad = [f"{k}={v}" for k, v in losses.items() if not np.isfinite(v)]
+        if bad:
+            raise FloatingPointError(f"loss {', '.join(bad)} is not finite")
+    except FloatingPointError as err:
+        raise TrainingDivergedError(
+            f"{algo} diverged at episode {counters['episodes'] + 1}, env step "
+            f"{counters['env_steps'] + 1}: {err}. Training stopped; the last good checkpoint "
+            f"({_last_good(out)}) is kept. Try lower learning rates (--actor-lr/--critic-lr) "
+            f"or a smaller reward scale.") from err
+    return losses
+
+
+def _validate(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, log: RunLog, out: Path,
+              episode: int, best: dict[str, Any] | None
+              ) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """Noise-free validation; a new best writes ``best.pt``. Returns (result, best)."""
+    result = _evaluate(learner, run)
+    is_best = _better(result, best)
+    log.evaluation({"episode": episode, **result, "best": is_best})
+    if is_best:
+        best = dict(result, episode=episode)
+        save_checkpoint(out / BEST, "policy", policy_content(run, algo_cfg, learner, episode,
+                                                             best))
+    return result, best
+
+
 def _last_good(out: Path) -> str:
     path = out / CHECKPOINT
     if not path.is_file():
@@ -233,25 +273,11 @@ def _loop(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, env: PursuitEvasio
                 out_act = learner.act(obs, state, True)
                 next_obs, _, terminated, truncated, infos = env.step(out_act.moves)
                 done = terminated | truncated
-                succ_obs, succ_state = next_obs, infos["state"]
-                if done.any():
-                    fin = infos["final_info"]
-                    succ_obs = np.where(done[:, None, None], infos["final_obs"], next_obs)
-                    succ_state = np.where(done[:, None], fin["state"], infos["state"])
-                try:
-                    losses = learner.record(Transition(
-                        obs=obs, state=state, act=out_act, rewards=infos["agent_rewards"],
-                        next_obs=succ_obs, next_state=succ_state, terminated=terminated,
-                        truncated=truncated))
-                    bad = [f"{k}={v}" for k, v in losses.items() if not np.isfinite(v)]
-                    if bad:
-                        raise FloatingPointError(f"loss {', '.join(bad)} is not finite")
-                except FloatingPointError as err:
-                    raise TrainingDivergedError(
-                        f"{run.algo} diverged at episode {counters['episodes'] + 1}, env step "
-                        f"{counters['env_steps'] + 1}: {err}. Training stopped; the last good "
-                        f"checkpoint ({_last_good(out)}) is kept. Try lower learning rates "
-                        f"(--actor-lr/--critic-lr) or a smaller reward scale.") from err
+                succ_obs, succ_state = _true_successors(next_obs, infos, done)
+                losses = _record(learner, out, counters, Transition(
+                    obs=obs, state=state, act=out_act, rewards=infos["agent_rewards"],
+                    next_obs=succ_obs, next_state=succ_state, terminated=terminated,
+                    truncated=truncated), run.algo)
                 counters["env_steps"] += 1
                 in_range = np.any(obs[..., goal] != 0, axis=-1)
                 stats.step(infos["agent_rewards"], infos["invalid_moves"], losses,
@@ -264,24 +290,18 @@ def _loop(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, env: PursuitEvasio
                     ep = counters["episodes"]
                     elapsed = time.perf_counter() - t0
                     sps = (counters["env_steps"] - steps0) / max(elapsed, 1e-9)
-                    row = {"episode": ep, "env_steps": counters["env_steps"],
-                           "updates": int(getattr(learner, "updates", 0)),
-                           **stats.finish(int(b), bool(terminated[b]),
-                                          int(fin["step"][b])),
-                           "sps": sps, "wall_time_s": elapsed}
-                    log.episode(row)
+                    log.episode({"episode": ep, "env_steps": counters["env_steps"],
+                                 "updates": int(getattr(learner, "updates", 0)),
+                                 **stats.finish(int(b), bool(terminated[b]),
+                                                int(infos["final_info"]["step"][b])),
+                                 "sps": sps, "wall_time_s": elapsed})
                     bar.update(1)
                     bar.set_postfix(success=f"{stats.recent_success():.2f}",
                                     ret=f"{stats.recent_return():.1f}", sps=f"{sps:.0f}",
                                     refresh=False)
                     if run.eval_every and (ep % run.eval_every == 0 or ep == total):
-                        last_validation = _evaluate(learner, run)
-                        is_best = _better(last_validation, best)
-                        log.evaluation({"episode": ep, **last_validation, "best": is_best})
-                        if is_best:
-                            best = dict(last_validation, episode=ep)
-                            save_checkpoint(out / BEST, "policy", policy_content(
-                                run, algo_cfg, learner, ep, best))
+                        last_validation, best = _validate(run, algo_cfg, learner, log, out,
+                                                          ep, best)
             counters["segment"] += 1
             _save_training(out / CHECKPOINT, run, algo_cfg, learner, counters, best)
         save_checkpoint(out / FINAL, "policy", policy_content(

@@ -2,16 +2,16 @@
 
 For each scenario and conflict mode, chunks of backend grid steps (random actions, resets
 included) alternate with chunks of a bare ``mujoco.mj_step(model, data, nstep=substeps)``
-loop over a copy of the same compiled model and state, so both see the same machine load;
-the best chunk of each is kept. Then frames/s of the renderer at the configured size, fast
-and high quality. Goals (issue 3): backend <= 1.3x the bare loop per grid step, >= 1,500
-grid steps/s on ``paper``, >= 100 frames/s at 480x480 fast.
+loop on the backend's own compiled model and data (state saved and restored around it), so
+both see the same machine load; the best chunk of each is kept. Then frames/s of the
+renderer at the configured size, fast and high quality. Goals (issue 3): backend <= 1.3x
+the bare loop per grid step, >= 1,500 grid steps/s on ``paper``, >= 100 frames/s at
+480x480 fast.
 """
 
 from __future__ import annotations
 
 import argparse
-import copy
 import time
 from typing import Any
 
@@ -50,10 +50,18 @@ def _backend_chunk(backend: MujocoBackend, actions: np.ndarray) -> float:
 
 def _bare_chunk(model: mujoco.MjModel, data: mujoco.MjData, steps: int, substeps: int
                 ) -> float:
+    """Time ``steps`` x ``mj_step(nstep=substeps)`` on the backend's own model and data,
+    then put the simulation state back as it was."""
+    kind = mujoco.mjtState.mjSTATE_INTEGRATION
+    saved = np.empty(mujoco.mj_stateSize(model, kind))
+    mujoco.mj_getState(model, data, saved, kind)
     start = time.perf_counter()
     for _ in range(steps):
         mujoco.mj_step(model, data, nstep=substeps)
-    return time.perf_counter() - start
+    elapsed = time.perf_counter() - start
+    mujoco.mj_setState(model, data, saved, kind)
+    mujoco.mj_forward(model, data)
+    return elapsed
 
 
 def bench_stepping(scenario: str, conflicts: str, steps: int, rounds: int, seed: int
@@ -64,13 +72,17 @@ def bench_stepping(scenario: str, conflicts: str, steps: int, rounds: int, seed:
     backend.reset(seeds=[seed])
     rng = np.random.default_rng(seed)
     _backend_chunk(backend, rng.integers(0, 5, size=(20, 1, sc.n_pursuers)))  # warm-up, JIT
-    model, data = copy.deepcopy(backend.model), copy.deepcopy(backend.data)
+    model, data = backend.model, backend.data
     substeps = backend.config.substeps
     best_backend = best_bare = float("inf")
-    for _ in range(rounds):
+    for r in range(rounds):
         acts = rng.integers(0, 5, size=(steps, 1, sc.n_pursuers))
-        best_backend = min(best_backend, _backend_chunk(backend, acts) / steps)
-        best_bare = min(best_bare, _bare_chunk(model, data, steps, substeps) / steps)
+        # Alternate which side goes first, so a burst of load does not favour one.
+        for side in ((0, 1) if r % 2 == 0 else (1, 0)):
+            if side == 0:
+                best_backend = min(best_backend, _backend_chunk(backend, acts) / steps)
+            else:
+                best_bare = min(best_bare, _bare_chunk(model, data, steps, substeps) / steps)
     backend.close()
     return {"scenario": scenario, "conflicts": conflicts, "substeps": substeps,
             "backend_steps_per_s": 1.0 / best_backend, "bare_steps_per_s": 1.0 / best_bare,

@@ -66,7 +66,7 @@ def validate_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
 
 
 @njit(cache=True)
-def _end_of_step(alive, t, active, max_steps, rewards64, rewards, terminated, truncated, ended):
+def end_of_step(alive, t, active, max_steps, rewards64, rewards, terminated, truncated, ended):
     """Count the step of active envs and flag termination before truncation (DESIGN §2).
 
     One compiled pass: the eight numpy calls it replaces took three times the referee's step.
@@ -236,7 +236,7 @@ class GridGame:
             sc.invalid_move_penalty, self._rewards64, out.invalid, out.captured_phase,
             out.evader_trace, out.evader_slot,
         )
-        _end_of_step(self.alive, self.t, active, sc.max_steps, self._rewards64, out.rewards,
+        end_of_step(self.alive, self.t, active, sc.max_steps, self._rewards64, out.rewards,
                      out.terminated, out.truncated, self.ended)
         return out
 

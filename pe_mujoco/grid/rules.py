@@ -36,8 +36,16 @@ def is_obstacle(code: int) -> bool:
     return code == STATIC or code == DYNAMIC  # noqa: SIM109 (numba: no tuple membership)
 
 
+@njit(cache=True, inline="always")
+def shuffle(order, n, rng, b):
+    """Fisher-Yates on ``order[:n]`` with env ``b``'s stream (the referee's only shuffle)."""
+    for i in range(n - 1, 0, -1):
+        j = randbelow(rng, b, i + 1)
+        order[i], order[j] = order[j], order[i]
+
+
 @njit(cache=True)
-def _capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
+def capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
                    capture_reward, rewards, captured_phase, phase):
     """Capture every live evader that meets the rule; pay its contributors (Eq. 6)."""
     W, H = occ.shape[1], occ.shape[2]
@@ -78,14 +86,12 @@ def _capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
 
 
 @njit(cache=True)
-def _move_pursuers(b, occ, pursuers, actions, rng, penalty, rewards, invalid):
+def move_pursuers(b, occ, pursuers, actions, rng, penalty, rewards, invalid):
     """Step 1: pursuers move one at a time in a fresh random permutation."""
     W, H = occ.shape[1], occ.shape[2]
     n_p = pursuers.shape[1]
     order = np.arange(n_p)
-    for i in range(n_p - 1, 0, -1):  # Fisher-Yates
-        j = randbelow(rng, b, i + 1)
-        order[i], order[j] = order[j], order[i]
+    shuffle(order, n_p, rng, b)
     for i in range(n_p):
         p = order[i]
         a = actions[b, p]
@@ -104,7 +110,7 @@ def _move_pursuers(b, occ, pursuers, actions, rng, penalty, rewards, invalid):
 
 
 @njit(cache=True)
-def _evader_submove(b, e, occ, pursuers, evaders, rng, r_s2):
+def evader_submove(b, e, occ, pursuers, evaders, rng, r_s2):
     """One evader sub-move: flee the nearest sensed pursuer, ties and no-threat at random."""
     W, H = occ.shape[1], occ.shape[2]
     n_p = pursuers.shape[1]
@@ -149,7 +155,7 @@ def _evader_submove(b, e, occ, pursuers, evaders, rng, r_s2):
 
 
 @njit(cache=True)
-def _move_dynamic_obstacles(b, occ, dynamic, heading, rng):
+def move_dynamic_obstacles(b, occ, dynamic, heading, rng):
     """Step 4: keep heading while the next cell is free, else a random free heading."""
     W, H = occ.shape[1], occ.shape[2]
     free = np.empty(4, dtype=np.int64)
@@ -195,8 +201,8 @@ def step_batch(occ, pursuers, evaders, alive, dynamic, heading, rng, actions, ac
         if not active[b]:
             evader_trace[b, :] = evaders[b]
             continue
-        _move_pursuers(b, occ, pursuers, actions, rng, penalty, rewards, invalid)
-        _capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
+        move_pursuers(b, occ, pursuers, actions, rng, penalty, rewards, invalid)
+        capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
                        capture_reward, rewards, captured_phase, CAPTURED_AFTER_PURSUERS)
         # Step 3: live evaders in random order, each making all its sub-moves.
         n_live = 0
@@ -204,19 +210,17 @@ def step_batch(occ, pursuers, evaders, alive, dynamic, heading, rng, actions, ac
             if alive[b, e]:
                 order[n_live] = e
                 n_live += 1
-        for i in range(n_live - 1, 0, -1):
-            j = randbelow(rng, b, i + 1)
-            order[i], order[j] = order[j], order[i]
+        shuffle(order, n_live, rng, b)
         slot = 0
         for i in range(n_live):
             e = order[i]
             for _ in range(evader_speed):
-                _evader_submove(b, e, occ, pursuers, evaders, rng, r_s2)
+                evader_submove(b, e, occ, pursuers, evaders, rng, r_s2)
                 evader_slot[b, slot] = e
                 evader_trace[b, slot] = evaders[b]
                 slot += 1
         for s in range(slot, evader_trace.shape[1]):
             evader_trace[b, s] = evaders[b]
-        _move_dynamic_obstacles(b, occ, dynamic, heading, rng)
-        _capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
+        move_dynamic_obstacles(b, occ, dynamic, heading, rng)
+        capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
                        capture_reward, rewards, captured_phase, CAPTURED_AFTER_EVADERS)

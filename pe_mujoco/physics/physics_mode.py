@@ -2,9 +2,9 @@
 and real collisions decide; the discretisation layer reports the resulting cells.
 
 The referee's own rule functions still make every decision that is not a collision:
-the evaders' choice of sub-move (``rules._evader_submove``, from the cells at the start of
-each sub-move slice), the obstacles' heading (``rules._move_dynamic_obstacles``), the capture
-check and its rewards (``rules._capture_check``) and the step count (``_end_of_step``).
+the evaders' choice of sub-move (``rules.evader_submove``, from the cells at the start of
+each sub-move slice), the obstacles' heading (``rules.move_dynamic_obstacles``), the capture
+check and its rewards (``rules.capture_check``) and the step count (``end_of_step``).
 
 **Invalid move** here: a pursuer asked for a move (not ``stay``) and, at the end of the grid
 step, its cell is not the requested neighbour cell: a wall, an obstacle or another body
@@ -20,8 +20,7 @@ from numba import njit
 
 from ..config import ConfigError
 from ..grid import rules
-from ..grid.game import GameStateError, StepOutcome, _end_of_step, validate_actions
-from ..grid.rng import randbelow
+from ..grid.game import GameStateError, StepOutcome, end_of_step, validate_actions
 from ..grid.rules import CAPTURED_AFTER_EVADERS, DYNAMIC, MOVES, PURSUER, STAY
 
 
@@ -37,7 +36,7 @@ def aim_pursuers(pursuers_b, acts_b, target_p, targets):
 @njit(cache=True)
 def plan_evaders(b, occ, pursuers, evaders, alive, rng, r_s2, blocked, plan_occ, plan,
                  targets, first):
-    """One sub-move of each live evader of env ``b`` by ``rules._evader_submove`` (live
+    """One sub-move of each live evader of env ``b`` by ``rules.evader_submove`` (live
     evaders in a random order) on a copy of the board with ``blocked`` cells added; the
     chosen cells go to ``plan[0]`` and to the controller ``targets[first + e]``."""
     plan_occ[0] = occ[b]
@@ -46,18 +45,16 @@ def plan_evaders(b, occ, pursuers, evaders, alive, rng, r_s2, blocked, plan_occ,
     plan[0] = evaders[b]
     order = np.flatnonzero(alive[b])
     state = rng[b:b + 1]
-    for i in range(len(order) - 1, 0, -1):  # Fisher-Yates, as the referee orders evaders
-        j = randbelow(state, 0, i + 1)
-        order[i], order[j] = order[j], order[i]
+    rules.shuffle(order, len(order), state, 0)  # as the referee orders evaders
     for e in order:
-        rules._evader_submove(0, e, plan_occ, pursuers[b:b + 1], plan, state, r_s2)
+        rules.evader_submove(0, e, plan_occ, pursuers[b:b + 1], plan, state, r_s2)
         targets[first + e, 0] = plan[0, e, 0]
         targets[first + e, 1] = plan[0, e, 1]
 
 
 @njit(cache=True)
 def plan_obstacles(b, occ, dynamic, headings, rng, target_p, target_e, plan_occ, plan):
-    """``plan[0]``: env ``b``'s dynamic obstacles after ``rules._move_dynamic_obstacles`` on
+    """``plan[0]``: env ``b``'s dynamic obstacles after ``rules.move_dynamic_obstacles`` on
     a copy of the board where every agent's target cell also counts as occupied."""
     plan_occ[0] = occ[b]
     W, H = plan_occ.shape[1], plan_occ.shape[2]
@@ -67,7 +64,7 @@ def plan_obstacles(b, occ, dynamic, headings, rng, target_p, target_e, plan_occ,
             if 0 <= x < W and 0 <= y < H:
                 plan_occ[0, x, y] = PURSUER
     plan[0] = dynamic[b]
-    rules._move_dynamic_obstacles(0, plan_occ, plan, headings[b:b + 1], rng[b:b + 1])
+    rules.move_dynamic_obstacles(0, plan_occ, plan, headings[b:b + 1], rng[b:b + 1])
 
 
 @njit(cache=True)
@@ -80,7 +77,7 @@ def judge(b, acts, target_p, occ, pursuers, evaders, alive, surround, k, walls_c
                                    or pursuers[b, p, 1] != target_p[p, 1]):
             invalid[b, p] = True
             rewards64[b, p] -= penalty
-    rules._capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
+    rules.capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
                          capture_reward, rewards64, captured_phase, CAPTURED_AFTER_EVADERS)
     for s in range(trace.shape[1]):
         trace[b, s] = evaders[b]
@@ -139,7 +136,7 @@ class PhysicsMode:
         alive_before = game.alive.copy()
         for b in np.flatnonzero(active):
             self._execute(backend, int(b), acts, alive_before)
-        _end_of_step(game.alive, game.t, active, sc.max_steps, self.rewards64, out.rewards,
+        end_of_step(game.alive, game.t, active, sc.max_steps, self.rewards64, out.rewards,
                      out.terminated, out.truncated, game.ended)
         return out
 

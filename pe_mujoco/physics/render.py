@@ -1,9 +1,10 @@
 """Off-screen frames of an arena with ``mujoco.Renderer`` (DESIGN §5 rendering).
 
 GL: ``MUJOCO_GL=egl`` first, ``osmesa`` as fallback (a value the user set is tried first).
-MuJoCo picks its GL context class when ``mujoco.rendering.classic.gl_context`` is imported,
-so each candidate is selected by setting the variable and re-reading that module before the
-first context is made. Fast settings by default (shadows, reflections, anti-aliasing, the
+Each candidate is probed in a child process; the first that starts is set (``MUJOCO_GL``,
+and ``PYOPENGL_PLATFORM`` if PyOpenGL is not loaded yet) before this process makes its first
+context, and ``mujoco.rendering.classic.gl_context``, which reads the variable when
+imported, is re-read. Fast settings by default (shadows, reflections, anti-aliasing, the
 floor texture and the skybox off: about 10x faster on software GL); ``quality="high"``
 turns them on. Overlays: per pursuer, arrows ``α F_goal``, ``β F_coh``, ``γ F_sep`` and
 ``F_total`` (Eq. 18/20) drawn in the scene.
@@ -14,6 +15,9 @@ from __future__ import annotations
 import importlib
 import math
 import os
+import subprocess
+import sys
+import weakref
 from collections.abc import Sequence
 from typing import Any
 
@@ -41,8 +45,31 @@ class RenderError(RuntimeError):
     """No OpenGL backend could start; the message names what was tried and what to install."""
 
 
+# A probe makes a context in a child process: a backend that fails half-way in this
+# process would leave PyOpenGL bound to its platform and block the fallback.
+_PROBE = ("import mujoco; ctx = mujoco.GLContext(16, 16); ctx.make_current(); "
+          "mujoco.MjrContext(mujoco.MjModel.from_xml_string('<mujoco/>'), 150); ctx.free()")
+
+
+def _probe_gl(name: str) -> str | None:
+    """None if ``MUJOCO_GL=name`` starts a context in a fresh process, else why not."""
+    env = {**os.environ, "MUJOCO_GL": name}
+    env.pop("PYOPENGL_PLATFORM", None)
+    try:
+        proc = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True,
+                              text=True, timeout=120)
+    except (OSError, subprocess.TimeoutExpired) as err:
+        return f"{type(err).__name__}: {err}"
+    if proc.returncode == 0:
+        return None
+    lines = proc.stderr.strip().splitlines()
+    return lines[-1] if lines else f"exit status {proc.returncode}"
+
+
 def _select_gl(name: str) -> None:
     os.environ["MUJOCO_GL"] = name
+    if "OpenGL" not in sys.modules:  # PyOpenGL reads its platform once, at first import
+        os.environ["PYOPENGL_PLATFORM"] = name
     from mujoco.rendering.classic import gl_context
 
     importlib.reload(gl_context)
@@ -54,29 +81,39 @@ def gl_candidates() -> tuple[str, ...]:
     return tuple(dict.fromkeys(([user] if user else []) + list(GL_BACKENDS)))
 
 
-def open_renderer(model: mujoco.MjModel, height: int, width: int,
-                  candidates: Sequence[str] | None = None) -> mujoco.Renderer:
-    """A ``mujoco.Renderer`` on the first GL backend that starts (one error if none does)."""
+def select_gl(candidates: Sequence[str] | None = None) -> str:
+    """The first GL backend of ``candidates`` that starts, made current for this process
+    (one error naming every value tried and the packages to install if none does)."""
     global _working_gl
-    if candidates is None:
-        candidates = (_working_gl,) if _working_gl else gl_candidates()
+    if candidates is None and _working_gl is not None:
+        return _working_gl
+    tried = list(candidates) if candidates is not None else list(gl_candidates())
     failures = []
-    for name in candidates:
-        try:
-            if os.environ.get("MUJOCO_GL") != name or _working_gl != name:
+    for name in tried:
+        problem = _probe_gl(name)
+        if problem is None:
+            if name != _working_gl:
                 _select_gl(name)
-            renderer = mujoco.Renderer(model, height, width)
-        except Exception as err:  # each backend fails in its own way (ImportError, GL errors)
-            failures.append(f"MUJOCO_GL={name}: {type(err).__name__}: {err}")
-            continue
-        _working_gl = name
-        return renderer
+            _working_gl = name
+            return name
+        failures.append(f"MUJOCO_GL={name}: {problem}")
     packages = "; ".join(f"{k}: {v}" for k, v in DEBIAN_PACKAGES.items())
     raise RenderError(
         f"no OpenGL backend started for off-screen rendering; tried MUJOCO_GL values "
-        f"{list(candidates)} ({' | '.join(failures)}). On Debian/Ubuntu install "
+        f"{tried} ({' | '.join(failures)}). On Debian/Ubuntu install "
         f"`apt-get install -y libegl1 libgl1-mesa-dri` (egl) or `apt-get install -y "
         f"libosmesa6` (osmesa) [{packages}]")
+
+
+def open_renderer(model: mujoco.MjModel, height: int, width: int,
+                  candidates: Sequence[str] | None = None) -> mujoco.Renderer:
+    """A ``mujoco.Renderer`` on the first GL backend that starts (``select_gl``)."""
+    name = select_gl(candidates)
+    try:
+        return mujoco.Renderer(model, height, width)
+    except Exception as err:  # the probe passed, so this is not a missing library
+        raise RenderError(f"MUJOCO_GL={name} started in a probe but mujoco.Renderer "
+                          f"failed: {type(err).__name__}: {err}") from err
 
 
 def project_to_pixels(model: mujoco.MjModel, data: mujoco.MjData, camera: str,
@@ -147,6 +184,12 @@ def draw_overlay(scene: mujoco.MjvScene, pursuer_xy: np.ndarray, overlay: dict) 
                    ARROW_RGBA["total"], ARROW_WIDTH / 2)
 
 
+def _close_all(renderers: dict) -> None:
+    for renderer in renderers.values():
+        renderer.close()
+    renderers.clear()
+
+
 class ArenaRenderer:
     """Frames of one arena; one ``mujoco.Renderer`` per (width, height, quality) used."""
 
@@ -154,6 +197,8 @@ class ArenaRenderer:
         self.arena = arena
         self.config = cfg
         self._renderers: dict[tuple[int, int, str], mujoco.Renderer] = {}
+        # Contexts freed at interpreter exit by __del__ find their GL library unloaded.
+        self._finalizer = weakref.finalize(self, _close_all, self._renderers)
         model = arena.model
         self._floor = model.geom("floor").id
         self._floor_materials = {False: model.material("floor_plain").id,
@@ -200,6 +245,4 @@ class ArenaRenderer:
         return renderer.render()
 
     def close(self) -> None:
-        for renderer in self._renderers.values():
-            renderer.close()
-        self._renderers.clear()
+        self._finalizer()
