@@ -175,3 +175,21 @@ def test_bench_physics_reports_both_loops():
     assert row["ratio"] == pytest.approx(row["bare_steps_per_s"] / row["backend_steps_per_s"])
     assert row["bare_physics_steps_per_s"] == pytest.approx(40 * row["bare_steps_per_s"])
     assert any("paper physics" in g["goal"] for g in goals({"stepping": [row]}))
+
+
+@pytest.mark.parametrize("wall_colliders", [False, True])
+def test_walls_hold_bodies_as_joint_limits_or_as_colliding_boxes(wall_colliders):
+    """Both wall models stop a pursuer pushing into every side of the arena."""
+    sc_pursuers = [[0, 10], [19, 10], [10, 0], [10, 19]]
+    backend = _backend(sc_pursuers, [[5, 5]], conflicts="physics", monitor_substeps=True,
+                       wall_colliders=wall_colliders)
+    walls = [c for c in backend.model.geom_contype[
+        [backend.model.geom(f"wall_{s}").id for s in ("north", "south", "east", "west")]]]
+    assert all(walls) == wall_colliders
+    for _ in range(3):
+        out = backend.step(np.array([[LEFT, RIGHT, DOWN, UP]]))
+        assert out.invalid[0].all()
+        assert backend.diagnostics()["max_penetration"][0] < 0.1
+    assert backend.pursuers[0].tolist() == sc_pursuers
+    pos = backend.arenas[0].positions[:4]
+    assert (pos > -0.5 + 0.25).all() and (pos < 19.5 - 0.25).all()

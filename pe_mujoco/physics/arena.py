@@ -156,6 +156,10 @@ def build_arena(sc: Scenario, cfg: PhysicsConfig, layout: Layout | None = None,
     for i, cell in enumerate(layout.dynamic_obstacles):
         _attach(spec, pieces["dynamic_obstacle"], f"dynamic_{i}/", cell)
     _share_materials(spec)
+    if cfg.wall_colliders:
+        for side in ("north", "south", "east", "west"):
+            wall = spec.geom(f"wall_{side}")
+            wall.contype = wall.conaffinity = 1
     for geom in spec.geoms:
         if geom.contype or geom.conaffinity:
             geom.solref = list(cfg.solref)
@@ -171,9 +175,11 @@ def build_arena(sc: Scenario, cfg: PhysicsConfig, layout: Layout | None = None,
                 joint = spec.joint(prefix + axis)
                 joint.ref = float(value)
                 # The walls: faces at -0.5 and cells - 0.5, the collider's radius away.
-                joint.range = [-0.5 + cfg.collider_radius, cells - 0.5 - cfg.collider_radius]
-                joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-                joint.solref_limit = list(cfg.solref)
+                if not cfg.wall_colliders:
+                    joint.range = [-0.5 + cfg.collider_radius,
+                                   cells - 0.5 - cfg.collider_radius]
+                    joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+                    joint.solref_limit = list(cfg.solref)
                 act = spec.actuator(prefix + axis)
                 act.gainprm[0] = kp
                 act.biasprm[:3] = [0.0, -kp, -kv]

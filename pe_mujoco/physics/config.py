@@ -64,6 +64,9 @@ class PhysicsConfig:
     """Contacts act from this gap on; 2 radius + margin must stay below 0.707 cell."""
     solref: tuple[float, float] = (0.01, 1.0)
     """Contact (timeconst, dampratio) of every collider."""
+    wall_colliders: bool = False
+    """Walls as colliding world boxes (DESIGN §5 as written) instead of slide-joint limits at
+    the same faces. Both hold a sphere at ``face - radius``; the boxes cost ~40 % per step."""
     conflicts: str = "reserve"
     """``"reserve"``: the grid referee decides, physics executes; ``"physics"``: collisions
     decide (see ``physics_mode`` for what an invalid move is there)."""
@@ -111,6 +114,8 @@ class PhysicsConfig:
         object.__setattr__(self, "solref", (tc, dr))
         _choice("conflicts", self.conflicts, CONFLICT_MODES)
         _int("phase_gap", self.phase_gap, 1)
+        if not isinstance(self.wall_colliders, bool):
+            raise ConfigError(f"wall_colliders must be a bool, got {self.wall_colliders!r}")
         if not isinstance(self.monitor_substeps, bool):
             raise ConfigError(f"monitor_substeps must be a bool, got {self.monitor_substeps!r}")
         for name in ("frame_width", "frame_height"):
