@@ -4,6 +4,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
+# OSMesa is the renderer's fallback when EGL cannot start (DESIGN §5); best effort, as root.
+if ! ldconfig -p 2>/dev/null | grep -q libOSMesa && [ "$(id -u)" = 0 ] \
+    && command -v apt-get >/dev/null; then
+  apt-get install -y -q libosmesa6 >/dev/null 2>&1 \
+    || { apt-get update -q >/dev/null 2>&1 && apt-get install -y -q libosmesa6 >/dev/null 2>&1; } \
+    || echo "setup: could not install libosmesa6 (OSMesa fallback tests will skip)" >&2
+fi
 if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi

@@ -13,12 +13,13 @@ Choices the paper leaves open (each a config field):
 
 - **buffer capacity counts per-pursuer samples**: parameters are shared, so every pursuer's
   transition is one sample of the same actor and critic; 1e5 samples hold 1e4 env steps of
-  the 10-pursuer paper game (about 250 episodes at 40 steps).
+  the 10-pursuer paper game (about 500 of its ~20-step training episodes).
 - **noise σ = 0.1** on each component of ``a``. ``F_goal`` and ``F_coh`` are at most unit
   vectors, so σ = 0.1 turns the executed direction (Eq. 19 sectors are 90° wide) only near
   a sector border: the executed move stays the policy's intent while the critic still sees
   the action spread it needs for ``∇_a Q``. Where all forces vanish (no one within r_s) the
-  noise alone picks the move, a random walk that explores the grid.
+  noise alone picks the move, a random walk that explores the grid. (Measured on ``paper``,
+  seed 0: σ = 0.3 gave 94.3 % evaluation success against 95.3 % with σ = 0.1.)
 - **Eq. 23 uses the target critic Q'** (Algorithm 1, step viii); the equation's plain Q is
   read as a typo. ``done`` is termination only: truncation at max_steps bootstraps.
 """

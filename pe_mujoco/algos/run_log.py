@@ -56,7 +56,7 @@ class CsvTable:
 
     def _rewrite(self) -> None:
         buf = io.StringIO()
-        writer = csv.DictWriter(buf, self.columns, restval="")
+        writer = csv.DictWriter(buf, self.columns, restval="", lineterminator="\n")
         writer.writeheader()
         writer.writerows(self.rows)
         atomic_write_text(self.path, buf.getvalue())
@@ -70,7 +70,7 @@ class CsvTable:
             self._rewrite()
             return
         with self.path.open("a", newline="") as f:
-            csv.DictWriter(f, self.columns, restval="").writerow(row)
+            csv.DictWriter(f, self.columns, restval="", lineterminator="\n").writerow(row)
 
 
 def _fmt(v: Any) -> Any:

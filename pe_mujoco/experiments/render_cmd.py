@@ -34,7 +34,9 @@ def _make_readable(path: str) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--policy", required=True,
+    parser.add_argument("run_dir", nargs="?", metavar="RUN_DIR",
+                        help="a trained run directory (same as --policy RUN_DIR)")
+    parser.add_argument("--policy",
                         help="pursuit-only, equal-weights, random, or a trained RUN_DIR")
     parser.add_argument("--scenario", default="paper", help="scenario preset (default paper)")
     parser.add_argument("--set", action="append", metavar="FIELD=VALUE",
@@ -129,6 +131,10 @@ def record(env: PursuitEvasionEnv, policy, writer, seed: int, steps: int,
 def run(args: argparse.Namespace) -> int:
     from ..policies import make_policy
 
+    if (args.policy is None) == (args.run_dir is None):
+        raise ValueError("give exactly one of RUN_DIR or --policy "
+                         "(pursuit-only, equal-weights, random, or a run directory)")
+    args.policy = args.policy or args.run_dir
     path = check_out_path(args.out)
     env = make_env(args)
     policy = make_policy(args.policy, env.scenario, seed=args.seed)

@@ -101,7 +101,7 @@ def write_csv(path: Path, trace: dict[str, np.ndarray]) -> None:
     from ..algos.checkpoint import atomic_write_text
 
     buf = io.StringIO()
-    w = csv.writer(buf)
+    w = csv.writer(buf, lineterminator="\n")
     w.writerow(["step", "episode", "t", "agent", *FIELDS, "action", "x", "y", "reward"])
     T, P = trace["alpha"].shape
     for i in range(T):
