@@ -281,6 +281,22 @@ def test_load_run_learner_rebuilds_the_trained_actor(tmp_path):
         load_run_policy(tmp_path)
 
 
+def test_make_policy_takes_a_run_directory_or_one_of_its_policy_files(tmp_path):
+    from pe_mujoco.policies import make_policy
+
+    run_dir = tmp_path / "a"
+    train(_run(episodes=4, eval_every=2, eval_episodes=5), MHDDPGConfig(), run_dir)
+    obs = np.random.default_rng(0).uniform(-1, 1, (6, 53)).astype(np.float32)
+    for spec, expect in ((run_dir, "best.pt"), (run_dir / "best.pt", "best.pt"),
+                         (run_dir / "final.pt", "final.pt")):
+        policy = make_policy(spec, "paper")
+        assert policy.name.endswith(expect)
+        reference = load_run_policy(run_dir, "paper", which=expect.removesuffix(".pt"))
+        np.testing.assert_array_equal(policy.act(obs), reference.act(obs))
+    with pytest.raises(ValueError, match="not a heuristic"):
+        make_policy(run_dir / "episodes.csv", "paper")
+
+
 def test_cli_train_logs_and_trace(tmp_path, capsys):
     out = tmp_path / "run"
     rc = cli.main(["train", "--out", str(out), "--episodes", "4", "--eval-every", "2",
