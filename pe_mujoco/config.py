@@ -17,20 +17,28 @@ class ConfigError(ValueError):
     """An invalid configuration value; the message names the field and the allowed values."""
 
 
-def _check_int(name: str, value: Any, low: int, high: int | None = None) -> None:
+def check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
+    """``value`` if it is an int (not a bool) in ``[low, high]``, else an error naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, int):
         raise ConfigError(f"{name} must be an int, got {value!r} ({type(value).__name__})")
     if value < low or (high is not None and value > high):
         allowed = f">= {low}" if high is None else f"in [{low}, {high}]"
         raise ConfigError(f"{name} must be {allowed}, got {value}")
+    return value
 
 
-def _check_float(name: str, value: Any, low: float, *, strict: bool, high: float | None = None):
+def check_number(name: str, value: Any) -> float:
+    """``value`` as a float if it is a finite number (not a bool), else an error naming it."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
     v = float(value)
     if v != v or v in (float("inf"), float("-inf")):
         raise ConfigError(f"{name} must be finite, got {value}")
+    return v
+
+
+def _check_float(name: str, value: Any, low: float, *, strict: bool, high: float | None = None):
+    v = check_number(name, value)
     if (strict and v <= low) or (not strict and v < low) or (high is not None and v > high):
         op = ">" if strict else ">="
         upper = f" and <= {high}" if high is not None else ""
@@ -75,23 +83,23 @@ class Scenario:
     """Eq. 19: a control vector shorter than this maps to ``stay``."""
 
     def __post_init__(self) -> None:
-        _check_int("width", self.width, 3, 1024)
-        _check_int("height", self.height, 3, 1024)
-        _check_int("n_pursuers", self.n_pursuers, 1)
-        _check_int("n_evaders", self.n_evaders, 1)
-        _check_int("max_steps", self.max_steps, 1)
+        check_int("width", self.width, 3, 1024)
+        check_int("height", self.height, 3, 1024)
+        check_int("n_pursuers", self.n_pursuers, 1)
+        check_int("n_evaders", self.n_evaders, 1)
+        check_int("max_steps", self.max_steps, 1)
         _check_float("r_s", self.r_s, 0.0, strict=True)
         _check_float("r_rep", self.r_rep, 0.0, strict=True)
         if float(self.r_rep) >= float(self.r_s):
             raise ConfigError(f"r_rep must be < r_s ({self.r_s}), got {self.r_rep}")
         if self.capture not in CAPTURE_MODES:
             raise ConfigError(f"capture must be one of {CAPTURE_MODES}, got {self.capture!r}")
-        _check_int("k", self.k, 1, 4)
+        check_int("k", self.k, 1, 4)
         if not isinstance(self.walls_count, bool):
             raise ConfigError(f"walls_count must be a bool, got {self.walls_count!r}")
-        _check_int("evader_speed", self.evader_speed, 1, 8)
-        _check_int("n_static_obstacles", self.n_static_obstacles, 0)
-        _check_int("n_dynamic_obstacles", self.n_dynamic_obstacles, 0)
+        check_int("evader_speed", self.evader_speed, 1, 8)
+        check_int("n_static_obstacles", self.n_static_obstacles, 0)
+        check_int("n_dynamic_obstacles", self.n_dynamic_obstacles, 0)
         _check_float("capture_reward", self.capture_reward, 0.0, strict=False)
         _check_float("invalid_move_penalty", self.invalid_move_penalty, 0.0, strict=False)
         _check_float("stay_norm", self.stay_norm, 0.0, strict=True)

@@ -13,30 +13,14 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from ..config import ConfigError
+from ..config import check_int as _int
+from ..config import check_number as _number
 
 CONFLICT_MODES = ("reserve", "physics")
 QUALITIES = ("fast", "high")
 # Camera names of assets/arena.xml.
 CAMERAS = ("top", "perspective")
 MAX_FRAME_SIDE = 1920  # offscreen buffer of assets/arena.xml
-
-
-def _number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ConfigError(f"{name} must be finite, got {value}")
-    return v
-
-
-def _int(name: str, value: Any, low: int, high: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"{name} must be an int, got {value!r} ({type(value).__name__})")
-    if value < low or (high is not None and value > high):
-        allowed = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise ConfigError(f"{name} must be {allowed}, got {value}")
-    return value
 
 
 def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
