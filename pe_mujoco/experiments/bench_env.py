@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .evaluate_cmd import positive_int
+from .arguments import positive_int
 from .output import format_table, write_json
 
 # Goals of issue 2 (the benchmark reports each as met or missed).

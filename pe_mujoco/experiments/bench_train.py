@@ -22,7 +22,7 @@ GOAL_S = 300.0
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..algos import ALGORITHMS
-    from .evaluate_cmd import positive_int
+    from .arguments import positive_int
 
     parser.add_argument("--algo", action="append", choices=sorted(ALGORITHMS), default=None,
                         help="algorithm to measure (repeatable; default: every available one)")

@@ -21,7 +21,7 @@ from ..config import make_scenario
 from ..grid.game import GridGame
 from ..physics.arena import Layout, build_arena
 from ..physics.config import PhysicsConfig
-from .evaluate_cmd import parse_backend_options, parse_set_overrides
+from .arguments import parse_backend_options, parse_set_overrides
 
 
 def _make_readable(path: str) -> None:

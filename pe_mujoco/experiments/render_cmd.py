@@ -21,7 +21,7 @@ from ..config import make_scenario
 from ..envs.backends import BACKENDS
 from ..envs.gym_env import PursuitEvasionEnv
 from ..physics.config import CAMERAS, QUALITIES
-from .evaluate_cmd import parse_backend_options, parse_set_overrides, positive_int
+from .arguments import parse_backend_options, parse_set_overrides, positive_int
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 

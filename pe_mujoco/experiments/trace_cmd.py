@@ -25,7 +25,7 @@ FIELDS = ("alpha", "beta", "gamma", "f_goal", "f_coh", "f_sep", "f_total")
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..envs.backends import BACKENDS
-    from .evaluate_cmd import positive_int
+    from .arguments import positive_int
 
     parser.add_argument("run_dir", metavar="RUN_DIR", help="a trained run directory")
     parser.add_argument("--steps", type=positive_int, default=1000,
@@ -160,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..algos import load_run_policy
     from ..algos.checkpoint import atomic_write
-    from .evaluate_cmd import parse_set_overrides
+    from .arguments import parse_set_overrides
 
     run_dir = Path(args.run_dir)
     if not run_dir.is_dir():

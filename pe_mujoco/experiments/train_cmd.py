@@ -153,7 +153,7 @@ def resolve_configs(args: argparse.Namespace) -> tuple[Any, Any]:
     --config file and the flags, in that order."""
     from ..algos.run_config import RunConfig, config_from_dict
     from ..algos.trainer import resolve_algorithm
-    from .evaluate_cmd import parse_set_overrides
+    from .arguments import parse_set_overrides
 
     run_values: dict[str, Any] = {}
     hyper: dict[str, Any] = {}

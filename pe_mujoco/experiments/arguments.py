@@ -1,0 +1,71 @@
+"""Argument parsing shared by the commands: ``--set FIELD=VALUE``, ``--backend-option``."""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+from typing import Any
+
+from ..config import SCENARIO_FIELDS, ConfigError, Scenario
+
+_FIELD_TYPES = {f.name: f.type for f in dataclasses.fields(Scenario)}
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an int >= 1 (argparse names the flag in its error)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an int >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an int >= 1, got {value}")
+    return value
+
+
+def _parse_value(field: str, kind: str, text: str) -> Any:
+    if kind == "bool":
+        lowered = text.strip().lower()
+        if lowered in ("1", "true", "yes", "on"):
+            return True
+        if lowered in ("0", "false", "no", "off"):
+            return False
+        raise ConfigError(f"--set {field}={text}: {field} must be true or false")
+    try:
+        if kind == "int":
+            return int(text)
+        if kind == "float":
+            return float(text)
+    except ValueError:
+        raise ConfigError(f"--set {field}={text}: {field} must be {'an' if kind == 'int' else 'a'}"
+                          f" {kind}") from None
+    return text
+
+
+def parse_set_overrides(items: list[str] | None) -> dict[str, Any]:
+    """``--set FIELD=VALUE`` pairs -> scenario overrides, each value parsed as its field's type."""
+    out: dict[str, Any] = {}
+    for item in items or ():
+        field, sep, text = item.partition("=")
+        field = field.strip()
+        if not sep or not field:
+            raise ConfigError(f"--set expects FIELD=VALUE, got {item!r}")
+        if field not in SCENARIO_FIELDS:
+            raise ConfigError(f"--set {field}: unknown scenario field; allowed: "
+                              f"{list(SCENARIO_FIELDS)}")
+        out[field] = _parse_value(field, _FIELD_TYPES[field], text)
+    return out
+
+
+def parse_backend_options(items: list[str] | None) -> dict[str, Any]:
+    """``--backend-option KEY=VALUE`` pairs; VALUE is a Python literal or else a string."""
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--backend-option expects KEY=VALUE, got {item!r}")
+        try:
+            out[key.strip()] = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            out[key.strip()] = text
+    return out
