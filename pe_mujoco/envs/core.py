@@ -56,8 +56,20 @@ def pursuer_observation_space(n_pursuers: int) -> spaces.Box:
                       dtype=np.float32)
 
 
+def joint_action_space(n_pursuers: int) -> spaces.MultiDiscrete:
+    """One Table 1 move (0..4) per pursuer."""
+    return spaces.MultiDiscrete(np.full(n_pursuers, 5, np.int64))
+
+
 class GameFront:
     """A backend of B envs plus the observation, state and info they produce."""
+
+    @classmethod
+    def from_arguments(cls, scenario: str | Scenario | dict | None, backend: str,
+                       num_envs: int, kwargs: dict[str, Any]) -> GameFront:
+        """A front's constructor arguments: scenario overrides and backend options mixed."""
+        sc, options = resolve_arguments(scenario, kwargs)
+        return cls(sc, backend, num_envs, options)
 
     def __init__(self, scenario: Scenario, backend: str, num_envs: int,
                  backend_options: dict[str, Any]):

@@ -20,7 +20,7 @@ from dm_env import specs
 
 from ..config import Scenario
 from ..grid.game import validate_actions
-from .core import GameFront, observation_bounds, resolve_arguments
+from .core import GameFront, observation_bounds
 
 
 class PursuitEvasionDmEnv(_dm_env.Environment):
@@ -28,9 +28,9 @@ class PursuitEvasionDmEnv(_dm_env.Environment):
 
     def __init__(self, scenario: str | Scenario | dict | None = "paper", backend: str = "grid",
                  seed: int | None = None, **kwargs: Any):
-        sc, options = resolve_arguments(scenario, kwargs)
+        self.front = GameFront.from_arguments(scenario, backend, 1, kwargs)
+        sc = self.front.scenario
         self.scenario = sc
-        self.front = GameFront(sc, backend, 1, options)
         self._seed = seed
         self._needs_reset = True
         P = sc.n_pursuers

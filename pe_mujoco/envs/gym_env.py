@@ -6,7 +6,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from ..config import Scenario
 from ..grid.game import validate_actions
@@ -15,8 +14,8 @@ from .core import (
     RENDER_MODES,
     GameFront,
     check_render_mode,
+    joint_action_space,
     pursuer_observation_space,
-    resolve_arguments,
 )
 
 
@@ -37,11 +36,11 @@ class PursuitEvasionEnv(gym.Env):
     def __init__(self, scenario: str | Scenario | dict | None = "paper", backend: str = "grid",
                  render_mode: str | None = None, **kwargs: Any):
         self.render_mode = check_render_mode(render_mode)
-        sc, options = resolve_arguments(scenario, kwargs)
+        self.front = GameFront.from_arguments(scenario, backend, 1, kwargs)
+        sc = self.front.scenario
         self.scenario = sc
-        self.front = GameFront(sc, backend, 1, options)
         self.observation_space = pursuer_observation_space(sc.n_pursuers)
-        self.action_space = spaces.MultiDiscrete(np.full(sc.n_pursuers, 5, np.int64))
+        self.action_space = joint_action_space(sc.n_pursuers)
         self._overlay: dict | None = None
 
     @property

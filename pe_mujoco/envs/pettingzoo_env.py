@@ -27,7 +27,6 @@ from .core import (
     GameFront,
     check_render_mode,
     observation_bounds,
-    resolve_arguments,
 )
 
 
@@ -46,9 +45,9 @@ class PursuitEvasionParallelEnv(ParallelEnv):
     def __init__(self, scenario: str | Scenario | dict | None = "paper", backend: str = "grid",
                  render_mode: str | None = None, **kwargs: Any):
         self.render_mode = check_render_mode(render_mode)
-        sc, options = resolve_arguments(scenario, kwargs)
+        self.front = GameFront.from_arguments(scenario, backend, 1, kwargs)
+        sc = self.front.scenario
         self.scenario = sc
-        self.front = GameFront(sc, backend, 1, options)
         self.possible_agents = [f"pursuer_{i}" for i in range(sc.n_pursuers)]
         self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
         self.agents: list[str] = []

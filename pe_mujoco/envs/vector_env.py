@@ -9,7 +9,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -20,8 +19,8 @@ from .core import (
     RENDER_MODES,
     GameFront,
     check_render_mode,
+    joint_action_space,
     pursuer_observation_space,
-    resolve_arguments,
 )
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
@@ -47,14 +46,14 @@ class PursuitEvasionVectorEnv(VectorEnv):
             raise ValueError(f"autoreset_mode must be one of "
                              f"{[m.value for m in AUTORESET_MODES]}, got {autoreset_mode!r}")
         self.render_mode = check_render_mode(render_mode)
-        sc, options = resolve_arguments(scenario, kwargs)
+        self.front = GameFront.from_arguments(scenario, backend, num_envs, kwargs)
+        sc = self.front.scenario
         self.scenario = sc
         self.num_envs = num_envs
-        self.front = GameFront(sc, backend, num_envs, options)
         self.metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS,
                          "autoreset_mode": mode}
         self.single_observation_space = pursuer_observation_space(sc.n_pursuers)
-        self.single_action_space = spaces.MultiDiscrete(np.full(sc.n_pursuers, 5, np.int64))
+        self.single_action_space = joint_action_space(sc.n_pursuers)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._needs_reset = np.zeros(num_envs, np.bool_)
