@@ -23,12 +23,7 @@ TINY = make_scenario("paper", **TINY_FIELDS)
 SPEC = EnvSpec(OBS_DIM, state_dim(TINY.n_pursuers, TINY.n_evaders), TINY.n_pursuers)
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 class Driver:
