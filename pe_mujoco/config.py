@@ -10,39 +10,9 @@ import dataclasses
 from dataclasses import dataclass, fields
 from typing import Any
 
+from .validate import ConfigError, check_bool, check_choice, check_int, check_names, check_number
+
 CAPTURE_MODES = ("adjacent", "surround")
-
-
-class ConfigError(ValueError):
-    """An invalid configuration value; the message names the field and the allowed values."""
-
-
-def check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
-    """``value`` if it is an int (not a bool) in ``[low, high]``, else an error naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"{name} must be an int, got {value!r} ({type(value).__name__})")
-    if value < low or (high is not None and value > high):
-        allowed = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise ConfigError(f"{name} must be {allowed}, got {value}")
-    return value
-
-
-def check_number(name: str, value: Any) -> float:
-    """``value`` as a float if it is a finite number (not a bool), else an error naming it."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
-    v = float(value)
-    if v != v or v in (float("inf"), float("-inf")):
-        raise ConfigError(f"{name} must be finite, got {value}")
-    return v
-
-
-def _check_float(name: str, value: Any, low: float, *, strict: bool, high: float | None = None):
-    v = check_number(name, value)
-    if (strict and v <= low) or (not strict and v < low) or (high is not None and v > high):
-        op = ">" if strict else ">="
-        upper = f" and <= {high}" if high is not None else ""
-        raise ConfigError(f"{name} must be {op} {low}{upper}, got {value}")
 
 
 @dataclass(frozen=True)
@@ -88,21 +58,19 @@ class Scenario:
         check_int("n_pursuers", self.n_pursuers, 1)
         check_int("n_evaders", self.n_evaders, 1)
         check_int("max_steps", self.max_steps, 1)
-        _check_float("r_s", self.r_s, 0.0, strict=True)
-        _check_float("r_rep", self.r_rep, 0.0, strict=True)
+        check_number("r_s", self.r_s, 0.0, low_open=True)
+        check_number("r_rep", self.r_rep, 0.0, low_open=True)
         if float(self.r_rep) >= float(self.r_s):
             raise ConfigError(f"r_rep must be < r_s ({self.r_s}), got {self.r_rep}")
-        if self.capture not in CAPTURE_MODES:
-            raise ConfigError(f"capture must be one of {CAPTURE_MODES}, got {self.capture!r}")
+        check_choice("capture", self.capture, CAPTURE_MODES)
         check_int("k", self.k, 1, 4)
-        if not isinstance(self.walls_count, bool):
-            raise ConfigError(f"walls_count must be a bool, got {self.walls_count!r}")
+        check_bool("walls_count", self.walls_count)
         check_int("evader_speed", self.evader_speed, 1, 8)
         check_int("n_static_obstacles", self.n_static_obstacles, 0)
         check_int("n_dynamic_obstacles", self.n_dynamic_obstacles, 0)
-        _check_float("capture_reward", self.capture_reward, 0.0, strict=False)
-        _check_float("invalid_move_penalty", self.invalid_move_penalty, 0.0, strict=False)
-        _check_float("stay_norm", self.stay_norm, 0.0, strict=True)
+        check_number("capture_reward", self.capture_reward, 0.0)
+        check_number("invalid_move_penalty", self.invalid_move_penalty, 0.0)
+        check_number("stay_norm", self.stay_norm, 0.0, low_open=True)
         cells = self.width * self.height
         bodies = self.n_agents + self.n_static_obstacles + self.n_dynamic_obstacles
         if bodies > cells:
@@ -131,9 +99,7 @@ SCENARIO_FIELDS = tuple(f.name for f in fields(Scenario))
 
 
 def _check_field_names(overrides: dict[str, Any]) -> None:
-    unknown = sorted(set(overrides) - set(SCENARIO_FIELDS))
-    if unknown:
-        raise ConfigError(f"unknown scenario field(s) {unknown}; allowed: {list(SCENARIO_FIELDS)}")
+    check_names("scenario field(s)", list(overrides), SCENARIO_FIELDS)
 
 
 PRESETS: dict[str, Scenario] = {}

@@ -15,7 +15,7 @@ import torch
 
 from pe_mujoco.algos import load_run_policy
 from pe_mujoco.config import make_scenario
-from pe_mujoco.experiments.evaluation import evaluate
+from pe_mujoco.evaluation import evaluate
 from pe_mujoco.forces import angular_action
 from pe_mujoco.observe import OBS_LAYOUT
 

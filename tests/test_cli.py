@@ -9,9 +9,9 @@ import sys
 
 import pytest
 
+from pe_mujoco.evaluation import evaluate
 from pe_mujoco.experiments.bench_cmd import BENCHMARKS
 from pe_mujoco.experiments.cli import COMMANDS, main
-from pe_mujoco.experiments.evaluation import evaluate
 
 
 def _exists(module: str) -> bool:
@@ -53,7 +53,7 @@ def test_evaluate_json_to_stdout_with_overrides(capsys):
 
 @pytest.mark.parametrize("argv,message", [
     (["--policy", "greedy"], "--policy greedy"),
-    (["runs/none-such"], "not a run directory"),
+    (["runs/none-such"], "not a heuristic .*, a run directory or a checkpoint file"),
     (["--set", "speed=2"], "--set speed"),
     (["--set", "n_pursuers=many"], "n_pursuers must be an int"),
     (["--set", "n_pursuers"], "FIELD=VALUE"),

@@ -7,13 +7,13 @@ import pytest
 import torch
 
 from pe_mujoco.algos.common import EnvSpec
+from pe_mujoco.algos.common.nets import MultiHeadActor, PlainActor
 from pe_mujoco.algos.ddpg import DDPG, DDPGConfig
 from pe_mujoco.algos.mhddpg import MHDDPGConfig
 from pe_mujoco.config import ConfigError, make_scenario
 from pe_mujoco.envs.vector_env import PursuitEvasionVectorEnv
 from pe_mujoco.forces import angular_action
 from pe_mujoco.observe import OBS_DIM, state_dim
-from pe_mujoco.policies.networks import MultiHeadActor, PlainActor
 
 torch.set_num_threads(1)
 SPEC = EnvSpec(obs_dim=OBS_DIM, state_dim=state_dim(3, 1), n_pursuers=3)

@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 import pe_mujoco
+from pe_mujoco.algos import make_policy
 from pe_mujoco.config import ConfigError
 from pe_mujoco.envs.gym_env import PursuitEvasionEnv
-from pe_mujoco.experiments.evaluation import evaluate, summarise, wilson_interval
+from pe_mujoco.evaluation import evaluate, summarise, wilson_interval
 from pe_mujoco.forces import angular_action
 from pe_mujoco.observe import OBS_DIM, OBS_LAYOUT
-from pe_mujoco.policies import HEURISTICS, RandomPolicy, make_policy
+from pe_mujoco.policies import HEURISTICS, RandomPolicy
 
 UP, DOWN, LEFT, RIGHT, STAY = 0, 1, 2, 3, 4
 
@@ -221,7 +222,7 @@ def test_random_policy_is_seeded_and_uniform():
 def test_make_policy_rejects_unknown_specs(tmp_path):
     with pytest.raises(ValueError, match="pursuit-only.*equal-weights.*random"):
         make_policy("greedy", "paper")
-    with pytest.raises(ValueError, match="not a run directory"):
+    with pytest.raises(ValueError, match="not a heuristic .*, a run directory or a checkpoint"):
         make_policy(str(tmp_path / "missing-run"), "paper")
     assert HEURISTICS == ("pursuit-only", "equal-weights", "random")
     assert pe_mujoco.make_policy is make_policy

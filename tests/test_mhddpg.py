@@ -9,12 +9,12 @@ import pytest
 import torch
 
 from pe_mujoco.algos.common import EnvSpec, Transition
+from pe_mujoco.algos.common.nets import MultiHeadActor
 from pe_mujoco.algos.mhddpg import MHDDPGConfig, MultiHeadDDPG
 from pe_mujoco.config import ConfigError, make_scenario
 from pe_mujoco.envs.vector_env import PursuitEvasionVectorEnv
 from pe_mujoco.forces import angular_action, mix_forces
 from pe_mujoco.observe import OBS_DIM, observation_forces, state_dim
-from pe_mujoco.policies.networks import MultiHeadActor
 
 torch.set_num_threads(1)
 SPEC = EnvSpec(obs_dim=OBS_DIM, state_dim=state_dim(3, 1), n_pursuers=3)

@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pe_mujoco.algos import make_policy
 from pe_mujoco.config import make_scenario
 from pe_mujoco.envs.core import GameFront
-from pe_mujoco.policies import make_policy
 
 EPISODES = 50
 SCENARIOS = ("paper", "dense-15", "fast-evaders", "static-obstacles")

@@ -23,8 +23,8 @@ from pe_mujoco.algos.mhddpg import MHDDPGConfig, MultiHeadDDPG
 from pe_mujoco.algos.run_config import RunConfig
 from pe_mujoco.algos.trainer import TrainingDivergedError, env_spec, train
 from pe_mujoco.config import ConfigError
+from pe_mujoco.evaluation import evaluate
 from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.evaluation import evaluate
 
 torch.set_num_threads(1)
 # 10x10, 3 pursuers, 1 evader, 30 steps: the untrained Multi-Head actor (about equal
@@ -282,7 +282,7 @@ def test_load_run_learner_rebuilds_the_trained_actor(tmp_path):
 
 
 def test_make_policy_takes_a_run_directory_or_one_of_its_policy_files(tmp_path):
-    from pe_mujoco.policies import make_policy
+    from pe_mujoco.algos import make_policy
 
     run_dir = tmp_path / "a"
     train(_run(episodes=4, eval_every=2, eval_episodes=5), MHDDPGConfig(), run_dir)
@@ -293,8 +293,27 @@ def test_make_policy_takes_a_run_directory_or_one_of_its_policy_files(tmp_path):
         assert policy.name.endswith(expect)
         reference = load_run_policy(run_dir, "paper", which=expect.removesuffix(".pt"))
         np.testing.assert_array_equal(policy.act(obs), reference.act(obs))
-    with pytest.raises(ValueError, match="not a heuristic"):
+    with pytest.raises(CheckpointError, match="not a pe-mujoco checkpoint"):
         make_policy(run_dir / "episodes.csv", "paper")
+
+
+def test_any_checkpoint_loads_by_its_recorded_kind(tmp_path):
+    """A policy file under another name loads; the training checkpoint loads as its policy."""
+    import shutil
+
+    from pe_mujoco.algos import make_policy
+
+    run_dir = tmp_path / "a"
+    train(_run(episodes=4, eval_every=2, eval_episodes=5), MHDDPGConfig(), run_dir)
+    obs = np.random.default_rng(1).uniform(-1, 1, (6, 53)).astype(np.float32)
+    renamed = tmp_path / "mhddpg-seed0-episode4.pt"
+    shutil.copy(run_dir / "final.pt", renamed)
+    final = load_run_policy(run_dir, which="final")
+    np.testing.assert_array_equal(make_policy(renamed, "paper").act(obs), final.act(obs))
+    # The training checkpoint of a finished run holds the same weights as final.pt.
+    from_training = make_policy(run_dir / "checkpoint.pt", "paper")
+    assert from_training.name.endswith("checkpoint.pt")
+    np.testing.assert_array_equal(from_training.act(obs), final.act(obs))
 
 
 def test_cli_train_logs_and_trace(tmp_path, capsys):

@@ -10,15 +10,14 @@ is reported instead of silently loaded.
 from __future__ import annotations
 
 import hashlib
-import os
 import pickle
-import tempfile
 import zipfile
-from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import torch
+
+from ..files import atomic_write
 
 FORMAT = "pe-mujoco-checkpoint"
 VERSION = 1
@@ -56,28 +55,6 @@ def digest(content: Any) -> str:
     return h.hexdigest()
 
 
-def atomic_write(path: str | Path, write: Callable[[IO[bytes]], Any]) -> None:
-    """``write(f)`` into a temp file of the same directory, fsync, then ``os.replace``: a
-    reader (or a resumed run after a kill) sees the old file or the new one, never half."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600; run directories are shared read-only
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_text(path: str | Path, text: str) -> None:
-    atomic_write(path, lambda f: f.write(text.encode()))
-
-
 def save_checkpoint(path: str | Path, kind: str, content: dict[str, Any]) -> None:
     """Atomically write ``content`` (plain values and tensors) as a checkpoint of ``kind``."""
     payload = {"format": FORMAT, "version": VERSION, "kind": kind, "digest": digest(content),
@@ -93,6 +70,9 @@ def load_checkpoint(path: str | Path, kinds: tuple[str, ...] | None = None) -> d
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {str(path)!r} does not exist")
+    if not zipfile.is_zipfile(path):
+        raise CheckpointError(f"{str(path)!r} is truncated or corrupted, or not a pe-mujoco "
+                              f"checkpoint at all (it is not a torch.save zip archive)")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as err:

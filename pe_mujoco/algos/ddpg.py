@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from ..policies.networks import PlainActor
+from .common.nets import PlainActor
 from .mhddpg import MHDDPGConfig, MultiHeadDDPG
 
 

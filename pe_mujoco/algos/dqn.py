@@ -27,8 +27,9 @@ import torch
 from torch.nn import functional
 
 from ..config import ConfigError
+from ..validate import check_int, check_number, flag
 from .common.buffer import ReplayBuffer, _rng_state_tensor, _set_rng_state
-from .common.config import AlgoConfig, check_positive, check_positive_int, check_range
+from .common.config import AlgoConfig
 from .common.discrete import GreedyPolicy, seeded_init
 from .common.learner import ActOutput, EnvSpec, Transition
 from .common.nets import mlp
@@ -59,17 +60,17 @@ class DQNConfig(AlgoConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check_positive(self, "lr")
-        check_positive_int(self, "buffer_size")
-        check_positive_int(self, "learning_starts", minimum=self.batch_size)
+        check_number(flag("lr"), self.lr, 0.0, low_open=True)
+        check_int(flag("buffer_size"), self.buffer_size, 1)
+        check_int(flag("learning_starts"), self.learning_starts, self.batch_size)
         if self.buffer_size < self.learning_starts:
             raise ConfigError(f"--buffer-size must be >= --learning-starts "
                               f"({self.learning_starts}), got {self.buffer_size}")
-        check_range(self, "epsilon_start", 0.0, 1.0)
-        check_range(self, "epsilon_end", 0.0, self.epsilon_start)
-        check_positive_int(self, "epsilon_decay_steps")
-        check_positive_int(self, "target_update_period")
-        check_positive_int(self, "updates_per_step")
+        check_number(flag("epsilon_start"), self.epsilon_start, 0.0, 1.0)
+        check_number(flag("epsilon_end"), self.epsilon_end, 0.0, self.epsilon_start)
+        check_int(flag("epsilon_decay_steps"), self.epsilon_decay_steps, 1)
+        check_int(flag("target_update_period"), self.target_update_period, 1)
+        check_int(flag("updates_per_step"), self.updates_per_step, 1)
 
 
 class DQN:

@@ -37,11 +37,11 @@ from torch.nn.functional import mse_loss
 
 from ..config import ConfigError
 from ..forces import angular_action
-from ..policies.networks import CentralCritic, MultiHeadActor
+from ..validate import check_choice, check_int, check_number, flag
 from .common.buffer import ReplayBuffer
-from .common.config import AlgoConfig, check_positive, check_positive_int, check_range
+from .common.config import AlgoConfig
 from .common.learner import ActOutput, EnvSpec, Transition
-from .common.nets import polyak_update
+from .common.nets import CentralCritic, MultiHeadActor, polyak_update
 from .common.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from .common.policy import ActorPolicy
 
@@ -72,15 +72,14 @@ class MHDDPGConfig(AlgoConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check_positive(self, "actor_lr")
-        check_positive(self, "critic_lr")
-        check_positive_int(self, "buffer_size")
-        check_range(self, "tau", 0.0, 1.0, low_open=True)
-        if self.noise not in NOISE_KINDS:
-            raise ConfigError(f"--noise must be one of {NOISE_KINDS}, got {self.noise!r}")
-        check_range(self, "noise_sigma", 0.0, 100.0)
-        check_range(self, "ou_theta", 0.0, 1.0)
-        check_positive_int(self, "updates_per_step")
+        check_number(flag("actor_lr"), self.actor_lr, 0.0, low_open=True)
+        check_number(flag("critic_lr"), self.critic_lr, 0.0, low_open=True)
+        check_int(flag("buffer_size"), self.buffer_size, 1)
+        check_number(flag("tau"), self.tau, 0.0, 1.0, low_open=True)
+        check_choice(flag("noise"), self.noise, NOISE_KINDS)
+        check_number(flag("noise_sigma"), self.noise_sigma, 0.0, 100.0)
+        check_number(flag("ou_theta"), self.ou_theta, 0.0, 1.0)
+        check_int(flag("updates_per_step"), self.updates_per_step, 1)
         if self.buffer_size < self.batch_size:
             raise ConfigError(f"--buffer-size ({self.buffer_size}) must be >= --batch-size "
                               f"({self.batch_size})")

@@ -25,9 +25,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..config import ConfigError
+from ..validate import check_bool, check_int, check_number, flag
 from .common.buffer import _rng_state_tensor, _set_rng_state
-from .common.config import AlgoConfig, check_positive, check_positive_int, check_range
+from .common.config import AlgoConfig
 from .common.discrete import GreedyPolicy, seeded_init
 from .common.learner import ActOutput, EnvSpec, Transition
 from .common.nets import mlp
@@ -61,16 +61,14 @@ class PPOConfig(AlgoConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         for name in ("actor_lr", "critic_lr", "vf_coef"):
-            check_positive(self, name)
-        check_range(self, "gae_lambda", 0.0, 1.0)
-        check_range(self, "clip_coef", 0.0, 1.0, low_open=True)
-        check_range(self, "ent_coef", 0.0, float("inf"))
-        check_range(self, "max_grad_norm", 0.0, float("inf"))
-        check_positive_int(self, "rollout_steps")
-        check_positive_int(self, "update_epochs")
-        if not isinstance(self.normalize_advantages, bool):
-            raise ConfigError(f"--normalize-advantages must be a bool, "
-                              f"got {self.normalize_advantages!r}")
+            check_number(flag(name), getattr(self, name), 0.0, low_open=True)
+        check_number(flag("gae_lambda"), self.gae_lambda, 0.0, 1.0)
+        check_number(flag("clip_coef"), self.clip_coef, 0.0, 1.0, low_open=True)
+        check_number(flag("ent_coef"), self.ent_coef, 0.0)
+        check_number(flag("max_grad_norm"), self.max_grad_norm, 0.0)
+        check_int(flag("rollout_steps"), self.rollout_steps, 1)
+        check_int(flag("update_epochs"), self.update_epochs, 1)
+        check_bool(flag("normalize_advantages"), self.normalize_advantages)
 
 
 class PPO:

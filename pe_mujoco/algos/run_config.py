@@ -12,7 +12,7 @@ from typing import Any
 
 from ..config import SCENARIO_FIELDS, ConfigError, Scenario, make_scenario
 from ..envs.backends import BACKENDS
-from .common.config import check_positive_int
+from ..validate import check_bool, check_choice, check_int, check_names, flag
 
 
 @dataclass(frozen=True)
@@ -49,26 +49,19 @@ class RunConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.algo, str) or not self.algo:
             raise ConfigError(f"--algo must be an algorithm name, got {self.algo!r}")
-        if self.backend not in BACKENDS:
-            raise ConfigError(f"--backend must be one of {tuple(BACKENDS)}, "
-                              f"got {self.backend!r}")
+        check_choice(flag("backend"), self.backend, tuple(BACKENDS))
         if not isinstance(self.scenario_overrides, dict):
             raise ConfigError(f"--set: scenario_overrides must be a dict of scenario fields, "
                               f"got {self.scenario_overrides!r}")
-        unknown = sorted(set(self.scenario_overrides) - set(SCENARIO_FIELDS))
-        if unknown:
-            raise ConfigError(f"--set: unknown scenario field(s) {unknown}; allowed: "
-                              f"{list(SCENARIO_FIELDS)}")
+        check_names("--set scenario field(s)", list(self.scenario_overrides), SCENARIO_FIELDS)
         self.scenario_value()  # validates the preset name and the overrides
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError(f"--seed must be an int >= 0, got {self.seed!r}")
+        check_int(flag("seed"), self.seed, 0)
         for name in ("episodes", "num_envs", "eval_episodes", "checkpoint_every",
                      "torch_threads"):
-            check_positive_int(self, name)
-        check_positive_int(self, "eval_every", minimum=0)
+            check_int(flag(name), getattr(self, name), 1)
+        check_int(flag("eval_every"), self.eval_every, 0)
         for name in ("progress", "tensorboard"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"--{name} must be true or false, got {getattr(self, name)!r}")
+            check_bool(flag(name), getattr(self, name))
 
     def scenario_value(self) -> Scenario:
         """The validated ``Scenario`` of this run (preset + overrides)."""
@@ -95,9 +88,8 @@ def config_from_dict(cls: type, values: dict[str, Any], where: str) -> Any:
     names = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(values) - set(names))
     if unknown:
-        flags = ", ".join("--" + n.replace("_", "-") for n in unknown)
-        raise ConfigError(f"{where}: unknown setting(s) {flags}; allowed: "
-                          f"{', '.join('--' + n.replace('_', '-') for n in names)}")
+        raise ConfigError(f"{where}: unknown setting(s) {', '.join(map(flag, unknown))}; "
+                          f"allowed: {', '.join(map(flag, names))}")
     coerced = {}
     for key, value in values.items():
         default = names[key].default

@@ -20,7 +20,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from .checkpoint import atomic_write_text
+from ..files import atomic_write_text
 
 EPISODE_COLUMNS = ("episode", "env_steps", "updates", "return", "avg_reward", "success", "steps",
                    "invalid_moves", "sps", "wall_time_s")

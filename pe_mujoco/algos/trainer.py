@@ -30,8 +30,9 @@ import torch
 
 from ..config import ConfigError
 from ..envs.vector_env import PursuitEvasionVectorEnv
+from ..files import atomic_write_text
 from ..observe import OBS_DIM, OBS_LAYOUT, state_dim
-from .checkpoint import CheckpointError, atomic_write_text, load_checkpoint, save_checkpoint
+from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .common.config import AlgoConfig
 from .common.learner import EnvSpec, Transition
 from .run_config import RESUMABLE_CHANGES, RunConfig
@@ -123,7 +124,7 @@ def _check_resume(saved: dict[str, Any], run: RunConfig, algo_cfg: AlgoConfig) -
 
 
 def _evaluate(learner: Any, run: RunConfig) -> dict[str, Any]:
-    from ..experiments.evaluation import evaluate
+    from ..evaluation import evaluate
 
     res = evaluate(learner.policy(), scenario=run.scenario_value(), backend=run.backend,
                    episodes=run.eval_episodes, seeds="validation")

@@ -116,7 +116,7 @@ def bench_vector(num_envs: int, duration: float, seed: int = 0) -> dict[str, flo
 
 def bench_evaluation(episodes: int) -> dict[str, float]:
     """Wall time of ``evaluate(pursuit-only, paper, episodes)`` (after a warm-up run)."""
-    from .evaluation import evaluate
+    from ..evaluation import evaluate
 
     evaluate("pursuit-only", "paper", episodes=4)
     result = evaluate("pursuit-only", "paper", episodes=episodes)

@@ -12,8 +12,8 @@ import time
 
 from ..config import PRESETS, SCENARIO_FIELDS, ConfigError, make_scenario
 from ..envs.backends import BACKENDS
+from ..evaluation import SEED_SETS, EvalResult, evaluate
 from .arguments import parse_backend_options, parse_set_overrides, positive_int
-from .evaluation import SEED_SETS, EvalResult, evaluate
 from .output import format_table, write_json
 
 DEFAULT_POLICIES = ("pursuit-only", "equal-weights", "random")
@@ -80,7 +80,7 @@ def results_table(results: list[EvalResult]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..policies import make_policy
+    from ..algos import make_policy
 
     specs = list(args.policy or [])
     if args.run_dir:

@@ -11,24 +11,16 @@ with ``ctrl = 0`` every agent rests on its cell. The file is reloaded with
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
 from pathlib import Path
 
 import mujoco
 
 from ..config import make_scenario
+from ..files import atomic_path
 from ..grid.game import GridGame
 from ..physics.arena import Layout, build_arena
 from ..physics.config import PhysicsConfig
 from .arguments import parse_backend_options, parse_set_overrides
-
-
-def _make_readable(path: str) -> None:
-    """mkstemp creates 0600 files; give the result the permissions the umask allows."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -70,16 +62,9 @@ def run(args: argparse.Namespace) -> int:
     scenario = make_scenario(args.scenario, **parse_set_overrides(args.set))
     config = PhysicsConfig.from_options(**parse_backend_options(args.backend_option))
     text = export_arena(scenario, config, args.seed)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}.", suffix=".xml", dir=out.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        model = mujoco.MjModel.from_xml_path(tmp)
-        _make_readable(tmp)
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with atomic_path(out) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+        model = mujoco.MjModel.from_xml_path(str(tmp))  # only a file MuJoCo loads is kept
     print(f"wrote {out} ({model.nbody} bodies, {model.ngeom} geoms, {model.nu} actuators); "
           f"view it with: python -m mujoco.viewer --mjcf={out}")
     return 0

@@ -9,8 +9,6 @@ arrows per pursuer. The file is written under a temporary name and moved into pl
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
 from pathlib import Path
 
 import imageio_ffmpeg
@@ -20,17 +18,11 @@ from tqdm import tqdm
 from ..config import make_scenario
 from ..envs.backends import BACKENDS
 from ..envs.gym_env import PursuitEvasionEnv
+from ..files import atomic_path
 from ..physics.config import CAMERAS, QUALITIES
 from .arguments import parse_backend_options, parse_set_overrides, positive_int
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
-
-
-def _make_readable(path: str) -> None:
-    """mkstemp creates 0600 files; give the result the permissions the umask allows."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -129,7 +121,7 @@ def record(env: PursuitEvasionEnv, policy, writer, seed: int, steps: int,
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..policies import make_policy
+    from ..algos import make_policy
 
     if (args.policy is None) == (args.run_dir is None):
         raise ValueError("give exactly one of RUN_DIR or --policy "
@@ -139,21 +131,17 @@ def run(args: argparse.Namespace) -> int:
     env = make_env(args)
     policy = make_policy(args.policy, env.scenario, seed=args.seed)
     steps = args.steps or env.scenario.max_steps
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
     try:
-        first = env.reset(seed=args.seed) and env.render()
-        writer = VideoWriter(Path(tmp), args.fps, first.shape[1], first.shape[0])
-        try:
-            frames = record(env, policy, writer, args.seed, steps, overlay=not args.no_overlay)
-        finally:
-            writer.close()
-        _make_readable(tmp)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            first = env.reset(seed=args.seed) and env.render()
+            writer = VideoWriter(tmp, args.fps, first.shape[1], first.shape[0])
+            try:
+                frames = record(env, policy, writer, args.seed, steps,
+                                overlay=not args.no_overlay)
+            finally:
+                writer.close()
     finally:
         env.close()
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     size = path.stat().st_size
     print(f"wrote {path} ({frames} frames, {size / 1e6:.2f} MB, {args.backend} backend, "
           f"policy {policy.name})")

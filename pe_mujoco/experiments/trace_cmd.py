@@ -98,7 +98,7 @@ def record_trace(policy: Any, scenario: Any, steps: int, seed: int, backend: str
 
 
 def write_csv(path: Path, trace: dict[str, np.ndarray]) -> None:
-    from ..algos.checkpoint import atomic_write_text
+    from ..files import atomic_write_text
 
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -149,17 +149,18 @@ def plot(path: Path, trace: dict[str, np.ndarray], title: str) -> None:
     axes[-1, 1].set_xlabel("step", fontsize=8)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    from ..files import atomic_path
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
-    tmp.replace(path)
 
 
 def run(args: argparse.Namespace) -> int:
     import json
 
     from ..algos import load_run_policy
-    from ..algos.checkpoint import atomic_write
+    from ..files import atomic_write
     from .arguments import parse_set_overrides
 
     run_dir = Path(args.run_dir)

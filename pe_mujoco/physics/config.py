@@ -12,20 +12,19 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-from ..config import ConfigError
-from ..config import check_int as _int
-from ..config import check_number as _number
+from ..validate import (
+    ConfigError,
+    check_bool,
+    check_choice,
+    check_int,
+    check_number,
+)
 
 CONFLICT_MODES = ("reserve", "physics")
 QUALITIES = ("fast", "high")
 # Camera names of assets/arena.xml.
 CAMERAS = ("top", "perspective")
 MAX_FRAME_SIDE = 1920  # offscreen buffer of assets/arena.xml
-
-
-def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
-    if value not in allowed:
-        raise ConfigError(f"{name} must be one of {allowed}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -68,46 +67,32 @@ class PhysicsConfig:
     """Default camera, one of ``CAMERAS``."""
 
     def __post_init__(self) -> None:
-        timestep = _number("timestep", self.timestep)
-        if timestep <= 0 or timestep > 0.05:
-            raise ConfigError(f"timestep must be > 0 and <= 0.05 s, got {self.timestep}")
-        _int("substeps", self.substeps, 1)
-        if _number("settle", self.settle) <= 0:
-            raise ConfigError(f"settle must be > 0, got {self.settle}")
-        if _number("dampratio", self.dampratio) <= 0:
-            raise ConfigError(f"dampratio must be > 0, got {self.dampratio}")
-        margin = _number("snap_margin", self.snap_margin)
-        if not 0 < margin < 0.5:
-            raise ConfigError(f"snap_margin must be in (0, 0.5) cell, got {self.snap_margin}")
-        radius = _number("collider_radius", self.collider_radius)
-        if not 0 < radius < 0.35:
-            raise ConfigError(f"collider_radius must be in (0, 0.35) so that two colliders "
-                              f"pass at 0.707 cell, got {self.collider_radius}")
-        margin_c = _number("contact_margin", self.contact_margin)
-        if not 0 <= margin_c < 0.707 - 2 * radius:
-            raise ConfigError(f"contact_margin must be in [0, {0.707 - 2 * radius:.3f}) so that "
-                              f"2 * collider_radius + margin < 0.707 cell, got "
-                              f"{self.contact_margin}")
+        timestep = check_number("timestep", self.timestep, 0.0, 0.05, low_open=True)
+        check_int("substeps", self.substeps, 1)
+        check_number("settle", self.settle, 0.0, low_open=True)
+        check_number("dampratio", self.dampratio, 0.0, low_open=True)
+        check_number("snap_margin", self.snap_margin, 0.0, 0.5, low_open=True, high_open=True)
+        # Two colliders must pass each other at 0.707 cell (right-angle chain moves, §5).
+        radius = check_number("collider_radius", self.collider_radius, 0.0, 0.35,
+                              low_open=True, high_open=True)
+        check_number("contact_margin", self.contact_margin, 0.0, 0.707 - 2 * radius,
+                     high_open=True)
         ref = self.solref
         if not isinstance(ref, (tuple, list)) or len(ref) != 2:
             raise ConfigError(f"solref must be a pair (timeconst, dampratio), got {ref!r}")
-        tc, dr = _number("solref", ref[0]), _number("solref", ref[1])
-        if tc < 2 * timestep or dr <= 0:
-            raise ConfigError(f"solref must have timeconst >= 2 * timestep ({2 * timestep}) "
-                              f"and dampratio > 0, got {tuple(ref)}")
+        tc = check_number("solref timeconst", ref[0], 2 * timestep)
+        dr = check_number("solref dampratio", ref[1], 0.0, low_open=True)
         object.__setattr__(self, "solref", (tc, dr))
-        _choice("conflicts", self.conflicts, CONFLICT_MODES)
-        _int("phase_gap", self.phase_gap, 1)
-        if not isinstance(self.wall_colliders, bool):
-            raise ConfigError(f"wall_colliders must be a bool, got {self.wall_colliders!r}")
-        if not isinstance(self.monitor_substeps, bool):
-            raise ConfigError(f"monitor_substeps must be a bool, got {self.monitor_substeps!r}")
+        check_choice("conflicts", self.conflicts, CONFLICT_MODES)
+        check_int("phase_gap", self.phase_gap, 1)
+        check_bool("wall_colliders", self.wall_colliders)
+        check_bool("monitor_substeps", self.monitor_substeps)
         for name in ("frame_width", "frame_height"):
-            side = _int(name, getattr(self, name), 16, MAX_FRAME_SIDE)
+            side = check_int(name, getattr(self, name), 16, MAX_FRAME_SIDE)
             if side % 16:
                 raise ConfigError(f"{name} must be a multiple of 16 (video macroblocks), "
                                   f"got {side}")
-        _choice("quality", self.quality, QUALITIES)
+        check_choice("quality", self.quality, QUALITIES)
         check_camera(self.camera)
         for name in ("timestep", "settle", "dampratio", "snap_margin", "collider_radius",
                      "contact_margin"):

@@ -12,7 +12,7 @@ from torch import nn
 
 from ...forces import angular_action
 from ...observe import OBS_DIM
-from ...policies.networks import MultiHeadActor
+from .nets import MultiHeadActor
 
 
 def _check_obs(obs: np.ndarray, who: str) -> torch.Tensor:

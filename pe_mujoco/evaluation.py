@@ -7,36 +7,33 @@ B is (a deterministic policy gives the same numbers for every B).
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.stats import binomtest
 
-from ..config import Scenario
-from ..envs.core import GameFront, resolve_arguments
-from ..policies import Policy, make_policy
+from .config import Scenario
+from .envs.core import GameFront, resolve_arguments
+from .policies import Policy, make_heuristic
 
 # DESIGN §2: evaluation never uses a training seed; validation has its own block.
 SEED_SETS: dict[str, int] = {"evaluation": 10_000, "validation": 20_000}
-Z_95 = 1.959963984540054  # two-sided 95 % normal quantile
 DEFAULT_NUM_ENVS = {"grid": 1000}
 DEFAULT_NUM_ENVS_OTHER = 16  # physics backends hold one model per env
 
 
-def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (95 % by default)."""
-    if n <= 0:
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (scipy's ``binomtest``)."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n <= 0:
         raise ValueError(f"n must be >= 1 episodes, got {n}")
     if not 0 <= successes <= n:
         raise ValueError(f"successes must be in [0, n = {n}], got {successes}")
-    p = successes / n
-    z2 = z * z
-    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
-    half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    ci = binomtest(int(successes), int(n)).proportion_ci(confidence_level=confidence,
+                                                         method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 def episode_seeds(seeds: str, episodes: int) -> np.ndarray:
@@ -125,7 +122,8 @@ def evaluate(policy: Policy | str, scenario: str | Scenario | dict | None = "pap
              reset_options: dict | None = None, **backend_options: Any) -> EvalResult:
     """Run ``policy`` without exploration noise for ``episodes`` episodes (DESIGN §2).
 
-    ``policy`` is a ``Policy`` or a spec for ``make_policy``. Episode ``i`` starts from seed
+    ``policy`` is a ``Policy`` or a heuristic's name (trained runs:
+    ``pe_mujoco.algos.make_policy``). Episode ``i`` starts from seed
     ``10_000 + i`` (``seeds="evaluation"``) or ``20_000 + i`` (``"validation"``);
     ``reset_options`` fixes the start state of every episode (``GridGame.reset`` keys).
     Keyword arguments that are scenario fields override the scenario, the rest go to the
@@ -136,7 +134,7 @@ def evaluate(policy: Policy | str, scenario: str | Scenario | dict | None = "pap
     seed_list = episode_seeds(seeds, episodes)
     sc, options = resolve_arguments(scenario, backend_options)
     if isinstance(policy, str):
-        policy = make_policy(policy, sc)
+        policy = make_heuristic(policy, sc)
     if num_envs is None:
         num_envs = DEFAULT_NUM_ENVS.get(backend, DEFAULT_NUM_ENVS_OTHER)
     if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:

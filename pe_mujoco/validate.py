@@ -1,0 +1,73 @@
+"""One family of value checks behind every config: scenario, physics, algorithms, runs.
+
+Each check returns the value it accepted (as the type it promises) or raises a
+``ConfigError`` whose message starts with ``name``: a scenario field (``n_pursuers``), a
+backend option (``substeps``) or a command-line flag (``--noise-sigma``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """An invalid configuration value; the message names the field and the allowed values."""
+
+
+def flag(field: str) -> str:
+    """The command-line spelling of a config field: ``noise_sigma`` -> ``--noise-sigma``."""
+    return "--" + field.replace("_", "-")
+
+
+def check_int(name: str, value: Any, low: int | None = None, high: int | None = None) -> int:
+    """An int (not a bool) in ``[low, high]`` (either bound may be open-ended)."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{name} must be an int, got {value!r} ({type(value).__name__})")
+    if (low is not None and value < low) or (high is not None and value > high):
+        raise ConfigError(f"{name} must be {_bounds(low, high, False, False)}, got {value}")
+    return value
+
+
+def check_number(name: str, value: Any, low: float | None = None, high: float | None = None,
+                 *, low_open: bool = False, high_open: bool = False) -> float:
+    """A finite number (not a bool) within the bounds, as a float; ``low_open`` excludes
+    ``low`` itself (``> low``), ``high_open`` excludes ``high``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ConfigError(f"{name} must be finite, got {value}")
+    if ((low is not None and (v <= low if low_open else v < low))
+            or (high is not None and (v >= high if high_open else v > high))):
+        raise ConfigError(f"{name} must be {_bounds(low, high, low_open, high_open)}, "
+                          f"got {value}")
+    return v
+
+
+def check_bool(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{name} must be a bool, got {value!r}")
+    return value
+
+
+def check_choice(name: str, value: Any, allowed: Sequence[Any]) -> Any:
+    if value not in allowed:
+        raise ConfigError(f"{name} must be one of {tuple(allowed)}, got {value!r}")
+    return value
+
+
+def check_names(where: str, given: Sequence[str], allowed: Sequence[str]) -> None:
+    """Every name in ``given`` is one of ``allowed``; else an error listing both."""
+    unknown = sorted(set(given) - set(allowed))
+    if unknown:
+        raise ConfigError(f"unknown {where} {unknown}; allowed: {list(allowed)}")
+
+
+def _bounds(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
+    if high is None:
+        return f"{'>' if low_open else '>='} {low}"
+    if low is None:
+        return f"{'<' if high_open else '<='} {high}"
+    return f"in {'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}"

@@ -1,0 +1,117 @@
+"""Imports flow one way (DESIGN §1): no module imports a layer above its own.
+
+Every import counts: top-level or inside a function, absolute or relative, and any string
+literal naming a module of the package (``import_module("pe_mujoco.algos")``, lazy
+``"module:attribute"`` tables, entry points).
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "pe_mujoco"
+
+# DESIGN §1, lowest first; modules of one layer may import each other.
+LAYERS: list[tuple[str, ...]] = [
+    ("config", "files", "validate", "numba_cache"),
+    ("grid", "forces", "observe"),
+    ("physics",),
+    ("envs",),
+    ("policies",),
+    ("evaluation",),
+    ("algos",),
+    ("experiments",),
+]
+# The package root is a facade of lazy names over every layer.
+FACADE = "pe_mujoco"
+MODULE_STRING = re.compile(r"^pe_mujoco(\.[A-Za-z_]\w*)+(:[A-Za-z_]\w*)?$")
+
+
+def layer_of(module: str) -> int:
+    parts = module.split(".")
+    assert parts[0] == "pe_mujoco", module
+    if len(parts) == 1:
+        return len(LAYERS)
+    for rank, names in enumerate(LAYERS):
+        if parts[1] in names:
+            return rank
+    raise AssertionError(f"pe_mujoco.{parts[1]} is in no layer of DESIGN §1; add it to LAYERS")
+
+
+def module_name(path: Path) -> str:
+    rel = path.relative_to(PACKAGE.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def imported_modules(source: str, name: str, is_package: bool) -> list[tuple[int, str]]:
+    """``(line, absolute module)`` of every import and module-naming string of module
+    ``name`` whose text is ``source``."""
+    package = name if is_package else name.rpartition(".")[0]
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, a.name) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - (node.level - 1)]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            if node.module is None:  # ``from . import x``: x may be a submodule
+                found += [(node.lineno, f"{target}.{a.name}") for a in node.names]
+            else:
+                found.append((node.lineno, target))
+        elif (isinstance(node, ast.Constant) and isinstance(node.value, str)
+              and MODULE_STRING.match(node.value)):
+            found.append((node.lineno, node.value.partition(":")[0]))
+    return [(line, m) for line, m in found if m == "pe_mujoco" or m.startswith("pe_mujoco.")]
+
+
+def upward_imports(source: str, name: str, is_package: bool = False) -> list[str]:
+    if name == FACADE:
+        return []
+    own = layer_of(name)
+    return [f"{name}:{line} imports {target} (layer {layer_of(target)} > {own})"
+            for line, target in imported_modules(source, name, is_package)
+            if layer_of(target) > own]
+
+
+SOURCES = sorted(PACKAGE.rglob("*.py"))
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(PACKAGE.parent)))
+def test_no_module_imports_a_higher_layer(path):
+    assert upward_imports(path.read_text(), module_name(path), path.name == "__init__.py") == []
+
+
+def test_every_kind_of_import_is_seen():
+    """The checker itself: an upward import hidden in a function, a relative import and an
+    ``import_module`` string are all reported; same-layer and downward ones are not."""
+    source = ("import importlib\n"
+              "from ..config import Scenario\n"
+              "from .base import Policy\n"
+              "def f():\n"
+              "    from ..algos import trainer\n"
+              "    importlib.import_module('pe_mujoco.experiments.cli')\n"
+              "from .. import evaluation\n")
+    found = upward_imports(source, "pe_mujoco.policies.probe")
+    assert len(found) == 3, found
+    assert any("pe_mujoco.algos" in f for f in found)
+    assert any("pe_mujoco.experiments.cli" in f for f in found)
+    assert any("pe_mujoco.evaluation" in f for f in found)
+
+
+def test_design_document_states_the_same_order():
+    design = (PACKAGE.parent / "docs" / "DESIGN.md").read_text()
+    order = " → ".join(", ".join(names) for names in
+                       [("config",), ("grid", "forces", "observe"), ("physics",), ("envs",),
+                        ("policies",), ("evaluation",), ("algos",), ("experiments",)])
+    assert order in design
