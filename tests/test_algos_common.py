@@ -56,21 +56,24 @@ def test_buffer_refuses_a_state_of_another_capacity():
 
 
 def test_gaussian_noise_has_sigma_and_resumes_exactly():
-    n = GaussianNoise((20000, 2), 0.3, seed=1)
-    x = n()
+    n = GaussianNoise(0.3, seed=1)
+    x = n((20000, 2))
     assert abs(x.std() - 0.3) < 0.01 and abs(x.mean()) < 0.01
-    m = GaussianNoise((20000, 2), 0.3, seed=7)
+    m = GaussianNoise(0.3, seed=7)
     m.load_state_dict(n.state_dict())
-    np.testing.assert_array_equal(n(), m())
+    np.testing.assert_array_equal(n((20000, 2)), m((20000, 2)))
 
 
 def test_ou_noise_is_correlated_and_resets_per_env():
-    n = OrnsteinUhlenbeckNoise((2, 3, 2), 0.2, seed=0, theta=0.15)
-    xs = np.stack([n() for _ in range(2000)])
+    n = OrnsteinUhlenbeckNoise(0.2, seed=0, theta=0.15)
+    xs = np.stack([n((2, 3, 2)) for _ in range(2000)])
     lag1 = np.corrcoef(xs[:-1, 0, 0, 0], xs[1:, 0, 0, 0])[0, 1]
     assert lag1 > 0.7  # exp(-θ) ≈ 0.86 for θ = 0.15
     n.reset(np.array([True, False]))
     assert np.all(n.x[0] == 0) and np.any(n.x[1] != 0)
+    m = OrnsteinUhlenbeckNoise(0.2, seed=5)
+    m.load_state_dict(n.state_dict())
+    np.testing.assert_array_equal(n((2, 3, 2)), m((2, 3, 2)))
 
 
 def test_polyak_update_is_eq25():

@@ -87,13 +87,8 @@ def test_act_stores_the_noisy_vector_and_executes_it_through_eq19():
 def _step(learner, env, obs, state):
     out = learner.act(obs, state, True)
     nobs, _, term, trunc, info = env.step(out.moves)
-    done = term | trunc
-    nx, ns = nobs, info["state"]
-    if done.any():
-        nx = np.where(done[:, None, None], info["final_obs"], nobs)
-        ns = np.where(done[:, None], info["final_info"]["state"], info["state"])
-    losses = learner.record(Transition(obs, state, out, info["agent_rewards"], nx, ns, term,
-                                       trunc))
+    losses = learner.record(Transition.from_vector_step(obs, state, out, nobs, term, trunc,
+                                                        info))
     return losses, nobs, info["state"]
 
 
@@ -124,7 +119,7 @@ def test_termination_stops_bootstrap_and_truncation_does_not():
     tr = Transition(obs, state, out, np.ones((2, 3), np.float32), obs, state,
                     terminated=np.array([True, False]), truncated=np.array([False, True]))
     learner.record(tr)
-    assert learner.buffer.data["done"][:6].tolist() == [1, 1, 1, 0, 0, 0]
+    assert learner.buffer.data["terminated"][:6].tolist() == [1, 1, 1, 0, 0, 0]
 
 
 def test_state_dict_round_trip_continues_identically():

@@ -40,15 +40,8 @@ class Driver:
         for _ in range(env_steps):
             out = learner.act(self.obs, self.state, explore=True)
             obs, _, term, trunc, info = self.env.step(out.moves)
-            done = term | trunc
-            next_obs, next_state = obs, info["state"]
-            if done.any():
-                next_obs = np.where(done[:, None, None], info["final_obs"], obs)
-                next_state = np.where(done[:, None], info["final_info"]["state"],
-                                      info["state"])
-            step_losses = learner.record(Transition(self.obs, self.state, out,
-                                                    info["agent_rewards"], next_obs,
-                                                    next_state, term, trunc))
+            step_losses = learner.record(Transition.from_vector_step(
+                self.obs, self.state, out, obs, term, trunc, info))
             if step_losses:
                 losses.append(step_losses)
             self.obs, self.state = obs, info["state"]
@@ -98,7 +91,7 @@ def test_trainer_resume_equals_uninterrupted_run(tmp_path):
     train_tiny(tmp_path / "straight", cfg, episodes=12, num_envs=2, checkpoint_every=6)
     train_tiny(tmp_path / "killed", cfg, episodes=6, num_envs=2, checkpoint_every=6)
     half, _ = load_run_learner(tmp_path / "killed", which="final")
-    assert half.rollout_pos != 0
+    assert half.rollout.pos != 0
     train_tiny(tmp_path / "killed", cfg, episodes=12, num_envs=2, checkpoint_every=6,
                resume=True)
     a, _ = load_run_learner(tmp_path / "straight", which="final")
@@ -114,7 +107,7 @@ def test_update_when_rollout_full_changes_both_networks():
     assert driver.run(learner, 7) == [] and learner.updates == 0
     assert all(torch.equal(x, y) for x, y in zip(start, weights(learner), strict=True))
     [losses] = driver.run(learner, 1)
-    assert learner.updates == 1 and learner.rollout_pos == 0
+    assert learner.updates == 1 and learner.rollout.pos == 0
     assert set(losses) == {"policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac"}
     assert all(np.isfinite(v) for v in losses.values())
     assert 0.0 < losses["entropy"] <= np.log(5) + 1e-6
@@ -126,12 +119,12 @@ def test_update_when_rollout_full_changes_both_networks():
 def _one_step_returns(learner: PPO, obs, state, next_obs, terminated: bool,
                       truncated: bool) -> torch.Tensor:
     """GAE returns R of a one-step rollout with reward 1 for every pursuer."""
-    learner.rollout = learner._empty_rollout(1)
-    row = {"obs": obs, "state": state, "moves": np.zeros((1, SPEC.n_pursuers)),
-           "rewards": np.ones((1, SPEC.n_pursuers)), "next_obs": next_obs,
+    learner.rollout.data = learner.rollout._allocate(1)
+    row = {"obs": obs, "state": state, "action": np.zeros((1, SPEC.n_pursuers)),
+           "reward": np.ones((1, SPEC.n_pursuers)), "next_obs": next_obs,
            "next_state": state, "terminated": [terminated], "done": [terminated or truncated]}
     for k, v in row.items():
-        learner.rollout[k][0] = torch.as_tensor(np.asarray(v, np.float32))
+        learner.rollout.data[k][0] = torch.as_tensor(np.asarray(v, np.float32))
     _, returns, _ = learner._advantages()
     return returns[0, 0]
 
@@ -164,13 +157,13 @@ def test_gae_chains_consecutive_steps_and_stops_at_a_reset():
     states = rng.random((3, 1, SPEC.state_dim), np.float32)
 
     def advantages(reset_between: bool) -> torch.Tensor:
-        learner.rollout = learner._empty_rollout(1)
-        r = learner.rollout
+        learner.rollout.data = learner.rollout._allocate(1)
+        r = learner.rollout.data
         r["obs"][:] = torch.as_tensor(obs[:2])
         r["state"][:] = torch.as_tensor(states[:2])
         r["next_obs"][:] = torch.as_tensor(obs[1:])
         r["next_state"][:] = torch.as_tensor(states[1:])
-        r["rewards"][:] = 1.0
+        r["reward"][:] = 1.0
         if reset_between:
             r["state"][1] += 0.5
         return learner._advantages()[0]
@@ -209,7 +202,7 @@ def test_state_dict_round_trip_resumes_exactly():
     buf.seek(0)
     resumed = PPO(cfg, SPEC, seed=99)
     resumed.load_state_dict(torch.load(buf, weights_only=True))
-    assert (resumed.rollout_pos, resumed.updates, resumed.env_steps) == (8, 1, 48)
+    assert (resumed.rollout.pos, resumed.updates, resumed.env_steps) == (8, 1, 48)
     # Continued through the same env stream, both sample the same moves and end equal.
     losses_a = Driver(2, seed=7).run(straight, 12)
     losses_b = Driver(2, seed=7).run(resumed, 12)
@@ -233,12 +226,13 @@ def test_mismatched_checkpoint_is_refused_without_partial_load():
     target = PPO(PPOConfig(rollout_steps=16), SPEC, seed=1)
     before = weights(target)
     bad_critic = dict(state, critic={k: v[..., :3] for k, v in state["critic"].items()})
-    bad_rollout = dict(state, rollout={**state["rollout"], "obs": state["rollout"]["obs"][:2]})
+    bad_rollout = dict(state, rollout={**state["rollout"], "data": {
+        **state["rollout"]["data"], "obs": state["rollout"]["data"]["obs"][:2]}})
     for bad in (bad_critic, bad_rollout):
         with pytest.raises((RuntimeError, ValueError)):
             target.load_state_dict(bad)
         assert all(torch.equal(x, y) for x, y in zip(before, weights(target), strict=True))
-        assert target.rollout_pos == 0 and target.updates == 0
+        assert target.rollout.pos == 0 and target.updates == 0
 
 
 @pytest.mark.parametrize(("field", "value", "flag"), [

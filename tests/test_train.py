@@ -181,7 +181,7 @@ def test_nan_loss_stops_training_and_keeps_the_last_good_checkpoint(tmp_path, ca
 @pytest.mark.parametrize("argv,message", [
     (["--scenario", "nope"], "unknown scenario preset 'nope'"),
     (["--tau", "2"], r"--tau must be in \(0.0, 1.0\]"),
-    (["--episodes", "0"], "--episodes must be an int >= 1"),
+    (["--episodes", "0"], "--episodes must be >= 1, got 0"),
     (["--clip-coef", "0.1"], "--clip-coef is not a hyperparameter of --algo mhddpg"),
     (["--set", "n_pursuer=3"], "unknown scenario field"),
     (["--noise", "pink"], "--noise must be one of"),

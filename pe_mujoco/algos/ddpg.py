@@ -1,35 +1,186 @@
-"""Standard DDPG baseline (paper §5.2, Table 2; DESIGN §6).
+"""DDPG with a centralised critic (paper §5.2, Algorithm 1 steps vi-x, Table 2; DESIGN §6).
 
-Everything is Multi-Head DDPG's (``mhddpg``: centralised critic ``Q(s, O_i, a_i)``, Eq. 21-25,
-per-pursuer replay, Eq. 19 execution) except the actor: a plain 2x128 ReLU MLP with a tanh
-2-D output instead of the role-weighted mixture of forces. The paper projects its outputs to
-moves "via force-based angular mapping" (§5.4), which is Eq. 19 here.
+The learner that Multi-Head DDPG (``mhddpg``) specialises; read in the order of the paper's
+equations:
+
+- acting (``act``): the deterministic actor ``μ(O)``, Eq. 21 exploration noise
+  ``a_noisy = a + N``, Eq. 19 angular mapping for execution (the paper projects DDPG's outputs
+  to moves "via force-based angular mapping", §5.4);
+- storing (``record``, shared by every off-policy learner): ``(s, O_i, a_noisy_i, r_i, s',
+  O'_i, terminated)`` per pursuer;
+- learning (``update``): Eq. 22-23 critic TD loss with target networks, Eq. 24 deterministic
+  policy gradient through the centralised critic ``Q(s, O_i, a_i)``, Eq. 25 Polyak update.
+
+Choices the paper leaves open (each a config field):
+
+- **buffer capacity counts per-pursuer samples**: parameters are shared, so every pursuer's
+  transition is one sample of the same actor and critic; 1e5 samples hold 1e4 env steps of
+  the 10-pursuer paper game.
+- **noise σ = 0.1** on each component of ``a``. ``F_goal`` and ``F_coh`` are at most unit
+  vectors, so σ = 0.1 turns the executed direction (Eq. 19 sectors are 90° wide) only near
+  a sector border: the executed move stays the policy's intent while the critic still sees
+  the action spread it needs for ``∇_a Q``. Where all forces vanish (no one within r_s) the
+  noise alone picks the move, a random walk that explores the grid.
+- **Eq. 23 uses the target critic Q'** (Algorithm 1, step viii); the equation's plain Q is
+  read as a typo. ``terminated`` only stops the bootstrap: truncation at max_steps
+  bootstraps.
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import nn
+from torch.nn.functional import mse_loss
 
-from .common.nets import PlainActor
-from .mhddpg import MHDDPGConfig, MultiHeadDDPG
+from ..forces import angular_action
+from ..validate import ConfigError, check_choice, check_int, check_number, flag
+from .common.buffer import ReplayBuffer
+from .common.config import AlgoConfig
+from .common.learner import ActOutput, EnvSpec, Transition
+from .common.nets import CentralCritic, PlainActor, polyak_update
+from .common.noise import GaussianNoise, OrnsteinUhlenbeckNoise
+from .common.off_policy import OffPolicyLearner
+from .common.persistence import adam
+from .common.policy import ActorPolicy
+from .common.seeding import child_seeds, seeded_init
+
+NOISE_KINDS = ("gaussian", "ou")
+ACTION_DIM = 2
 
 
 @dataclass(frozen=True)
-class DDPGConfig(MHDDPGConfig):
-    """DDPG hyperparameters: the same fields and defaults as Multi-Head DDPG (Table 2)."""
+class DDPGConfig(AlgoConfig):
+    """Hyperparameters of DDPG and Multi-Head DDPG (paper Table 2, §5.1; DESIGN §6)."""
+
+    actor_lr: float = 1e-4
+    """Adam learning rate of the actor (Table 2)."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of the critic (Table 2)."""
+    buffer_size: int = 100_000
+    """Replay capacity in per-pursuer samples (Table 2: 1e5)."""
+    tau: float = 0.005
+    """Polyak coefficient of the target networks (Eq. 25, Table 2)."""
+    noise: str = "gaussian"
+    """Exploration process of Eq. 21: 'gaussian' N(0, σ²) or 'ou' (Ornstein-Uhlenbeck)."""
+    noise_sigma: float = 0.1
+    """σ of the exploration noise added to each component of the control vector."""
+    ou_theta: float = 0.15
+    """Mean reversion θ of the OU process (used with --noise ou)."""
+    updates_per_step: int = 1
+    """Gradient steps per environment step once the buffer holds a batch (DESIGN §6: 1)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_number(flag("actor_lr"), self.actor_lr, 0.0, low_open=True)
+        check_number(flag("critic_lr"), self.critic_lr, 0.0, low_open=True)
+        check_int(flag("buffer_size"), self.buffer_size, 1)
+        check_number(flag("tau"), self.tau, 0.0, 1.0, low_open=True)
+        check_choice(flag("noise"), self.noise, NOISE_KINDS)
+        check_number(flag("noise_sigma"), self.noise_sigma, 0.0, 100.0)
+        check_number(flag("ou_theta"), self.ou_theta, 0.0, 1.0)
+        check_int(flag("updates_per_step"), self.updates_per_step, 1)
+        if self.buffer_size < self.batch_size:
+            raise ConfigError(f"--buffer-size ({self.buffer_size}) must be >= --batch-size "
+                              f"({self.batch_size})")
 
 
-class DDPG(MultiHeadDDPG):
-    """Parameter-shared DDPG with a centralised critic; the actor outputs ``a`` directly."""
+class DDPG(OffPolicyLearner):
+    """Parameter-shared DDPG with a centralised critic (CTDE); the actor outputs ``a``."""
 
     name = "ddpg"
+    persistent = ("actor", "critic", "actor_target", "critic_target", "actor_opt",
+                  "critic_opt", "buffer", "noise")
+
+    def __init__(self, cfg: DDPGConfig, spec: EnvSpec, seed: int):
+        if not isinstance(cfg, AlgoConfig):
+            raise TypeError(f"{self.name}: cfg must be a config dataclass, got {type(cfg)}")
+        super().__init__()
+        self.cfg, self.spec, self.seed = cfg, spec, int(seed)
+        init_seed, buffer_seed, noise_seed = child_seeds(seed, 3)
+        self.actor, self.critic = seeded_init(init_seed, lambda: (
+            self.make_actor(),
+            CentralCritic(spec.state_dim, spec.obs_dim, ACTION_DIM, cfg.hidden)))
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_opt = adam([(self.actor, cfg.actor_lr)])
+        self.critic_opt = adam([(self.critic, cfg.critic_lr)])
+        f32 = np.float32
+        self.buffer = ReplayBuffer(cfg.buffer_size, {
+            "state": ((spec.state_dim,), f32), "obs": ((spec.obs_dim,), f32),
+            "action": ((ACTION_DIM,), f32), "reward": ((), f32),
+            "next_state": ((spec.state_dim,), f32), "next_obs": ((spec.obs_dim,), f32),
+            "terminated": ((), f32)}, seed=buffer_seed)
+        self.noise = (OrnsteinUhlenbeckNoise(cfg.noise_sigma, noise_seed, theta=cfg.ou_theta)
+                      if cfg.noise == "ou" else GaussianNoise(cfg.noise_sigma, noise_seed))
+        self.learning_starts = cfg.batch_size
+        self.updates_per_step = cfg.updates_per_step
 
     def make_actor(self) -> nn.Module:
         """μ(O; θ_μ) = tanh(MLP(O)) in [-1, 1]²."""
         return PlainActor(self.spec.obs_dim, self.cfg.hidden)
 
+    # ----------------------------------------------------------------- acting
     def _control(self, obs: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """The continuous control vector of every pursuer, and what explains it."""
         return self.actor(obs), {}
+
+    def act(self, obs: np.ndarray, state: np.ndarray, explore: bool) -> ActOutput:
+        """μ(O), Eq. 21 noise when exploring, Eq. 19 for execution."""
+        B, P, D = obs.shape
+        flat = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32).reshape(B * P, D))
+        with torch.inference_mode():
+            action, extras = self._control(flat)
+        a = action.numpy().astype(np.float64).reshape(B, P, ACTION_DIM)
+        if explore:
+            a = a + self.noise(a.shape)
+        moves = angular_action(a, self.spec.stay_norm)
+        return ActOutput(moves=moves, stored=a.astype(np.float32),
+                         extras={k: v.numpy().reshape(B, P, -1) for k, v in extras.items()})
+
+    def on_record(self, transition: Transition) -> None:
+        self.noise.reset(np.asarray(transition.terminated) | np.asarray(transition.truncated))
+
+    # --------------------------------------------------------------- learning
+    def update(self) -> dict[str, float]:
+        """One gradient step of critic and actor, then the target networks (Eq. 22-25)."""
+        cfg = self.cfg
+        b = self.buffer.sample(cfg.batch_size)
+        # Eq. 23: y = r + (1 - terminated) γ Q'(s', O', μ'(O')).
+        with torch.no_grad():
+            next_q = self.critic_target(b["next_state"], b["next_obs"],
+                                        self.actor_target(b["next_obs"]))
+            y = b["reward"] + cfg.gamma * (1.0 - b["terminated"]) * next_q
+        # Eq. 22: L_Q = mean (y - Q(s, O, a_noisy))².
+        q = self.critic(b["state"], b["obs"], b["action"])
+        critic_loss = mse_loss(q, y)
+        if not torch.isfinite(critic_loss):
+            # Checked before any optimiser step, so the learner keeps its last good weights.
+            raise FloatingPointError(f"{self.name} update {self.updates + 1}: critic loss "
+                                     f"{critic_loss.item()} (Eq. 22) is not finite")
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+        # Eq. 24: ascend Q(s, O, μ(O)); gradients w.r.t. the actor's parameters only.
+        actor_loss = -self.critic(b["state"], b["obs"], self.actor(b["obs"])).mean()
+        if not torch.isfinite(actor_loss):
+            raise FloatingPointError(f"{self.name} update {self.updates + 1}: actor loss "
+                                     f"{actor_loss.item()} (Eq. 24) is not finite")
+        params = list(self.actor.parameters())
+        for p, g in zip(params, torch.autograd.grad(actor_loss, params), strict=True):
+            p.grad = g
+        self.actor_opt.step()
+        # Eq. 25: θ' <- τ θ + (1 - τ) θ'.
+        polyak_update(self.critic_target, self.critic, cfg.tau)
+        polyak_update(self.actor_target, self.actor, cfg.tau)
+        self.updates += 1
+        return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(),
+                "q_mean": q.detach().mean().item()}
+
+    # ------------------------------------------------------------ inference
+    def policy(self) -> ActorPolicy:
+        """Noise-free policy over a copy of the current actor (μ(O), then Eq. 19)."""
+        return ActorPolicy(self.name, copy.deepcopy(self.actor), self.spec.stay_norm)

@@ -18,21 +18,21 @@ pursuer-step is one replay sample with that pursuer's own Eq. 6 reward. Per env 
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import torch
 from torch.nn import functional
 
-from ..config import ConfigError
-from ..validate import check_int, check_number, flag
-from .common.buffer import ReplayBuffer, _rng_state_tensor, _set_rng_state
+from ..validate import ConfigError, check_int, check_number, flag
+from .common.buffer import ReplayBuffer
 from .common.config import AlgoConfig
-from .common.discrete import GreedyPolicy, seeded_init
-from .common.learner import ActOutput, EnvSpec, Transition
+from .common.discrete import GreedyPolicy
+from .common.learner import ActOutput, EnvSpec
 from .common.nets import mlp
+from .common.off_policy import OffPolicyLearner
+from .common.persistence import adam
+from .common.seeding import RandomStream, child_seeds, seeded_init
 
 
 @dataclass(frozen=True)
@@ -73,26 +73,28 @@ class DQNConfig(AlgoConfig):
         check_int(flag("updates_per_step"), self.updates_per_step, 1)
 
 
-class DQN:
+class DQN(OffPolicyLearner):
     """Parameter-shared DQN over ``B`` envs x ``P`` pursuers (the ``Learner`` protocol)."""
 
     name = "dqn"
+    persistent = ("q_net", "target_net", "optimizer", "buffer", "rng")
 
     def __init__(self, cfg: DQNConfig, spec: EnvSpec, seed: int):
+        super().__init__()
         self.cfg, self.spec = cfg, spec
-        self.q_net, self.target_net = seeded_init(seed, lambda: (
+        init_seed, buffer_seed, explore_seed = child_seeds(seed, 3)
+        self.q_net, self.target_net = seeded_init(init_seed, lambda: (
             mlp(spec.obs_dim, spec.n_actions, cfg.hidden),
             mlp(spec.obs_dim, spec.n_actions, cfg.hidden)))
         self.target_net.load_state_dict(self.q_net.state_dict())
-        # The fused kernel is several times faster than the per-tensor loop for small MLPs.
-        self.optimizer = torch.optim.Adam(self.q_net.parameters(), lr=cfg.lr, fused=True)
+        self.optimizer = adam([(self.q_net, cfg.lr)])
         self.buffer = ReplayBuffer(cfg.buffer_size, {
-            "obs": ((spec.obs_dim,), np.float32), "moves": ((), np.int64),
-            "rewards": ((), np.float32), "next_obs": ((spec.obs_dim,), np.float32),
-            "terminated": ((), np.float32)}, seed=seed)
-        self.rng = np.random.default_rng([seed, 1])  # ε-greedy draws
-        self.env_steps = 0
-        self.updates = 0
+            "obs": ((spec.obs_dim,), np.float32), "action": ((), np.int64),
+            "reward": ((), np.float32), "next_obs": ((spec.obs_dim,), np.float32),
+            "terminated": ((), np.float32)}, seed=buffer_seed)
+        self.rng = RandomStream(explore_seed)  # ε-greedy draws
+        self.learning_starts = cfg.learning_starts
+        self.updates_per_step = cfg.updates_per_step
 
     def epsilon(self) -> float:
         """Step 1: the linear schedule at the current env step."""
@@ -111,36 +113,20 @@ class DQN:
             explore_mask = self.rng.random(B * P) < self.epsilon()
             moves = np.where(explore_mask, random_moves, moves)
         moves = moves.reshape(B, P).astype(np.int64)
-        return ActOutput(moves=moves, stored=moves[..., None])
+        return ActOutput(moves=moves, stored=moves)
 
     def policy(self) -> GreedyPolicy:
         return GreedyPolicy(self.name, self.q_net)
 
-    def record(self, transition: Transition) -> dict[str, float]:
-        """Step 2: add the B x P samples; once the buffer is warm, gradient steps whose last
-        ``td_loss`` and mean ``q_values`` are returned (logged as ``losses/<name>``)."""
-        tr = transition
-        B, P, D = tr.obs.shape
-        self.buffer.add(
-            obs=tr.obs.reshape(B * P, D), moves=tr.act.moves.reshape(B * P),
-            rewards=tr.rewards.reshape(B * P), next_obs=tr.next_obs.reshape(B * P, D),
-            terminated=np.repeat(np.asarray(tr.terminated, np.float32), P))
-        self.env_steps += B
-        if len(self.buffer) < self.cfg.learning_starts:
-            return {}
-        losses: dict[str, float] = {}
-        for _ in range(self.cfg.updates_per_step):
-            losses = self._update()
-        return losses
-
-    def _update(self) -> dict[str, float]:
+    def update(self) -> dict[str, float]:
+        """Steps 3-5 on one minibatch; returns ``td_loss`` and mean ``q_values``."""
         cfg = self.cfg
         batch = self.buffer.sample(cfg.batch_size)
         # Step 3: TD target from the target network.
         with torch.no_grad():
             next_q = self.target_net(batch["next_obs"]).max(-1).values
-            target = batch["rewards"] + cfg.gamma * (1.0 - batch["terminated"]) * next_q
-        q = self.q_net(batch["obs"]).gather(-1, batch["moves"].unsqueeze(-1)).squeeze(-1)
+            target = batch["reward"] + cfg.gamma * (1.0 - batch["terminated"]) * next_q
+        q = self.q_net(batch["obs"]).gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
         # Step 4: Huber loss.
         loss = functional.smooth_l1_loss(q, target)
         self.optimizer.zero_grad(set_to_none=True)
@@ -151,44 +137,3 @@ class DQN:
         if self.updates % cfg.target_update_period == 0:
             self.target_net.load_state_dict(self.q_net.state_dict())
         return {"td_loss": float(loss.detach()), "q_values": float(q.detach().mean())}
-
-    def state_dict(self) -> dict[str, Any]:
-        """Networks, optimiser, replay buffer, RNG and counters (the ε schedule position is
-        ``env_steps``); tensors and plain numbers only, for ``torch.load(weights_only=True)``."""
-        return {"q_net": self.q_net.state_dict(), "target_net": self.target_net.state_dict(),
-                "optimizer": self.optimizer.state_dict(), "buffer": self.buffer.state_dict(),
-                "rng": _rng_state_tensor(self.rng), "env_steps": self.env_steps,
-                "updates": self.updates}
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore everything or nothing: each part is loaded into a fresh copy first."""
-        missing = {"q_net", "target_net", "optimizer", "buffer", "rng", "env_steps",
-                   "updates"} - set(state)
-        if missing:
-            raise KeyError(f"DQN checkpoint lacks {sorted(missing)}")
-        q_net, target_net = copy.deepcopy(self.q_net), copy.deepcopy(self.target_net)
-        q_net.load_state_dict(state["q_net"])
-        target_net.load_state_dict(state["target_net"])
-        optimizer = torch.optim.Adam(q_net.parameters(), lr=self.cfg.lr, fused=True)
-        optimizer.load_state_dict(state["optimizer"])
-        buffer = copy.deepcopy(self.buffer)
-        _check_buffer(buffer, state["buffer"])
-        buffer.load_state_dict(state["buffer"])
-        rng = np.random.default_rng()
-        _set_rng_state(rng, state["rng"])
-        self.q_net, self.target_net, self.optimizer = q_net, target_net, optimizer
-        self.buffer, self.rng = buffer, rng
-        self.env_steps, self.updates = int(state["env_steps"]), int(state["updates"])
-
-
-def _check_buffer(buffer: ReplayBuffer, state: dict[str, Any]) -> None:
-    """Fields and per-sample shapes must match before anything is copied."""
-    data, size = state["data"], int(state["size"])
-    if set(data) != set(buffer.data):
-        raise KeyError(f"replay buffer fields differ: checkpoint {sorted(data)}, "
-                       f"DQN {sorted(buffer.data)}")
-    for k, v in data.items():
-        expected = (size, *buffer.data[k].shape[1:])
-        if tuple(v.shape) != expected:
-            raise ValueError(f"replay buffer field {k!r} has shape {tuple(v.shape)}, "
-                             f"expected {expected}")

@@ -17,7 +17,6 @@ that pursuer's own return (Eq. 6 rewards). The update follows Schulman et al. (2
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,11 +25,12 @@ import torch
 from torch import nn
 
 from ..validate import check_bool, check_int, check_number, flag
-from .common.buffer import _rng_state_tensor, _set_rng_state
 from .common.config import AlgoConfig
-from .common.discrete import GreedyPolicy, seeded_init
+from .common.discrete import GreedyPolicy
 from .common.learner import ActOutput, EnvSpec, Transition
 from .common.nets import mlp
+from .common.persistence import Persistent, adam
+from .common.seeding import RandomStream, child_seeds, seeded_init
 
 
 @dataclass(frozen=True)
@@ -71,28 +71,87 @@ class PPOConfig(AlgoConfig):
         check_bool(flag("normalize_advantages"), self.normalize_advantages)
 
 
-class PPO:
+class Rollout:
+    """The last ``steps`` vector-env steps of B envs, as tensors (T, B, ...) per field."""
+
+    FIELDS = ("obs", "state", "action", "reward", "next_obs", "next_state", "terminated",
+              "done")
+
+    def __init__(self, steps: int, spec: EnvSpec):
+        self.steps, self.spec = steps, spec
+        self.data: dict[str, torch.Tensor] = {}
+        self.pos = 0
+
+    def _allocate(self, B: int) -> dict[str, torch.Tensor]:
+        T, P = self.steps, self.spec.n_pursuers
+        D, S = self.spec.obs_dim, self.spec.state_dim
+        return {"obs": torch.zeros(T, B, P, D), "state": torch.zeros(T, B, S),
+                "action": torch.zeros(T, B, P, dtype=torch.int64),
+                "reward": torch.zeros(T, B, P), "next_obs": torch.zeros(T, B, P, D),
+                "next_state": torch.zeros(T, B, S), "terminated": torch.zeros(T, B),
+                "done": torch.zeros(T, B)}
+
+    def add(self, tr: Transition) -> bool:
+        """Store one step; True when the rollout is full (and starts over)."""
+        B = tr.obs.shape[0]
+        if not self.data or self.data["obs"].shape[1] != B:
+            if self.pos:
+                raise ValueError(f"num_envs changed from {self.data['obs'].shape[1]} to {B} "
+                                 f"in the middle of a rollout")
+            self.data = self._allocate(B)
+        row = {"obs": tr.obs, "state": tr.state, "action": tr.act.moves, "reward": tr.reward,
+               "next_obs": tr.next_obs, "next_state": tr.next_state,
+               "terminated": tr.terminated, "done": tr.terminated | tr.truncated}
+        for k, v in row.items():
+            self.data[k][self.pos] = torch.as_tensor(np.asarray(v)).to(self.data[k].dtype)
+        self.pos += 1
+        if self.pos < self.steps:
+            return False
+        self.pos = 0
+        return True
+
+    def state_dict(self) -> dict[str, Any]:
+        """The filled part only."""
+        n = self.pos
+        return {"pos": n, "data": {k: v[:n].clone() for k, v in self.data.items()} if n
+                else {}}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        n, saved = int(state["pos"]), state["data"]
+        if not 0 <= n < self.steps:
+            raise ValueError(f"checkpoint rollout holds {n} steps, config --rollout-steps is "
+                             f"{self.steps}")
+        data: dict[str, torch.Tensor] = {}
+        if n:
+            data = self._allocate(int(saved["obs"].shape[1]))
+            if set(saved) != set(data):
+                raise KeyError(f"rollout fields differ: checkpoint {sorted(saved)}, "
+                               f"PPO {sorted(data)}")
+            for k, v in data.items():
+                if tuple(saved[k].shape) != (n, *v.shape[1:]):
+                    raise ValueError(f"rollout field {k!r} has shape "
+                                     f"{tuple(saved[k].shape)}, expected {(n, *v.shape[1:])}")
+                v[:n] = saved[k]
+        self.data, self.pos = data, n
+
+
+class PPO(Persistent):
     """Parameter-shared PPO over ``B`` envs x ``P`` pursuers (the ``Learner`` protocol)."""
 
     name = "ppo"
+    persistent = ("actor", "critic", "optimizer", "rng", "rollout")
 
     def __init__(self, cfg: PPOConfig, spec: EnvSpec, seed: int):
         self.cfg, self.spec = cfg, spec
-        self.actor, self.critic = seeded_init(seed, lambda: (
+        init_seed, sample_seed = child_seeds(seed, 2)
+        self.actor, self.critic = seeded_init(init_seed, lambda: (
             mlp(spec.obs_dim, spec.n_actions, cfg.hidden),
             mlp(spec.state_dim + spec.obs_dim, 1, cfg.hidden)))
-        self.optimizer = self._adam(self.actor, self.critic)
-        self.rng = np.random.default_rng([seed, 1])  # move sampling and minibatch order
-        self.rollout: dict[str, torch.Tensor] = {}
-        self.rollout_pos = 0
+        self.optimizer = adam([(self.actor, cfg.actor_lr), (self.critic, cfg.critic_lr)])
+        self.rng = RandomStream(sample_seed)  # move sampling and minibatch order
+        self.rollout = Rollout(cfg.rollout_steps, spec)
         self.env_steps = 0
         self.updates = 0
-
-    def _adam(self, actor: nn.Module, critic: nn.Module) -> torch.optim.Adam:
-        # The fused kernel is several times faster than the per-tensor loop for small MLPs.
-        return torch.optim.Adam([{"params": actor.parameters(), "lr": self.cfg.actor_lr},
-                                 {"params": critic.parameters(), "lr": self.cfg.critic_lr}],
-                                fused=True)
 
     # --- acting ---------------------------------------------------------------------------
     def act(self, obs: np.ndarray, state: np.ndarray, explore: bool) -> ActOutput:
@@ -107,44 +166,17 @@ class PPO:
         else:
             moves = logits.argmax(-1).numpy()
         moves = moves.reshape(B, P).astype(np.int64)
-        return ActOutput(moves=moves, stored=moves[..., None])
+        return ActOutput(moves=moves, stored=moves)
 
     def policy(self) -> GreedyPolicy:
         return GreedyPolicy(self.name, self.actor)
-
-    # --- rollout --------------------------------------------------------------------------
-    def _empty_rollout(self, B: int) -> dict[str, torch.Tensor]:
-        T, P = self.cfg.rollout_steps, self.spec.n_pursuers
-        D, S = self.spec.obs_dim, self.spec.state_dim
-        return {
-            "obs": torch.zeros(T, B, P, D), "state": torch.zeros(T, B, S),
-            "moves": torch.zeros(T, B, P, dtype=torch.int64), "rewards": torch.zeros(T, B, P),
-            "next_obs": torch.zeros(T, B, P, D), "next_state": torch.zeros(T, B, S),
-            "terminated": torch.zeros(T, B), "done": torch.zeros(T, B)}
 
     def record(self, transition: Transition) -> dict[str, float]:
         """Store one vector-env step; when ``rollout_steps`` are stored, update and return the
         update's mean ``policy_loss``, ``value_loss``, ``entropy``, ``approx_kl`` and
         ``clipfrac`` (logged as ``losses/<name>``); an empty dict otherwise."""
-        tr = transition
-        B = tr.obs.shape[0]
-        if not self.rollout or self.rollout["obs"].shape[1] != B:
-            if self.rollout_pos:
-                raise ValueError(f"num_envs changed from {self.rollout['obs'].shape[1]} to "
-                                 f"{B} in the middle of a rollout")
-            self.rollout = self._empty_rollout(B)
-        row = {"obs": tr.obs, "state": tr.state, "moves": tr.act.moves, "rewards": tr.rewards,
-               "next_obs": tr.next_obs, "next_state": tr.next_state,
-               "terminated": tr.terminated, "done": tr.terminated | tr.truncated}
-        for k, v in row.items():
-            self.rollout[k][self.rollout_pos] = torch.as_tensor(np.asarray(v)).to(
-                self.rollout[k].dtype)
-        self.rollout_pos += 1
-        self.env_steps += B
-        if self.rollout_pos < self.cfg.rollout_steps:
-            return {}
-        self.rollout_pos = 0
-        return self._update()
+        self.env_steps += transition.obs.shape[0]
+        return self._update() if self.rollout.add(transition) else {}
 
     def _value(self, state: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
         """``V(s, o_i)`` for (..., P, obs) observations and their (..., S) env states."""
@@ -154,19 +186,19 @@ class PPO:
     def _advantages(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Step 1 (GAE) plus the old log-probabilities, for the whole rollout in one batch (the
         networks have not changed since these moves were sampled)."""
-        r, cfg = self.rollout, self.cfg
+        r, cfg = self.rollout.data, self.cfg
         with torch.no_grad():
             values = self._value(r["state"], r["obs"])
             next_values = self._value(r["next_state"], r["next_obs"])
             old_logp = torch.log_softmax(self.actor(r["obs"]), -1).gather(
-                -1, r["moves"].unsqueeze(-1)).squeeze(-1)
+                -1, r["action"].unsqueeze(-1)).squeeze(-1)
         not_term = (1.0 - r["terminated"]).unsqueeze(-1)
         # The recursion stops where an episode ended and also where the next stored step does
         # not continue this one (the trainer reset its envs between checkpoint segments).
         follows = torch.zeros_like(r["done"])
         follows[:-1] = (r["next_state"][:-1] == r["state"][1:]).all(-1).float()
         carry = ((1.0 - r["done"]) * follows).unsqueeze(-1)
-        delta = r["rewards"] + cfg.gamma * not_term * next_values - values
+        delta = r["reward"] + cfg.gamma * not_term * next_values - values
         adv = torch.zeros_like(delta)
         running = torch.zeros_like(delta[0])
         for t in reversed(range(cfg.rollout_steps)):
@@ -175,12 +207,12 @@ class PPO:
         return adv, adv + values, old_logp
 
     def _update(self) -> dict[str, float]:
-        cfg, r = self.cfg, self.rollout
+        cfg, r = self.cfg, self.rollout.data
         adv, returns, old_logp = self._advantages()
         P, D, S = self.spec.n_pursuers, self.spec.obs_dim, self.spec.state_dim
         obs = r["obs"].reshape(-1, D)
         state = r["state"].unsqueeze(-2).expand(-1, -1, P, S).reshape(-1, S)
-        moves, adv, returns, old_logp = (x.reshape(-1) for x in (r["moves"], adv, returns,
+        moves, adv, returns, old_logp = (x.reshape(-1) for x in (r["action"], adv, returns,
                                                                  old_logp))
         params = [*self.actor.parameters(), *self.critic.parameters()]
         sums = dict.fromkeys(("policy_loss", "value_loss", "entropy", "approx_kl",
@@ -223,46 +255,3 @@ class PPO:
                 n_steps += 1
         self.updates += 1
         return {k: v / n_steps for k, v in sums.items()}
-
-    # --- checkpoints ----------------------------------------------------------------------
-    def state_dict(self) -> dict[str, Any]:
-        """Networks, optimiser, the filled part of the rollout, RNG and counters (tensors and
-        plain numbers only: loadable with ``torch.load(weights_only=True)``)."""
-        n = self.rollout_pos
-        return {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
-                "optimizer": self.optimizer.state_dict(), "rng": _rng_state_tensor(self.rng),
-                "rollout": {k: v[:n].clone() for k, v in self.rollout.items()} if n else {},
-                "rollout_pos": n, "env_steps": self.env_steps, "updates": self.updates}
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore everything or nothing: each part is loaded into a fresh copy first."""
-        missing = {"actor", "critic", "optimizer", "rng", "rollout", "rollout_pos",
-                   "env_steps", "updates"} - set(state)
-        if missing:
-            raise KeyError(f"PPO checkpoint lacks {sorted(missing)}")
-        n = int(state["rollout_pos"])
-        if not 0 <= n < self.cfg.rollout_steps:
-            raise ValueError(f"checkpoint rollout holds {n} steps, config --rollout-steps is "
-                             f"{self.cfg.rollout_steps}")
-        actor, critic = copy.deepcopy(self.actor), copy.deepcopy(self.critic)
-        actor.load_state_dict(state["actor"])
-        critic.load_state_dict(state["critic"])
-        optimizer = self._adam(actor, critic)
-        optimizer.load_state_dict(state["optimizer"])
-        rng = np.random.default_rng()
-        _set_rng_state(rng, state["rng"])
-        rollout: dict[str, torch.Tensor] = {}
-        if n:
-            saved = state["rollout"]
-            rollout = self._empty_rollout(int(saved["obs"].shape[1]))
-            if set(saved) != set(rollout):
-                raise KeyError(f"rollout fields differ: checkpoint {sorted(saved)}, "
-                               f"PPO {sorted(rollout)}")
-            for k, v in rollout.items():
-                if tuple(saved[k].shape) != (n, *v.shape[1:]):
-                    raise ValueError(f"rollout field {k!r} has shape {tuple(saved[k].shape)}, "
-                                     f"expected {(n, *v.shape[1:])}")
-                v[:n] = saved[k]
-        self.actor, self.critic, self.optimizer, self.rng = actor, critic, optimizer, rng
-        self.rollout, self.rollout_pos = rollout, n
-        self.env_steps, self.updates = int(state["env_steps"]), int(state["updates"])

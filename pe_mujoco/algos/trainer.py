@@ -193,15 +193,6 @@ def train(run_config: RunConfig, algo_config: AlgoConfig | None, out_dir: str | 
                        time.perf_counter() - start)
 
 
-def _true_successors(next_obs: np.ndarray, infos: dict[str, Any], done: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """SameStep autoreset: ended envs' successors are ``final_obs`` / ``final_info``."""
-    if not done.any():
-        return next_obs, infos["state"]
-    return (np.where(done[:, None, None], infos["final_obs"], next_obs),
-            np.where(done[:, None], infos["final_info"]["state"], infos["state"]))
-
-
 def _record(learner: Any, out: Path, counters: dict[str, int], transition: Transition,
             algo: str) -> dict[str, float]:
     """``learner.record`` with the divergence check: a non-finite loss stops the run."""
@@ -274,12 +265,9 @@ def _loop(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, env: PursuitEvasio
                 out_act = learner.act(obs, state, True)
                 next_obs, _, terminated, truncated, infos = env.step(out_act.moves)
                 done = terminated | truncated
-                succ_obs, succ_state = _true_successors(next_obs, infos, done)
-                losses = _record(learner, out, counters, Transition(
-                    obs=obs, state=state, act=out_act, rewards=infos["agent_rewards"],
-                    next_obs=succ_obs, next_state=succ_state, terminated=terminated,
-                    truncated=truncated), run.algo)
-                counters["env_steps"] += 1
+                losses = _record(learner, out, counters, Transition.from_vector_step(
+                    obs, state, out_act, next_obs, terminated, truncated, infos), run.algo)
+                counters["env_steps"] += B
                 in_range = np.any(obs[..., goal] != 0, axis=-1)
                 stats.step(infos["agent_rewards"], infos["invalid_moves"], losses,
                            out_act.extras.get("weights"), in_range)

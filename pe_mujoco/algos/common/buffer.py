@@ -1,4 +1,8 @@
-"""Uniform replay buffer over named numpy fields (a ring of per-pursuer samples)."""
+"""Uniform replay buffer over named numpy fields (a ring of per-pursuer samples).
+
+Field names are the one vocabulary of every learner: ``obs``, ``state``, ``action``,
+``reward``, ``next_obs``, ``next_state``, ``terminated`` (a learner stores the ones it uses).
+"""
 
 from __future__ import annotations
 
@@ -7,11 +11,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from .seeding import RandomStream
+
 
 class ReplayBuffer:
     """Fixed-capacity ring buffer; ``fields`` maps a name to ``(shape, dtype)`` of one sample.
 
-    Samples are drawn uniformly with the buffer's own seeded generator, so a resumed run draws
+    Samples are drawn uniformly with the buffer's own seeded stream, so a resumed run draws
     exactly what an uninterrupted one would.
     """
 
@@ -24,7 +30,7 @@ class ReplayBuffer:
                      in fields.items()}
         self.pos = 0
         self.size = 0
-        self.rng = np.random.default_rng(seed)
+        self.rng = RandomStream(seed)
 
     def add(self, **batch: np.ndarray) -> None:
         """Append N samples (every field given, each with leading axis N)."""
@@ -48,29 +54,26 @@ class ReplayBuffer:
         """Only the filled part is saved (plain arrays: safe to load with weights_only)."""
         return {"data": {k: torch.as_tensor(v[: self.size]) for k, v in self.data.items()},
                 "pos": self.pos, "size": self.size, "capacity": self.capacity,
-                "rng": _rng_state_tensor(self.rng)}
+                "rng": self.rng.state_dict()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Check capacity, field names and every field's shape before anything is copied."""
         if int(state["capacity"]) != self.capacity:
             raise ValueError(f"buffer capacity mismatch: checkpoint {state['capacity']}, "
                              f"config {self.capacity}")
-        self.size, self.pos = int(state["size"]), int(state["pos"])
-        for k, v in state["data"].items():
-            if k not in self.data:
-                raise KeyError(f"checkpoint buffer has unknown field {k!r}")
-            self.data[k][: self.size] = v.numpy()
-        _set_rng_state(self.rng, state["rng"])
-
-
-def _rng_state_tensor(rng: np.random.Generator) -> dict[str, Any]:
-    """PCG64 state as plain ints (no pickled objects in checkpoints)."""
-    s = rng.bit_generator.state
-    return {"state": int(s["state"]["state"]), "inc": int(s["state"]["inc"]),
-            "has_uint32": int(s["has_uint32"]), "uinteger": int(s["uinteger"])}
-
-
-def _set_rng_state(rng: np.random.Generator, st: dict[str, Any]) -> None:
-    rng.bit_generator.state = {"bit_generator": "PCG64",
-                               "state": {"state": int(st["state"]), "inc": int(st["inc"])},
-                               "has_uint32": int(st["has_uint32"]),
-                               "uinteger": int(st["uinteger"])}
+        size, pos, data = int(state["size"]), int(state["pos"]), state["data"]
+        if not 0 <= size <= self.capacity or not 0 <= pos < self.capacity:
+            raise ValueError(f"buffer size {size} / position {pos} do not fit capacity "
+                             f"{self.capacity}")
+        if set(data) != set(self.data):
+            raise KeyError(f"buffer fields differ: checkpoint {sorted(data)}, "
+                           f"learner {sorted(self.data)}")
+        for k, v in data.items():
+            expected = (size, *self.data[k].shape[1:])
+            if tuple(v.shape) != expected:
+                raise ValueError(f"buffer field {k!r} has shape {tuple(v.shape)}, "
+                                 f"expected {expected}")
+        for k, v in data.items():
+            self.data[k][:size] = v.numpy()
+        self.size, self.pos = size, pos
+        self.rng.load_state_dict(state["rng"])

@@ -1,9 +1,8 @@
-"""Pieces shared by the discrete-move learners (PPO, DQN): greedy policy, seeded network init."""
+"""The noise-free policy of the discrete-move learners (PPO, DQN): the greedy move."""
 
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable
 from typing import TypeVar
 
 import numpy as np
@@ -35,10 +34,3 @@ class GreedyPolicy:
     def explain(self, obs: np.ndarray) -> None:
         """No role weights behind these moves (only the Multi-Head actor has them)."""
         return None
-
-
-def seeded_init(seed: int, build: Callable[[], T]) -> T:
-    """Build networks from ``seed`` without touching the caller's global torch RNG."""
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(seed)
-        return build()

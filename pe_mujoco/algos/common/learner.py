@@ -30,7 +30,7 @@ class ActOutput:
     """What ``act`` returns: the moves to execute and what the learner wants stored."""
 
     moves: np.ndarray  # (B, P) int, Table 1 order
-    stored: np.ndarray  # (B, P, A) what goes into the buffer (noisy 2-D vector, move index...)
+    stored: np.ndarray  # (B, P, ...) the buffer's ``action``: noisy 2-D vector, or the move
     extras: dict[str, np.ndarray] = field(default_factory=dict)  # log-probs, values, α β γ ...
 
 
@@ -41,11 +41,37 @@ class Transition:
     obs: np.ndarray  # (B, P, obs_dim)
     state: np.ndarray  # (B, state_dim)
     act: ActOutput
-    rewards: np.ndarray  # (B, P) per-pursuer Eq. 6
+    reward: np.ndarray  # (B, P) per-pursuer Eq. 6
     next_obs: np.ndarray  # (B, P, obs_dim)
     next_state: np.ndarray  # (B, state_dim)
     terminated: np.ndarray  # (B,) bool: no bootstrap
     truncated: np.ndarray  # (B,) bool: bootstrap (DESIGN §6)
+
+    @classmethod
+    def from_vector_step(cls, obs: np.ndarray, state: np.ndarray, act: ActOutput,
+                         next_obs: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
+                         infos: dict[str, Any]) -> Transition:
+        """The transition of one ``SameStep``-autoreset vector-env step: where an env ended,
+        its true successor is ``final_obs`` / ``final_info``, not the next episode's start."""
+        done = np.asarray(terminated) | np.asarray(truncated)
+        next_state = infos["state"]
+        if done.any():
+            next_obs = np.where(done[:, None, None], infos["final_obs"], next_obs)
+            next_state = np.where(done[:, None], infos["final_info"]["state"], next_state)
+        return cls(obs, state, act, infos["agent_rewards"], next_obs, next_state,
+                   np.asarray(terminated), np.asarray(truncated))
+
+    def per_pursuer(self) -> dict[str, np.ndarray]:
+        """The B x P samples of this step, one per pursuer (shared parameters: each is a
+        sample of the same networks), under the buffer's field names."""
+        B, P, D = self.obs.shape
+        stored = self.act.stored
+        return {"obs": self.obs.reshape(B * P, D), "state": np.repeat(self.state, P, axis=0),
+                "action": stored.reshape(B * P, *stored.shape[2:]),
+                "reward": self.reward.reshape(B * P),
+                "next_obs": self.next_obs.reshape(B * P, D),
+                "next_state": np.repeat(self.next_state, P, axis=0),
+                "terminated": np.repeat(np.asarray(self.terminated, np.float32), P)}
 
 
 class Learner(Protocol):
