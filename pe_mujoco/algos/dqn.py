@@ -50,9 +50,8 @@ class DQNConfig(AlgoConfig):
     epsilon_end: float = 0.05
     """Exploration probability after the annealing."""
     epsilon_decay_steps: int = 30_000
-    """Env steps (summed over envs) of the linear annealing. The paper protocol's 1,000
-    episodes took about 36,000 env steps, so ε reaches its end value near episode 700 (about
-    5/6 of the run's steps; 15,000, i.e. episode ~180, gave the same success)."""
+    """Env steps (summed over envs) of the linear annealing; chosen so that ε reaches its end
+    value in the last part of a 1,000-episode paper run (its env steps are in episodes.csv)."""
     target_update_period: int = 500
     """Gradient steps between hard copies of the Q-network into the target network."""
     updates_per_step: int = 1

@@ -49,7 +49,8 @@ class PhysicsConfig:
     """Contact (timeconst, dampratio) of every collider."""
     wall_colliders: bool = False
     """Walls as colliding world boxes (DESIGN §5 as written) instead of slide-joint limits at
-    the same faces. Both hold a sphere at ``face - radius``; the boxes cost ~40 % per step."""
+    the same faces. Both hold a sphere at ``face - radius``; the boxes add contacts to every
+    step (``pe-mujoco bench physics`` measures the cost)."""
     conflicts: str = "reserve"
     """``"reserve"``: the grid referee decides, physics executes; ``"physics"``: collisions
     decide (see ``physics_mode`` for what an invalid move is there)."""

@@ -5,7 +5,7 @@ Each candidate is probed in a child process; the first that starts is set (``MUJ
 and ``PYOPENGL_PLATFORM`` if PyOpenGL is not loaded yet) before this process makes its first
 context, and ``mujoco.rendering.classic.gl_context``, which reads the variable when
 imported, is re-read. Fast settings by default (shadows, reflections, anti-aliasing, the
-floor texture and the skybox off: about 10x faster on software GL); ``quality="high"``
+floor texture and the skybox off: far faster on software GL); ``quality="high"``
 turns them on. Overlays: per pursuer, arrows ``α F_goal``, ``β F_coh``, ``γ F_sep`` and
 ``F_total`` (Eq. 18/20) drawn in the scene.
 """
@@ -147,8 +147,8 @@ def _add_arrow(scene: mujoco.MjvScene, start: np.ndarray, vec: np.ndarray, rgba,
 
 
 def draw_grid_lines(scene: mujoco.MjvScene, width: int, height: int, rgba) -> None:
-    """Cell borders as thin boxes in the scene (the model holds no line geoms: 42 extra
-    world geoms cost 15 % of every physics step)."""
+    """Cell borders as thin boxes in the scene (the model holds no line geoms: as world geoms
+    they would add to every physics step)."""
     cx, cy = (width - 1) / 2, (height - 1) / 2
     lines = [((i - 0.5, cy), (GRID_LINE_WIDTH, height / 2)) for i in range(width + 1)]
     lines += [((cx, j - 0.5), (width / 2, GRID_LINE_WIDTH)) for j in range(height + 1)]
