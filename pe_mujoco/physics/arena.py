@@ -10,6 +10,7 @@ joint's ``qpos`` is the body's world coordinate and a position target is a cell 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
 import mujoco
@@ -18,7 +19,29 @@ import numpy as np
 from ..config import Scenario
 from .config import PhysicsConfig
 
-ASSET_DIR = Path(__file__).resolve().parents[2] / "assets"
+
+def shipped_asset_dir() -> Path:
+    """The folder of MJCF pieces that belongs to this copy of ``pe_mujoco``.
+
+    The pieces are the resources of the package ``pe_mujoco.assets``, which the build maps to
+    the top-level ``assets/`` folder: a wheel holds them in ``pe_mujoco/assets/``, an editable
+    install points the name at the checkout's ``assets/``. Imported from a source tree that is
+    not installed, that package is missing, or it is another checkout's editable install; the
+    ``assets/`` beside this package is then the one that goes with the code.
+    """
+    package = Path(__file__).resolve().parents[1]
+    checkout = package.parent / "assets"
+    try:
+        found = resources.files("pe_mujoco.assets")
+    except ModuleNotFoundError:
+        return checkout
+    # Only a folder on disk will do: MuJoCo reads the pieces, and the includes, by file name.
+    if isinstance(found, Path) and found.resolve() in (package / "assets", checkout):
+        return found.resolve()
+    return checkout
+
+
+ASSET_DIR = shipped_asset_dir()
 PIECES = ("arena", "materials", "pursuer", "evader", "static_obstacle", "dynamic_obstacle")
 _AGENT = {"body": ("agent",), "joint": ("x", "y"), "geom": ("collider", "visual"),
           "actuator": ("x", "y")}
