@@ -1,7 +1,8 @@
 """pe-mujoco: multi-agent pursuit-evasion on an exact grid and on MuJoCo physics.
 
-Heavy parts (gymnasium fronts, PettingZoo, dm_env, evaluation) load on first use, so
-``import pe_mujoco`` stays fast and needs neither torch nor MuJoCo.
+Importing the package registers ``pe_mujoco/PursuitEvasion-v0`` with gymnasium. Heavy parts
+(gymnasium fronts, PettingZoo, dm_env, evaluation) load on first use, so ``import pe_mujoco``
+stays fast and needs neither torch nor MuJoCo.
 """
 
 from __future__ import annotations
@@ -9,7 +10,10 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from .config import PRESETS, ConfigError, Scenario, make_scenario
+from .config import PRESETS, ConfigError, Scenario, UnexpectedKeywordError, make_scenario
+from .envs.registration import ENV_ID, register_envs
+
+register_envs()
 
 __version__ = "0.1.0"
 
@@ -22,10 +26,10 @@ _LAZY = {
     "PursuitEvasionEnv": "pe_mujoco.envs.gym_env:PursuitEvasionEnv",
     "PursuitEvasionVectorEnv": "pe_mujoco.envs.vector_env:PursuitEvasionVectorEnv",
     "AngularActions": "pe_mujoco.envs.wrappers:AngularActions",
-    "ENV_ID": "pe_mujoco.envs.registration:ENV_ID",
 }
 
-__all__ = ["PRESETS", "ConfigError", "Scenario", "make_scenario", "__version__", *_LAZY]
+__all__ = ["ENV_ID", "PRESETS", "ConfigError", "Scenario", "UnexpectedKeywordError",
+           "make_scenario", "__version__", *_LAZY]
 
 
 def __getattr__(name: str) -> Any:

@@ -7,6 +7,7 @@ fully described by its ``Scenario`` value and two runs with equal scenarios play
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -15,6 +16,26 @@ CAPTURE_MODES = ("adjacent", "surround")
 
 class ConfigError(ValueError):
     """An invalid configuration value; the message names the field and the allowed values."""
+
+
+class UnexpectedKeywordError(ConfigError, TypeError):
+    """A keyword argument that nothing takes.
+
+    A ``TypeError`` too, worded like Python's own (``got an unexpected keyword argument
+    'NAME'``), because wrappers probe an env's options that way and drop the refused ones.
+    It holds one message argument, since gymnasium re-raises as ``type(e)(message)``.
+    """
+
+    @classmethod
+    def naming(cls, who: str, unknown: Sequence[str], allowed: str) -> UnexpectedKeywordError:
+        """The error for the ``unknown`` names given to ``who``; ``allowed`` lists the rest.
+
+        Like Python, it names the first unknown argument in call order, then the others.
+        """
+        first, *more = unknown
+        also = f" (also unknown: {', '.join(map(repr, more))})" if more else ""
+        return cls(f"{who} got an unexpected keyword argument {first!r}{also}; "
+                   f"allowed: {allowed}")
 
 
 def check_int(name: str, value: Any, low: int, high: int | None = None) -> int:

@@ -89,9 +89,10 @@ def test_unknown_field_names():
         make_scenario({"speed": 2})
     with pytest.raises(ConfigError, match=r"unknown scenario field\(s\) \['grid'\]"):
         Scenario().replace(grid=3)
-    with pytest.raises(ConfigError, match=rf"\['n_pursuer'\] .*scenario fields: {allowed}"):
+    with pytest.raises(ConfigError, match=rf"got an unexpected keyword argument 'n_pursuer'; "
+                                          rf"allowed: the scenario fields {allowed}"):
         gym.make(ENV_ID, n_pursuer=3)
-    with pytest.raises(ConfigError, match=r"\['speed'\] .*scenario fields"):
+    with pytest.raises(ConfigError, match=r"unexpected keyword argument 'speed'.*scenario fields"):
         gym.make_vec(ENV_ID, num_envs=2, speed=2)
 
 

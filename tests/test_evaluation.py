@@ -164,7 +164,7 @@ def test_bad_arguments_name_the_field():
         evaluate("pursuit-only", "paper", episodes=2, num_envs=0)
     with pytest.raises(ConfigError, match="backend must be one of"):
         evaluate("pursuit-only", "paper", episodes=2, backend="unity")
-    with pytest.raises(ConfigError, match="unknown option"):
+    with pytest.raises(ConfigError, match="unexpected keyword argument 'conflicts'"):
         evaluate("pursuit-only", "paper", episodes=2, conflicts="physics")
 
     class WrongShape(ConstantMoves):

@@ -14,7 +14,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..config import SCENARIO_FIELDS, ConfigError, Scenario
+from ..config import SCENARIO_FIELDS, ConfigError, Scenario, UnexpectedKeywordError
 from ..grid.game import GridGame, StepOutcome
 
 BACKENDS: dict[str, str] = {
@@ -59,9 +59,9 @@ class GridBackend(GridGame):
 
     def __init__(self, scenario: Scenario, num_envs: int = 1, **options: Any):
         if options:
-            raise ConfigError(
-                f"unknown option(s) {sorted(options)} for backend 'grid'; it takes none "
-                f"(the only keyword arguments are scenario fields: {list(SCENARIO_FIELDS)})")
+            raise UnexpectedKeywordError.naming(
+                "backend 'grid'", list(options),
+                f"the scenario fields {list(SCENARIO_FIELDS)} (the grid has no options)")
         super().__init__(scenario, num_envs)
         self._renderer = None
 

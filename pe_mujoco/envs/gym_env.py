@@ -64,10 +64,8 @@ class PursuitEvasionEnv(gym.Env):
                 self._info(outcome))
 
     def _info(self, outcome) -> dict[str, Any]:
-        info = self.front.infos(outcome)
-        out = {k: v[0] for k, v in info.items()}
-        out["step"] = int(out["step"])
-        return out
+        # Env 0 of the batch: every value stays a numpy array or numpy scalar.
+        return {k: v[0] for k, v in self.front.infos(outcome).items()}
 
     def global_state(self) -> np.ndarray:
         return self.front.state()[0]

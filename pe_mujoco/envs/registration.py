@@ -1,4 +1,9 @@
-"""Registration of ``pe_mujoco/PursuitEvasion-v0`` with gymnasium (single and vector)."""
+"""Registration of ``pe_mujoco/PursuitEvasion-v0`` with gymnasium (single and vector).
+
+``import pe_mujoco`` registers the id, so both ``import pe_mujoco; gymnasium.make(ENV_ID)``
+and ``gymnasium.make("pe_mujoco:" + ENV_ID)`` work. The entry points are strings: gymnasium
+imports the env module at ``make``, so registering loads neither the game nor MuJoCo or torch.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +13,7 @@ ENV_ID = "pe_mujoco/PursuitEvasion-v0"
 
 
 def register_envs() -> None:
-    """Register the env id once (also called through the ``gymnasium.envs`` entry point)."""
+    """Register the env id once; calling it again changes nothing."""
     if ENV_ID in gym.registry:
         return
     gym.register(

@@ -50,6 +50,9 @@ class PursuitEvasionVectorEnv(VectorEnv):
         sc = self.front.scenario
         self.scenario = sc
         self.num_envs = num_envs
+        # An attribute as on gymnasium's own vector envs, and in the metadata, where
+        # gymnasium's wrappers look for it.
+        self.autoreset_mode = mode
         self.metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS,
                          "autoreset_mode": mode}
         self.single_observation_space = pursuer_observation_space(sc.n_pursuers)
@@ -97,7 +100,7 @@ class PursuitEvasionVectorEnv(VectorEnv):
         terminated = outcome.terminated.copy()
         truncated = outcome.truncated.copy()
         done = terminated | truncated
-        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP and done.any():
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             final_obs = self.front.observe().copy()
             final_info = self._infos(outcome)
             ended = np.flatnonzero(done)

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-from ..config import ConfigError
+from ..config import SCENARIO_FIELDS, ConfigError, UnexpectedKeywordError
 from ..config import check_int as _int
 from ..config import check_number as _number
 
@@ -133,10 +133,12 @@ class PhysicsConfig:
     @classmethod
     def from_options(cls, **options: Any) -> PhysicsConfig:
         """Build from backend keyword options; unknown names are an error listing the fields."""
-        unknown = sorted(set(options) - set(PHYSICS_FIELDS))
+        unknown = [name for name in options if name not in PHYSICS_FIELDS]
         if unknown:
-            raise ConfigError(f"unknown option(s) {unknown} for backend 'mujoco'; allowed: "
-                              f"{list(PHYSICS_FIELDS)} (and the scenario fields)")
+            raise UnexpectedKeywordError.naming(
+                "backend 'mujoco'", unknown,
+                f"the physics options {list(PHYSICS_FIELDS)} and the scenario fields "
+                f"{list(SCENARIO_FIELDS)}")
         return cls(**options)
 
 
