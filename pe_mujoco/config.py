@@ -10,7 +10,14 @@ import dataclasses
 from dataclasses import dataclass, fields
 from typing import Any
 
-from .validate import ConfigError, check_bool, check_choice, check_int, check_names, check_number
+from .validate import (
+    ConfigError,
+    check_bool,
+    check_choice,
+    check_int,
+    check_names,
+    check_number,
+)
 
 CAPTURE_MODES = ("adjacent", "surround")
 

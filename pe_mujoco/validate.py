@@ -16,6 +16,26 @@ class ConfigError(ValueError):
     """An invalid configuration value; the message names the field and the allowed values."""
 
 
+class UnexpectedKeywordError(ConfigError, TypeError):
+    """A keyword argument that nothing takes.
+
+    A ``TypeError`` too, worded like Python's own (``got an unexpected keyword argument
+    'NAME'``), because wrappers probe an env's options that way and drop the refused ones.
+    It holds one message argument, since gymnasium re-raises as ``type(e)(message)``.
+    """
+
+    @classmethod
+    def naming(cls, who: str, unknown: Sequence[str], allowed: str) -> UnexpectedKeywordError:
+        """The error for the ``unknown`` names given to ``who``; ``allowed`` lists the rest.
+
+        Like Python, it names the first unknown argument in call order, then the others.
+        """
+        first, *more = unknown
+        also = f" (also unknown: {', '.join(map(repr, more))})" if more else ""
+        return cls(f"{who} got an unexpected keyword argument {first!r}{also}; "
+                   f"allowed: {allowed}")
+
+
 def flag(field: str) -> str:
     """The command-line spelling of a config field: ``noise_sigma`` -> ``--noise-sigma``."""
     return "--" + field.replace("_", "-")
