@@ -12,12 +12,16 @@ from typing import Any
 
 from .validate import (
     ConfigError,
+    UnexpectedKeywordError,
     check_bool,
     check_choice,
     check_int,
     check_names,
     check_number,
 )
+
+__all__ = ["CAPTURE_MODES", "PRESETS", "SCENARIO_FIELDS", "ConfigError", "Scenario",
+           "UnexpectedKeywordError", "make_scenario", "register_preset"]
 
 CAPTURE_MODES = ("adjacent", "surround")
 
