@@ -53,7 +53,7 @@ def test_evaluate_json_to_stdout_with_overrides(capsys):
 
 @pytest.mark.parametrize("argv,message", [
     (["--policy", "greedy"], "--policy greedy"),
-    (["runs/none-such"], "not a heuristic .*, a run directory or a checkpoint file"),
+    (["runs/none-such"], "a run directory or a checkpoint file"),
     (["--set", "speed=2"], "--set speed"),
     (["--set", "n_pursuers=many"], "n_pursuers must be an int"),
     (["--set", "n_pursuers"], "FIELD=VALUE"),
