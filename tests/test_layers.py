@@ -17,7 +17,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pe_mujoco"
 
 # DESIGN §1, lowest first; modules of one layer may import each other.
 LAYERS: list[tuple[str, ...]] = [
-    ("config", "files", "validate", "numba_cache"),
+    ("config", "files", "validate", "jit_cache", "assets"),
     ("grid", "forces", "observe"),
     ("physics",),
     ("envs",),

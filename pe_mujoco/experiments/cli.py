@@ -21,6 +21,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "render": ("pe_mujoco.experiments.render_cmd", "render an episode to MP4 or GIF"),
     "export-xml": ("pe_mujoco.experiments.export_xml_cmd", "write a scenario's arena as MJCF"),
     "bench": ("pe_mujoco.experiments.bench_cmd", "throughput benchmarks (env, physics, train)"),
+    "sweep": ("pe_mujoco.experiments.sweep_cmd",
+              "train and evaluate a whole study from a SPEC (resumable; local or Ray)"),
+    "report": ("pe_mujoco.experiments.report_cmd",
+               "tables, statistics and figures of a sweep, as markdown and PNG"),
 }
 
 

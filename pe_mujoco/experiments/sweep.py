@@ -1,0 +1,206 @@
+"""A sweep: plan every job of a SPEC, skip the finished ones, run the rest on an executor.
+
+Jobs are released as soon as the jobs they need are done (an evaluation waits for its
+training, the episode strip for the grid evaluations of Multi-Head DDPG), so the workers
+stay busy. Executors:
+
+- ``local``: a process pool, one job per worker (default: one worker per core), torch with
+  one thread each;
+- ``ray``: Ray tasks with ``num_cpus=1`` and retries, on a local ``ray.init()`` or the
+  cluster at ``ray_address`` (the SWEEP_DIR must then be on storage every node shares).
+
+A killed sweep loses at most the jobs in flight: a training resumes from its checkpoint, and
+every result file is written atomically, so the rerun's results equal an uninterrupted
+sweep's.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+from ..files import atomic_write_json
+from ..validate import ConfigError
+from .sweep_jobs import Job, run_id, run_job
+from .sweep_spec import SweepSpec
+
+EXECUTORS = ("local", "ray")
+
+
+def plan(spec: SweepSpec) -> list[Job]:
+    """Every job of the SPEC, in an order that keeps long trainings first."""
+    jobs: list[Job] = []
+    evaluations: list[Job] = []
+    for scenario in spec.scenarios:
+        for algo in spec.algos:
+            for seed in spec.seeds:
+                name = run_id(algo, scenario, seed)
+                train_key = f"train/{name}"
+                jobs.append(Job("train", train_key, f"results/{name}/training.json", (
+                    ("algo", algo), ("scenario", scenario), ("seed", seed),
+                    ("episodes", spec.episodes), ("run", dict(spec.run)),
+                    ("hyperparameters", dict(spec.hyperparameters.get(algo, {}))))))
+                meta = {"kind": "trained", "algo": algo, "train_scenario": scenario,
+                        "seed": seed, "checkpoint": "best.pt"}
+                evaluations += _evaluations(spec, name, name, scenario, meta, (train_key,))
+                if algo == "mhddpg":
+                    evaluations.append(Job("trace", f"trace/{name}",
+                                           f"results/{name}/trace.json",
+                                           (("run", name), ("scenario", scenario)),
+                                           (train_key,)))
+    presets = tuple(dict.fromkeys(p for s in spec.scenarios for p in spec.presets_for(s)))
+    for heuristic in spec.heuristics:
+        meta = {"kind": "heuristic", "algo": heuristic, "train_scenario": None, "seed": None,
+                "checkpoint": None}
+        for preset in presets:
+            evaluations += _evaluations(spec, heuristic, heuristic, preset, meta, (),
+                                        presets=(preset,))
+    jobs += evaluations
+    if "mhddpg" in spec.algos and "grid" in spec.evaluate.backends:
+        scenario = spec.scenarios[0]
+        runs = [run_id("mhddpg", scenario, s) for s in spec.seeds]
+        jobs.append(Job("strip", "strip", "results/strip.json",
+                        (("candidates", runs), ("scenario", scenario)),
+                        tuple(f"evaluate/{r}/{scenario}-grid" for r in runs)))
+    return jobs
+
+
+def _evaluations(spec: SweepSpec, policy_id: str, policy: str, scenario: str,
+                 meta: dict[str, Any], needs: tuple[str, ...],
+                 presets: tuple[str, ...] | None = None) -> list[Job]:
+    out = []
+    for preset in presets or spec.presets_for(scenario):
+        for backend in spec.evaluate.backends:
+            key = f"evaluate/{policy_id}/{preset}-{backend}"
+            out.append(Job("evaluate", key, f"results/{policy_id}/{preset}-{backend}.json", (
+                ("policy_id", policy_id), ("policy", policy), ("preset", preset),
+                ("backend", backend), ("episodes", spec.episodes_for(backend)),
+                ("meta", dict(meta))), needs))
+    return out
+
+
+def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
+    """Create SWEEP_DIR with its ``spec.json``, or check that it holds this same SPEC."""
+    saved = sweep_dir / "spec.json"
+    data = spec.to_dict()
+    if saved.is_file():
+        old = json.loads(saved.read_text())
+        if old != json.loads(json.dumps(data)):
+            changed = sorted(k for k in set(old) | set(data)
+                             if old.get(k) != json.loads(json.dumps(data)).get(k))
+            raise ConfigError(f"SWEEP_DIR {str(sweep_dir)!r} holds a different SPEC (keys "
+                              f"{changed} differ); choose another --out or remove it")
+    else:
+        atomic_write_json(saved, data)
+
+
+# ------------------------------------------------------------------------------ executors
+class LocalExecutor:
+    """A process pool; each worker runs one job at a time with one torch thread."""
+
+    def __init__(self, workers: int):
+        import multiprocessing
+
+        # spawn: a clean interpreter per worker (no forked GL contexts or torch threads).
+        self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                                        initializer=_init_worker)
+        self.workers = workers
+
+    def submit(self, sweep_dir: Path, job: Job) -> Future:
+        return self.pool.submit(run_job, str(sweep_dir), job)
+
+    def wait_any(self, pending: dict[Any, Job]) -> Iterator[tuple[Job, Any]]:
+        done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+        for future in done:
+            yield pending.pop(future), future.result()
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _init_worker() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import torch
+
+    torch.set_num_threads(1)
+
+
+class RayExecutor:
+    """Ray tasks of one CPU each, retried when a worker dies."""
+
+    def __init__(self, workers: int | None, address: str | None):
+        try:
+            import ray
+        except ImportError:
+            raise ConfigError("--executor ray needs Ray: pip install 'pe-mujoco[ray]'") from None
+        self.ray = ray
+        if not ray.is_initialized():
+            kwargs: dict[str, Any] = {"address": address} if address else {
+                "num_cpus": workers or os.cpu_count()}
+            ray.init(include_dashboard=False, log_to_driver=False, **kwargs)
+        self.task = ray.remote(num_cpus=1, max_retries=2)(run_job)
+        self.workers = int(ray.cluster_resources().get("CPU", 1))
+
+    def submit(self, sweep_dir: Path, job: Job) -> Any:
+        return self.task.remote(str(sweep_dir), job)
+
+    def wait_any(self, pending: dict[Any, Job]) -> Iterator[tuple[Job, Any]]:
+        done, _ = self.ray.wait(list(pending), num_returns=1)
+        for ref in done:
+            yield pending.pop(ref), self.ray.get(ref)
+
+    def close(self) -> None:
+        pass
+
+
+def make_executor(name: str, workers: int | None, ray_address: str | None = None):
+    if name not in EXECUTORS:
+        raise ConfigError(f"--executor must be one of {EXECUTORS}, got {name!r}")
+    if name == "ray":
+        return RayExecutor(workers, ray_address)
+    if ray_address:
+        raise ConfigError("--ray-address goes with --executor ray")
+    return LocalExecutor(workers or os.cpu_count() or 1)
+
+
+# ----------------------------------------------------------------------------------- run
+def run_sweep(spec: SweepSpec, sweep_dir: str | Path, executor: Any,
+              progress: bool = True, on_done: Callable[[Job, Any], None] | None = None
+              ) -> dict[str, int]:
+    """Run every unfinished job; returns counts of ``planned``, ``skipped`` and ``ran``."""
+    from tqdm import tqdm
+
+    sweep_dir = Path(sweep_dir)
+    prepare(spec, sweep_dir)
+    jobs = plan(spec)
+    finished = {j.key for j in jobs if j.done(sweep_dir)}
+    todo = [j for j in jobs if j.key not in finished]
+    pending: dict[Any, Job] = {}
+    bar = tqdm(total=len(jobs), initial=len(finished), unit="job", desc="sweep",
+               disable=not progress, file=sys.stderr, dynamic_ncols=True)
+    ran = 0
+    try:
+        while todo or pending:
+            ready = [j for j in todo if all(n in finished for n in j.needs)]
+            for job in ready[: max(0, 2 * executor.workers - len(pending))]:
+                pending[executor.submit(sweep_dir, job)] = job
+                todo.remove(job)
+            if not pending:
+                missing = sorted({n for j in todo for n in j.needs} - finished)
+                raise RuntimeError(f"sweep is stuck: jobs wait for {missing[:5]}")
+            for job, result in executor.wait_any(pending):
+                finished.add(job.key)
+                ran += 1
+                bar.update(1)
+                bar.set_postfix_str(job.key, refresh=False)
+                if on_done is not None:
+                    on_done(job, result)
+    finally:
+        bar.close()
+        executor.close()
+    return {"planned": len(jobs), "skipped": len(jobs) - ran - len(todo), "ran": ran}

@@ -1,0 +1,64 @@
+"""``pe-mujoco sweep SPEC.toml --out SWEEP_DIR``: train and evaluate a whole study.
+
+Every run of the SPEC trains into ``SWEEP_DIR/<algo>-<scenario>-s<seed>/`` and every policy
+(the runs' ``best.pt`` and the heuristics) is evaluated over the SPEC's matrix of presets and
+backends, one JSON per evaluation under ``SWEEP_DIR/results/``. Run the same command again
+to resume: finished jobs are skipped and interrupted trainings continue from their
+checkpoints. ``pe-mujoco report SWEEP_DIR`` turns the results into tables and figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .arguments import positive_int
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from .sweep import EXECUTORS
+
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = ("examples:\n"
+                     "  pe-mujoco sweep train/protocol-paper.toml --out runs/paper\n"
+                     "  pe-mujoco sweep train/protocol-k3.toml --out runs/k3 --executor ray\n"
+                     "  pe-mujoco report runs/paper --out docs/results")
+    parser.add_argument("spec", metavar="SPEC.toml", help="the sweep specification")
+    parser.add_argument("--out", required=True, metavar="SWEEP_DIR",
+                        help="sweep directory (created, or resumed if it holds this SPEC)")
+    parser.add_argument("--executor", choices=EXECUTORS, default="local",
+                        help="local: a process pool (default); ray: Ray tasks "
+                             "(pip install 'pe-mujoco[ray]')")
+    parser.add_argument("--workers", type=positive_int, default=None,
+                        help="parallel jobs (default: one per core; with Ray, the CPUs of "
+                             "a local cluster)")
+    parser.add_argument("--ray-address", default=None, metavar="ADDR",
+                        help="connect to a running Ray cluster (its nodes must share SWEEP_DIR)")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="list the jobs still to run and exit")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from .sweep import make_executor, plan, prepare, run_sweep
+    from .sweep_spec import load_spec
+
+    spec = load_spec(args.spec)
+    out = Path(args.out)
+    if args.dry_run:
+        jobs = plan(spec)
+        todo = [j for j in jobs if not j.done(out)]
+        for job in todo:
+            print(job.key)
+        print(f"{len(todo)} of {len(jobs)} jobs to run", file=sys.stderr)
+        return 0
+    prepare(spec, out)  # a different SPEC in SWEEP_DIR stops here, before any worker starts
+    executor = make_executor(args.executor, args.workers, args.ray_address)
+    start = time.perf_counter()
+    counts = run_sweep(spec, out, executor, progress=not args.no_progress)
+    print(f"sweep {out}: {counts['ran']} jobs run, {counts['skipped']} already done, "
+          f"{counts['planned']} planned, {time.perf_counter() - start:.0f} s")
+    print(f"next: pe-mujoco report {out} --out docs/results")
+    return 0

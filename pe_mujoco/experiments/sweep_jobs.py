@@ -1,0 +1,203 @@
+"""The jobs of a sweep and what each writes: one function per kind, run in any worker.
+
+A job is plain data (picklable for a process pool, serialisable for Ray) and is *done* when
+its output file exists; every output is written atomically, so a killed job leaves either
+nothing or its whole result. Layout of a SWEEP_DIR::
+
+    spec.json                                   the validated SPEC it was started with
+    <algo>-<scenario>-s<seed>/                  a run directory (checkpoints, logs)
+    results/<policy>/<preset>-<backend>.json    one evaluation (per-episode arrays included)
+    results/<run>/training.json                 learning curves of one run
+    results/<run>/trace.json                    α β γ and force norms of 1,000 steps
+    results/strip.json, results/strip.png       an episode strip from the MuJoCo renderer
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..files import atomic_write_json
+
+# The MuJoCo evaluations let collisions decide (DESIGN §5): reserve mode equals the grid
+# step for step, so running it again would only repeat the grid numbers.
+MUJOCO_OPTIONS = {"conflicts": "physics"}
+TRACE_STEPS = 1000
+STRIP_FRAMES = 6
+
+
+@dataclass(frozen=True)
+class Job:
+    """``kind`` names the function of ``RUNNERS``; ``output`` (relative to SWEEP_DIR) marks
+    it done; ``needs`` are the keys of the jobs it waits for."""
+
+    kind: str
+    key: str
+    output: str
+    args: tuple[tuple[str, Any], ...]
+    needs: tuple[str, ...] = ()
+
+    def arguments(self) -> dict[str, Any]:
+        return dict(self.args)
+
+    def done(self, sweep_dir: Path) -> bool:
+        return (sweep_dir / self.output).is_file()
+
+
+def run_id(algo: str, scenario: str, seed: int) -> str:
+    return f"{algo}-{scenario}-s{seed}"
+
+
+def _timing(start: float) -> dict[str, float]:
+    return {"wall_time_s": round(time.perf_counter() - start, 3)}
+
+
+def train_job(sweep_dir: Path, algo: str, scenario: str, seed: int, episodes: int,
+              run: dict[str, Any], hyperparameters: dict[str, Any]) -> dict[str, Any]:
+    """Train one run (resuming its checkpoint if a killed sweep left one), then write its
+    learning curves."""
+    import torch
+
+    from ..algos.run_config import RunConfig, config_from_dict
+    from ..algos.trainer import CHECKPOINT, resolve_algorithm, train
+
+    start = time.perf_counter()
+    torch.set_num_threads(1)
+    name = run_id(algo, scenario, seed)
+    out = sweep_dir / name
+    run_cfg = config_from_dict(RunConfig, {**run, "algo": algo, "scenario": scenario,
+                                           "seed": seed, "episodes": episodes,
+                                           "progress": False, "torch_threads": 1}, "[run]")
+    _, cfg_cls = resolve_algorithm(algo)
+    algo_cfg = config_from_dict(cfg_cls, hyperparameters, f"[hyperparameters] of {algo}")
+    result = train(run_cfg, algo_cfg, out, resume=(out / CHECKPOINT).is_file())
+    curves = learning_curves(out)
+    atomic_write_json(sweep_dir / "results" / name / "training.json", {
+        "run": name, "algo": algo, "scenario": scenario, "seed": seed, "episodes": episodes,
+        "env_steps": result.env_steps, "updates": result.updates,
+        "best_validation_success": result.best_validation_success, **curves,
+        "timing": _timing(start)})
+    return {"run": name}
+
+
+def _read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def learning_curves(run_dir: Path) -> dict[str, list]:
+    """Per-episode training return and success, and the periodic validation success."""
+    episodes = _read_csv(run_dir / "episodes.csv")
+    evaluations = _read_csv(run_dir / "eval.csv") if (run_dir / "eval.csv").is_file() else []
+    return {"episode": [int(r["episode"]) for r in episodes],
+            "return": [round(float(r["return"]), 6) for r in episodes],
+            "success": [int(r["success"] in ("1", "True", "true")) for r in episodes],
+            "eval_episode": [int(r["episode"]) for r in evaluations],
+            "eval_success": [float(r["success_rate"]) for r in evaluations]}
+
+
+def evaluate_job(sweep_dir: Path, policy_id: str, policy: str, preset: str, backend: str,
+                 episodes: int, meta: dict[str, Any]) -> dict[str, Any]:
+    """Noise-free evaluation of a run's ``best.pt`` or a heuristic on one preset."""
+    import torch
+
+    from ..algos import make_policy
+    from ..evaluation import evaluate
+
+    start = time.perf_counter()
+    torch.set_num_threads(1)
+    spec = str(sweep_dir / policy) if meta.get("kind") == "trained" else policy
+    options = MUJOCO_OPTIONS if backend == "mujoco" else {}
+    result = evaluate(make_policy(spec, preset), scenario=preset, backend=backend,
+                      episodes=episodes, seeds="evaluation", **options)
+    data = result.to_dict(per_episode=True)
+    timing = {"wall_time_s": data.pop("wall_time_s"), **_timing(start)}
+    atomic_write_json(sweep_dir / "results" / policy_id / f"{preset}-{backend}.json", {
+        "policy_id": policy_id, "preset": preset, **meta, "backend_options": options,
+        **data, "timing": timing})
+    return {"policy": policy_id, "preset": preset, "backend": backend}
+
+
+def trace_job(sweep_dir: Path, run: str, scenario: str) -> dict[str, Any]:
+    """Role weights and force norms of the noise-free policy over ``TRACE_STEPS`` steps."""
+    import torch
+
+    from ..algos import make_policy
+    from ..config import make_scenario
+    from .trace_cmd import record_trace
+
+    start = time.perf_counter()
+    torch.set_num_threads(1)
+    sc = make_scenario(scenario)
+    trace = record_trace(make_policy(str(sweep_dir / run), sc), sc, TRACE_STEPS, 10_000)
+    keys = ("alpha", "beta", "gamma", "f_goal", "f_coh", "f_sep", "f_total")
+    atomic_write_json(sweep_dir / "results" / run / "trace.json", {
+        "run": run, "scenario": scenario, "steps": TRACE_STEPS, "first_seed": 10_000,
+        "episode": trace["episode"].tolist(),
+        **{k: np.round(trace[k], 4).tolist() for k in keys}, "timing": _timing(start)})
+    return {"run": run}
+
+
+def strip_job(sweep_dir: Path, candidates: list[str], scenario: str) -> dict[str, Any]:
+    """Fig. 10: frames of one episode of the best Multi-Head DDPG run on the MuJoCo arena.
+
+    The run with the highest grid success on ``scenario`` (ties: the first listed) plays
+    the first evaluation seed on which it captures every evader; reserve mode equals the
+    grid, so that seed is read from the grid evaluation."""
+    import imageio.v3 as iio
+    import torch
+
+    from ..algos import make_policy
+    from ..envs.gym_env import PursuitEvasionEnv
+    from ..files import atomic_path
+
+    start = time.perf_counter()
+    torch.set_num_threads(1)
+    best, best_success, seed = None, -1.0, None
+    for run in candidates:
+        data = json.loads((sweep_dir / "results" / run / f"{scenario}-grid.json").read_text())
+        if data["success_rate"] > best_success and any(data["episode_success"]):
+            best, best_success = run, data["success_rate"]
+            seed = data["first_seed"] + data["episode_success"].index(True)
+    if best is None:
+        atomic_write_json(sweep_dir / "results" / "strip.json",
+                          {"run": None, "reason": "no run captured every evader"})
+        return {"run": None}
+    env = PursuitEvasionEnv(scenario=scenario, backend="mujoco", render_mode="rgb_array",
+                            camera="top", frame_width=320, frame_height=320)
+    policy = make_policy(str(sweep_dir / best), scenario)
+    obs, _ = env.reset(seed=seed)
+    frames, steps = [], [0]
+    done = False
+    while not done:
+        env.set_overlay(policy.explain(obs))
+        frames.append(env.render())
+        obs, _, terminated, truncated, info = env.step(np.asarray(policy.act(obs), np.int64))
+        done = terminated or truncated
+        steps.append(int(info["step"]))
+    env.set_overlay(None)
+    frames.append(env.render())
+    env.close()
+    pick = np.unique(np.linspace(0, len(frames) - 1, STRIP_FRAMES).round().astype(int))
+    strip = np.concatenate([frames[i] for i in pick], axis=1)
+    with atomic_path(sweep_dir / "results" / "strip.png") as tmp:
+        iio.imwrite(tmp, strip, extension=".png")
+    atomic_write_json(sweep_dir / "results" / "strip.json", {
+        "run": best, "scenario": scenario, "seed": seed, "steps": [steps[i] for i in pick],
+        "success_rate": best_success, "timing": _timing(start)})
+    return {"run": best}
+
+
+RUNNERS = {"train": train_job, "evaluate": evaluate_job, "trace": trace_job,
+           "strip": strip_job}
+
+
+def run_job(sweep_dir: str, job: Job) -> dict[str, Any]:
+    """Entry point of every worker (local process or Ray task)."""
+    return RUNNERS[job.kind](Path(sweep_dir), **job.arguments())
