@@ -125,6 +125,13 @@ def test_physics_render_shows_the_same_arena_as_the_backend(arena_env):
     assert env.physics.render(height=120, width=160).shape == (120, 160, 3)
 
 
+def test_physics_render_is_not_limited_by_the_backends_frame_size(arena_env):
+    # The backend's renderer sizes the model's off-screen buffer to its own frames.
+    arena_env.reset()
+    arena_env.backend.render(camera="top", width=160, height=160)
+    assert arena_env.physics.render(480, 640, camera_id="top").shape == (480, 640, 3)
+
+
 def test_a_capture_vanishes_in_the_dm_control_frame(arena_env):
     env = arena_env
     env.task.start_state = state_options([[0, 0]] * 1 + [[x, 19] for x in range(9)],

@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+from typing import Any
 
 
 def _choose_gl() -> None:
@@ -53,7 +54,22 @@ class ArenaPhysics(GameWorld, dm_mujoco.Physics):
         sc = backend.scenario
         self._pursuer_bodies = [f"pursuer_{i}/agent" for i in range(sc.n_pursuers)]
         self._evader_bodies = [f"evader_{e}/agent" for e in range(sc.n_evaders)]
+        # The backend's renderer shrinks the model's off-screen buffer to its own frame size;
+        # dm_control checks frames against it and sizes its own buffer from it when it first
+        # renders, so its frames use the arena's size (assets/arena.xml).
+        buffer = backend.model.vis.global_
+        self._offscreen_size = (int(buffer.offwidth), int(buffer.offheight))
         dm_mujoco.Physics.__init__(self, wrapper.MjData(backend.data))
+
+    def render(self, *args: Any, **kwargs: Any) -> np.ndarray:
+        """dm_control's ``Physics.render`` (same arguments), with the arena's buffer size."""
+        buffer = self.model.vis.global_
+        shown = (buffer.offwidth, buffer.offheight)
+        buffer.offwidth, buffer.offheight = self._offscreen_size
+        try:
+            return super().render(*args, **kwargs)
+        finally:
+            buffer.offwidth, buffer.offheight = shown
 
     def step(self, nstep: int = 1) -> None:
         """One grid step; ``nstep`` must be ``substeps`` (the referee's phases are spread
