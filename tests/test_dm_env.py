@@ -25,7 +25,7 @@ from dm_env import test_utils
 import pe_mujoco
 from pe_mujoco.envs import ENV_ID
 from pe_mujoco.envs.dm_env_front import GridPhysics, PursuitEvasionTask
-from pe_mujoco.policies import make_policy
+from pe_mujoco.policies import make_heuristic
 
 STAY_ALL = np.full(10, 4)
 
@@ -265,7 +265,7 @@ def test_dm_control_viewer_runtime_plays_the_arena(arena_env):
         warnings.simplefilter("ignore")
         from dm_control.viewer import runtime
     env = arena_env
-    pursuit = make_policy("pursuit-only")
+    pursuit = make_heuristic("pursuit-only")
     seen = []
 
     def policy(time_step):

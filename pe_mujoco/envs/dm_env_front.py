@@ -13,10 +13,10 @@ observation, Eq. 6 rewards, episode ends, seeding and hand-built start states.
 
       from dm_control import viewer
       import pe_mujoco
-      from pe_mujoco.policies import make_policy
+      from pe_mujoco.policies import make_heuristic
 
       env = pe_mujoco.dm_env(scenario="paper", backend="mujoco", seed=0)
-      pursuit = make_policy("pursuit-only")
+      pursuit = make_heuristic("pursuit-only")
       viewer.launch(env, policy=lambda ts: pursuit.act(ts.observation["pursuers"]))
 
   (the viewer needs a display; it plays one grid step per T = 0.2 s of simulated time).

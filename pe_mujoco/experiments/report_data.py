@@ -1,0 +1,133 @@
+"""The report's input: a sweep's result files, read into one ``Study``.
+
+The report reads nothing but these JSON files, from a SWEEP_DIR's ``results/`` or from a
+report's own ``data/`` copy (so a committed report can be regenerated and checked without
+the checkpoints). ``copy_data`` writes that copy: every evaluation's metrics as JSON, its
+per-episode numbers as CSV, the learning curves, traces and the episode strip.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..files import atomic_write_json, atomic_write_text
+
+PER_EPISODE = ("episode_success", "episode_steps", "episode_avg_reward")
+TIMING_KEYS = ("timing", "wall_time_s")
+
+
+@dataclass
+class Study:
+    """Every result of one sweep. ``evaluations`` are metrics dicts (no per-episode arrays,
+    no timings), sorted by policy, preset and backend."""
+
+    spec: dict[str, Any]
+    evaluations: list[dict[str, Any]]
+    training: dict[str, dict[str, Any]] = field(default_factory=dict)
+    traces: dict[str, dict[str, Any]] = field(default_factory=dict)
+    strip: dict[str, Any] | None = None
+    strip_png: Path | None = None
+
+    # --------------------------------------------------------------------------- queries
+    def algos(self) -> list[str]:
+        return list(self.spec["algos"])
+
+    def heuristics(self) -> list[str]:
+        return list(self.spec["heuristics"])
+
+    def backends(self) -> list[str]:
+        return list(self.spec["evaluate"]["backends"])
+
+    def presets_for(self, scenario: str) -> list[str]:
+        return list(dict.fromkeys([scenario, *self.spec["evaluate"]["presets"]]))
+
+    def seeds_of(self, algo: str, scenario: str, preset: str, backend: str,
+                 metric: str = "success_rate") -> list[float]:
+        """Per-seed values of a trained algorithm, in seed order (missing seeds skipped)."""
+        rows = [e for e in self.evaluations if e["kind"] == "trained" and e["algo"] == algo
+                and e["train_scenario"] == scenario and e["preset"] == preset
+                and e["backend"] == backend]
+        return [r[metric] for r in sorted(rows, key=lambda r: r["seed"])
+                if r[metric] is not None]
+
+    def heuristic(self, name: str, preset: str, backend: str) -> dict[str, Any] | None:
+        for e in self.evaluations:
+            if (e["kind"] == "heuristic" and e["algo"] == name and e["preset"] == preset
+                    and e["backend"] == backend):
+                return e
+        return None
+
+
+def _metrics(data: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in data.items() if k not in PER_EPISODE and k not in TIMING_KEYS}
+
+
+def load_study(results: str | Path) -> Study:
+    """Read ``results`` (a SWEEP_DIR, its ``results/`` folder, or a report's ``data/``)."""
+    root = Path(results)
+    if (root / "results").is_dir():
+        root = root / "results"
+    spec_file = next((p for p in (root / "spec.json", root.parent / "spec.json")
+                      if p.is_file()), None)
+    if spec_file is None:
+        raise FileNotFoundError(f"{str(results)!r} holds no sweep results (no spec.json in it "
+                                f"or beside its results/ folder)")
+    study = Study(spec=json.loads(spec_file.read_text()), evaluations=[])
+    for path in sorted(root.glob("*/*.json")):
+        data = json.loads(path.read_text())
+        if path.name == "training.json":
+            study.training[data["run"]] = {k: v for k, v in data.items() if k != "timing"}
+        elif path.name == "trace.json":
+            study.traces[data["run"]] = {k: v for k, v in data.items() if k != "timing"}
+        elif "policy_id" in data:
+            study.evaluations.append(_metrics(data))
+    study.evaluations.sort(key=lambda e: (e["policy_id"], e["preset"], e["backend"]))
+    if (root / "strip.json").is_file():
+        study.strip = {k: v for k, v in json.loads((root / "strip.json").read_text()).items()
+                       if k != "timing"}
+        if (root / "strip.png").is_file():
+            study.strip_png = root / "strip.png"
+    if not study.evaluations:
+        raise FileNotFoundError(f"{str(results)!r} holds no evaluation results yet")
+    return study
+
+
+def copy_data(results: str | Path, out: Path) -> None:
+    """The report's ``data/``: metrics JSON and per-episode CSV for each evaluation, plus the
+    learning curves, traces and strip, without timings."""
+    root = Path(results)
+    if (root / "results").is_dir():
+        root = root / "results"
+    if root.resolve() == out.resolve():
+        return
+    spec_file = root / "spec.json" if (root / "spec.json").is_file() else root.parent / "spec.json"
+    atomic_write_json(out / "spec.json", json.loads(spec_file.read_text()))
+    for path in sorted(root.glob("*/*.json")):
+        data = json.loads(path.read_text())
+        target = out / path.parent.name / path.name
+        if "policy_id" in data:
+            atomic_write_json(target, _metrics(data))
+            if all(k in data for k in PER_EPISODE):
+                atomic_write_text(target.with_suffix(".csv"), _episodes_csv(data))
+        else:
+            atomic_write_json(target, {k: v for k, v in data.items() if k != "timing"})
+    if (root / "strip.json").is_file():
+        strip = json.loads((root / "strip.json").read_text())
+        atomic_write_json(out / "strip.json", {k: v for k, v in strip.items() if k != "timing"})
+    if (root / "strip.png").is_file():
+        shutil.copyfile(root / "strip.png", out / "strip.png")
+
+
+def _episodes_csv(data: dict[str, Any]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["seed", "success", "steps", "avg_reward"])
+    for i, (s, n, r) in enumerate(zip(*(data[k] for k in PER_EPISODE), strict=True)):
+        w.writerow([data["first_seed"] + i, int(s), n, f"{r:.6g}"])
+    return buf.getvalue()
