@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 import json
 import subprocess
 import sys
@@ -12,10 +12,6 @@ import pytest
 from pe_mujoco.experiments.bench_cmd import BENCHMARKS
 from pe_mujoco.experiments.cli import COMMANDS, main
 from pe_mujoco.experiments.evaluation import evaluate
-
-
-def _exists(module: str) -> bool:
-    return importlib.util.find_spec(module) is not None
 
 
 def test_evaluate_table_and_json_file(tmp_path, capsys):
@@ -93,11 +89,10 @@ def test_bench_env_quick(tmp_path, capsys):
     assert report["evaluation"]["episodes"] == 20
     goals = {g["goal"]: g for g in report["goals"]}
     assert "1,000 evaluation episodes (pursuit-only)" in goals
-    if report.get("pursuit_v5"):
-        assert report["pursuit_v5"]["n_pursuers"] == 10 and report["pursuit_v5"]["x_size"] == 20
-        ratio = goals["single env vs pursuit_v5 joint steps/s"]["value"]
-        assert ratio == pytest.approx(report["single"]["steps_per_s"]
-                                      / report["pursuit_v5"]["steps_per_s"])
+    pursuit = report["pettingzoo"]
+    assert pursuit["n_pursuers"] == 10 and pursuit["x_size"] == 20
+    ratio = goals[f"single env vs {pursuit['env']} joint steps/s"]["value"]
+    assert ratio == pytest.approx(report["single"]["steps_per_s"] / pursuit["steps_per_s"])
 
 
 def test_bench_rejects_unknown_benchmark_and_bad_sizes(capsys):
@@ -109,22 +104,22 @@ def test_bench_rejects_unknown_benchmark_and_bad_sizes(capsys):
     assert "--sizes" in capsys.readouterr().err
 
 
-def test_help_of_every_available_command(capsys):
+def test_help_of_every_command(capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["--help"])
     assert exit_info.value.code == 0
     top = capsys.readouterr().out
     assert all(name in top for name in COMMANDS)
+    # Every command ships: a module that does not import is a broken install, not a skip
+    # (the parser alone would still print a bare --help for it).
     for name, (module, _) in COMMANDS.items():
-        if not _exists(module):
-            continue
+        importlib.import_module(module)
         with pytest.raises(SystemExit) as exit_info:
             main([name, "--help"])
         assert exit_info.value.code == 0, name
         assert f"pe-mujoco {name}" in capsys.readouterr().out
     for what, (module, _) in BENCHMARKS.items():
-        if not _exists(module):
-            continue
+        importlib.import_module(module)
         with pytest.raises(SystemExit) as exit_info:
             main(["bench", what, "--help"])
         assert exit_info.value.code == 0, what

@@ -1,35 +1,41 @@
-"""``pe-mujoco bench env``: throughput of the grid fronts against the issue's goals.
+"""``pe-mujoco bench env``: throughput of the grid fronts against their goals.
 
 Measures, with random moves on ``paper``: joint steps/s of the single gymnasium env,
 env-steps/s and pursuer-steps/s of the native vector env at several B, the wall time of
-1,000 evaluation episodes of ``pursuit-only``, and in the same run PettingZoo's
-``pettingzoo.sisl.pursuit_v5`` at the same size (20x20, 10 pursuers, 2 evaders).
+1,000 evaluation episodes of ``pursuit-only``, and in the same run PettingZoo's pursuit
+(``pettingzoo.sisl.pursuit_v6``, or ``pursuit_v5`` on an older PettingZoo) at the same size
+(20x20, 10 pursuers, 2 evaders).
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
+import importlib
+import importlib.util
 import io
-import os
 import platform
 import pstats
 import sys
 import time
+import warnings
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from .arguments import positive_int
+from .bench_cmd import goal, goal_table, machine_header, machine_now
 from .output import format_table, write_json
 
-# Goals of issue 2 (the benchmark reports each as met or missed).
-GOAL_SINGLE_VS_PURSUIT_V5 = 50.0
+GOAL_SINGLE_VS_PURSUIT = 50.0
 GOAL_BATCHED_PURSUER_STEPS = 1_000_000.0
 GOAL_BATCHED_B = 1024
 GOAL_EVAL_SECONDS = 10.0
-PURSUIT_V5_SIZE = {"x_size": 20, "y_size": 20, "n_pursuers": 10, "n_evaders": 2}
+PURSUIT_SIZE = {"x_size": 20, "y_size": 20, "n_pursuers": 10, "n_evaders": 2}
+# Newest first: PettingZoo 1.28 replaced pursuit_v5 by pursuit_v6 and left v5 a stub that
+# raises on use.
+PURSUIT_MODULES = ("pursuit_v6", "pursuit_v5")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a short smoke run: at most 0.3 s per measurement, B = 1,64, "
                              "at most 100 episodes")
     parser.add_argument("--no-pettingzoo", action="store_true",
-                        help="skip pursuit_v5 (otherwise needs pettingzoo[sisl])")
+                        help="skip PettingZoo's pursuit (otherwise needs pettingzoo[sisl])")
     parser.add_argument("--profile", action="store_true",
                         help="print a cProfile of the single env (top functions by own time)")
     parser.add_argument("--json", metavar="PATH", default=None,
@@ -124,14 +130,33 @@ def bench_evaluation(episodes: int) -> dict[str, float]:
             "success_rate": result.success_rate}
 
 
-def bench_pursuit_v5(duration: float, seed: int = 0) -> dict[str, float]:
-    """Joint steps/s of PettingZoo's ``pursuit_v5`` (parallel API) with random moves."""
+def pursuit_module() -> tuple[str, Any]:
+    """The newest of ``PURSUIT_MODULES`` the installed PettingZoo has: (name, module)."""
+    hint = "pip install 'pettingzoo[sisl]'"
     try:
-        from pettingzoo.sisl import pursuit_v5
+        found = [name for name in PURSUIT_MODULES
+                 if importlib.util.find_spec(f"pettingzoo.sisl.{name}") is not None]
     except ImportError as err:
-        raise ImportError(f"pursuit_v5 needs the optional bench dependency: "
-                          f"pip install 'pettingzoo[sisl]' ({err})") from err
-    env = pursuit_v5.parallel_env(**PURSUIT_V5_SIZE)
+        raise ImportError(f"PettingZoo's pursuit needs the optional bench dependency: {hint} "
+                          f"({err})") from err
+    if not found:
+        raise ImportError(f"the installed PettingZoo has none of {list(PURSUIT_MODULES)} "
+                          f"in pettingzoo.sisl: {hint}")
+    with warnings.catch_warnings():
+        # 1.28 warns on import that a registry will replace the module API one day.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        try:
+            module = importlib.import_module(f"pettingzoo.sisl.{found[0]}")
+        except ImportError as err:
+            raise ImportError(f"{found[0]} needs the optional bench dependency: {hint} "
+                              f"({err})") from err
+    return found[0], module
+
+
+def bench_pursuit(duration: float, seed: int = 0) -> dict[str, Any]:
+    """Joint steps/s of PettingZoo's pursuit (parallel API, newest version) with random moves."""
+    name, module = pursuit_module()
+    env = module.parallel_env(**PURSUIT_SIZE)
     env.reset(seed=seed)
     agents = list(env.possible_agents)
     n_actions = env.action_space(agents[0]).n
@@ -145,8 +170,8 @@ def bench_pursuit_v5(duration: float, seed: int = 0) -> dict[str, float]:
 
     n, dt, cpu = _timed(step, duration, warmup=5)
     env.close()
-    return {"steps_per_s": n / dt, "pursuer_steps_per_s": n * len(agents) / dt, "cpu_share": cpu,
-            **PURSUIT_V5_SIZE}
+    return {"env": name, "steps_per_s": n / dt, "pursuer_steps_per_s": n * len(agents) / dt,
+            "cpu_share": cpu, **PURSUIT_SIZE}
 
 
 def profile_single(steps: int = 20_000, top: int = 15) -> str:
@@ -169,25 +194,23 @@ def profile_single(steps: int = 20_000, top: int = 15) -> str:
 
 
 def goals(report: dict[str, Any]) -> list[dict[str, Any]]:
-    """Each goal of issue 2 with its measured value and whether it is met."""
+    """Each goal with its measured value; only the PettingZoo comparison is a ratio."""
     rows = []
-    v5 = report.get("pursuit_v5")
-    if v5:
-        ratio = report["single"]["steps_per_s"] / v5["steps_per_s"]
-        rows.append({"goal": "single env vs pursuit_v5 joint steps/s", "value": ratio,
-                     "target": GOAL_SINGLE_VS_PURSUIT_V5, "unit": "x",
-                     "met": ratio >= GOAL_SINGLE_VS_PURSUIT_V5})
+    pursuit = report.get("pettingzoo")
+    if pursuit:
+        ratio = report["single"]["steps_per_s"] / pursuit["steps_per_s"]
+        rows.append(goal(f"single env vs {pursuit['env']} joint steps/s", ratio,
+                         GOAL_SINGLE_VS_PURSUIT, "x", "ratio"))
     big = [v for v in report["vector"] if v["num_envs"] == GOAL_BATCHED_B]
     if big:
-        value = big[0]["pursuer_steps_per_s"]
-        rows.append({"goal": f"batched B={GOAL_BATCHED_B} pursuer-steps/s", "value": value,
-                     "target": GOAL_BATCHED_PURSUER_STEPS, "unit": "/s",
-                     "met": value >= GOAL_BATCHED_PURSUER_STEPS})
+        rows.append(goal(f"batched B={GOAL_BATCHED_B} pursuer-steps/s",
+                         big[0]["pursuer_steps_per_s"], GOAL_BATCHED_PURSUER_STEPS,
+                         "pursuer-steps/s", "absolute"))
     ev = report["evaluation"]
     # The goal is for 1,000 episodes; a shorter run is scaled to 1,000 for the comparison.
-    per_1000 = ev["seconds"] * 1000.0 / ev["episodes"]
-    rows.append({"goal": "1,000 evaluation episodes (pursuit-only)", "value": per_1000,
-                 "target": GOAL_EVAL_SECONDS, "unit": "s", "met": per_1000 <= GOAL_EVAL_SECONDS})
+    rows.append(goal("1,000 evaluation episodes (pursuit-only)",
+                     ev["seconds"] * 1000.0 / ev["episodes"], GOAL_EVAL_SECONDS, "s",
+                     "absolute", at_most=True))
     return rows
 
 
@@ -202,27 +225,17 @@ def report_table(report: dict[str, Any]) -> str:
     for v in report["vector"]:
         rows.append(["vector env", str(v["num_envs"]), _num(v["env_steps_per_s"]),
                      _num(v["pursuer_steps_per_s"]), f"{100 * v['cpu_share']:.0f}%"])
-    v5 = report.get("pursuit_v5")
-    if v5:
-        rows.append(["pettingzoo pursuit_v5", "1", _num(v5["steps_per_s"]),
-                     _num(v5["pursuer_steps_per_s"]), f"{100 * v5['cpu_share']:.0f}%"])
+    pursuit = report.get("pettingzoo")
+    if pursuit:
+        rows.append([f"pettingzoo {pursuit['env']}", "1", _num(pursuit["steps_per_s"]),
+                     _num(pursuit["pursuer_steps_per_s"]),
+                     f"{100 * pursuit['cpu_share']:.0f}%"])
     ev = report["evaluation"]
     text = format_table(["front (paper, random moves)", "B", "env-steps/s", "pursuer-steps/s",
                          "cpu"], rows)
     text += (f"\n\n{ev['episodes']} evaluation episodes of pursuit-only: {ev['seconds']:.2f} s "
              f"(success {100 * ev['success_rate']:.1f}%)\n\n")
-    goal_rows = [[g["goal"], _with_unit(g["value"], g["unit"]),
-                  ("<= " if g["unit"] == "s" else ">= ") + _with_unit(g["target"], g["unit"]),
-                  "met" if g["met"] else "MISSED"] for g in report["goals"]]
-    return text + format_table(["goal", "measured", "target", ""], goal_rows)
-
-
-def _with_unit(value: float, unit: str) -> str:
-    if unit == "x":
-        return f"{value:.1f}x"
-    if unit == "s":
-        return f"{value:.2f} s"
-    return f"{value:,.0f}{unit}"
+    return text + goal_table(report["goals"])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -231,9 +244,12 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--duration must be > 0 seconds, got {duration}")
     if args.quick:
         duration, sizes, episodes = min(duration, 0.3), (1, 64), min(episodes, 100)
+    out = sys.stderr if args.json == "-" else sys.stdout
+    machine = {**machine_now(), "python": platform.python_version(), "numpy": np.__version__,
+               "platform": platform.platform()}
+    print(machine_header("env", machine) + "\n", file=out, flush=True)
     report: dict[str, Any] = {
-        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                    "numpy": np.__version__, "platform": platform.platform()},
+        "machine": machine,
         "duration_s": duration,
         "single": bench_single(duration),
         "vector": [bench_vector(b, duration) for b in sizes],
@@ -241,15 +257,14 @@ def run(args: argparse.Namespace) -> int:
     }
     if not args.no_pettingzoo:
         try:
-            report["pursuit_v5"] = bench_pursuit_v5(duration)
+            report["pettingzoo"] = bench_pursuit(duration)
         except ImportError as err:
-            report["pursuit_v5"] = None
-            report["pursuit_v5_error"] = str(err)
+            report["pettingzoo"] = None
+            report["pettingzoo_error"] = str(err)
     report["goals"] = goals(report)
-    out = sys.stderr if args.json == "-" else sys.stdout
     print(report_table(report), file=out)
-    if report.get("pursuit_v5_error"):
-        print(f"\npursuit_v5 skipped: {report['pursuit_v5_error']}", file=out)
+    if report.get("pettingzoo_error"):
+        print(f"\nPettingZoo's pursuit skipped: {report['pettingzoo_error']}", file=out)
     # A missed goal comes with the profile that says where the time goes.
     missed = not args.quick and not all(g["met"] for g in report["goals"])
     if args.profile or missed:

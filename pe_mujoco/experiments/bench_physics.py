@@ -4,14 +4,15 @@ For each scenario and conflict mode, chunks of backend grid steps (random action
 included) alternate with chunks of a bare ``mujoco.mj_step(model, data, nstep=substeps)``
 loop on the backend's own compiled model and data (state saved and restored around it), so
 both see the same machine load; the best chunk of each is kept. Then frames/s of the
-renderer at the configured size, fast and high quality. Goals (issue 3): backend <= 1.3x
-the bare loop per grid step, >= 1,500 grid steps/s on ``paper``, >= 100 frames/s at
-480x480 fast.
+renderer at the configured size, fast and high quality. Goals: backend <= 1.3x the bare
+loop per grid step (a ratio, judged), >= 1,500 grid steps/s on ``paper`` and >= 100
+frames/s at 480x480 fast (absolute: this machine's, now).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from typing import Any
 
@@ -21,6 +22,7 @@ import numpy as np
 from ..config import make_scenario
 from ..physics.backend import MujocoBackend
 from ..physics.config import CONFLICT_MODES
+from .bench_cmd import goal, goal_table, machine_header, machine_now
 from .output import format_table, write_json
 
 GOAL_RATIO, GOAL_PAPER_SPS, GOAL_FPS = 1.3, 1500.0, 100.0
@@ -112,16 +114,15 @@ def bench_render(quality: str, frames: int, width: int, height: int, seed: int
 def goals(report: dict[str, Any]) -> list[dict[str, Any]]:
     rows = []
     for r in report["stepping"]:
-        rows.append({"goal": f"ratio {r['scenario']} {r['conflicts']} <= {GOAL_RATIO}",
-                     "value": r["ratio"], "met": r["ratio"] <= GOAL_RATIO})
+        rows.append(goal(f"{r['scenario']} {r['conflicts']}: backend / bare mj_step time",
+                         r["ratio"], GOAL_RATIO, "x", "ratio", at_most=True))
         if r["scenario"] == "paper":
-            rows.append({"goal": f"paper {r['conflicts']} >= {GOAL_PAPER_SPS:.0f} steps/s",
-                         "value": r["backend_steps_per_s"],
-                         "met": r["backend_steps_per_s"] >= GOAL_PAPER_SPS})
+            rows.append(goal(f"paper {r['conflicts']} grid steps/s", r["backend_steps_per_s"],
+                             GOAL_PAPER_SPS, "steps/s", "absolute"))
     for r in report.get("render", []):
         if r["quality"] == "fast":
-            rows.append({"goal": f"fast {r['width']}x{r['height']} >= {GOAL_FPS:.0f} frames/s",
-                         "value": r["frames_per_s"], "met": r["frames_per_s"] >= GOAL_FPS})
+            rows.append(goal(f"render fast {r['width']}x{r['height']}", r["frames_per_s"],
+                             GOAL_FPS, "frames/s", "absolute"))
     return rows
 
 
@@ -131,7 +132,10 @@ def run(args: argparse.Namespace) -> int:
     scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
     for name in scenarios:
         make_scenario(name)  # unknown presets fail before any timing
-    report: dict[str, Any] = {"stepping": [], "render": []}
+    out = sys.stderr if args.json == "-" else sys.stdout  # '-': stdout holds only the JSON
+    machine = machine_now()
+    print(machine_header("physics", machine) + "\n", file=out, flush=True)
+    report: dict[str, Any] = {"machine": machine, "stepping": [], "render": []}
     for name in scenarios:
         for mode in CONFLICT_MODES:
             report["stepping"].append(bench_stepping(name, mode, args.steps, args.rounds,
@@ -145,16 +149,13 @@ def run(args: argparse.Namespace) -> int:
         ["scenario", "conflicts", "backend steps/s", "bare steps/s", "bare mj_step/s", "ratio"],
         [[r["scenario"], r["conflicts"], f"{r['backend_steps_per_s']:.0f}",
           f"{r['bare_steps_per_s']:.0f}", f"{r['bare_physics_steps_per_s']:.0f}",
-          f"{r['ratio']:.2f}"] for r in report["stepping"]]))
+          f"{r['ratio']:.2f}"] for r in report["stepping"]]), file=out)
     if report["render"]:
-        print()
-        print(format_table(["render", "size", "frames/s"],
-                           [[r["quality"], f"{r['width']}x{r['height']}",
-                             f"{r['frames_per_s']:.1f}"] for r in report["render"]]))
-    print()
-    print(format_table(["goal", "value", "met"],
-                       [[g["goal"], f"{g['value']:.2f}", "yes" if g["met"] else "no"]
-                        for g in report["goals"]]))
+        print("\n" + format_table(["render", "size", "frames/s"],
+                                  [[r["quality"], f"{r['width']}x{r['height']}",
+                                    f"{r['frames_per_s']:.1f}"] for r in report["render"]]),
+              file=out)
+    print("\n" + goal_table(report["goals"]), file=out)
     if args.json:
         write_json(args.json, report)
     return 0

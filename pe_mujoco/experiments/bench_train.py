@@ -4,14 +4,13 @@ For each algorithm whose module exists, one learner trains on the paper game (on
 paper protocol) for a short fixed budget of env steps after a warm-up that fills one batch.
 Reported: env steps/s of the whole training loop (act + env step + learning), gradient
 updates/s, and the projected wall time of one paper-protocol seed (1,000 episodes) against
-the 5-minute goal of issue 4, for the worst case (every episode runs its 100 steps) and for
+the 5-minute goal, for the worst case (every episode runs its 100 steps) and for
 ``--mean-episode-steps`` (what trained policies on ``paper`` take, measured in the logs).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import time
 from typing import Any
 
@@ -82,24 +81,27 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     from ..algos import ALGORITHMS
+    from .bench_cmd import goal, goal_table, machine_header, machine_now
     from .output import format_table
 
     torch.set_num_threads(args.threads)
     algos = args.algo or [a for a, (module, _, _) in ALGORITHMS.items()
                           if importlib.util.find_spec(module) is not None]
-    rows = []
+    print(machine_header("train", machine_now()))
+    print(f"training throughput on {args.scenario}, 1 env, torch threads {args.threads}, "
+          f"{args.steps} measured steps each\n", flush=True)
+    rows, goals = [], []
     for algo in algos:
         r = measure(algo, args.steps, args.scenario)
         worst = 1000 * 100 / r["env_steps_per_s"]
         typical = 1000 * args.mean_episode_steps / r["env_steps_per_s"]
         rows.append([algo, f"{r['env_steps_per_s']:.0f}", f"{r['updates_per_s']:.0f}",
                      f"{r['env_only_steps_per_s']:.0f}", f"{worst / 60:.1f} min",
-                     f"{typical / 60:.1f} min", "yes" if typical <= GOAL_S else "no"])
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"training throughput on {args.scenario}, 1 env, torch threads {args.threads}, "
-          f"{args.steps} measured steps each; load average {load:.1f} on {os.cpu_count()} "
-          f"cores (other processes slow every number down)")
+                     f"{typical / 60:.1f} min"])
+        goals.append(goal(f"{algo}: 1,000 episodes x {args.mean_episode_steps:g} steps",
+                          typical / 60, GOAL_S / 60, "min", "absolute", at_most=True))
     print(format_table(["algo", "train steps/s", "updates/s", "env-only steps/s",
-                        "1000 eps x 100 steps", f"1000 eps x {args.mean_episode_steps:g}",
-                        "<= 5 min"], rows))
+                        "1000 eps x 100 steps", f"1000 eps x {args.mean_episode_steps:g}"],
+                       rows))
+    print("\n" + goal_table(goals))
     return 0
