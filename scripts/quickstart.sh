@@ -24,6 +24,6 @@ echo "== evaluating beside the heuristics (1,000 episodes, seeds 10000+i)"
 pe-mujoco evaluate "$RUN" --policy pursuit-only --policy equal-weights --scenario paper \
   --episodes 1000 --json "$RUN/evaluation.json"
 
-echo "== rendering an episode on the MuJoCo arena"
+echo "== rendering an episode it wins on the MuJoCo arena (the first such evaluation seed)"
 pe-mujoco render "$RUN" --scenario paper --backend mujoco --camera perspective \
-  --seed 10000 --out videos/quickstart_mhddpg.mp4
+  --seed first-success --out videos/quickstart_mhddpg.mp4

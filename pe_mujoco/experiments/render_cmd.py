@@ -4,6 +4,9 @@ Frames go to ffmpeg one at a time through imageio-ffmpeg (never the whole episod
 memory): MP4 with libx264, GIF with a palette per frame. A policy with ``explain()`` (the
 heuristics, trained Multi-Head actors) hands the renderer its weights and forces, drawn as
 arrows per pursuer. The file is written under a temporary name and moved into place.
+
+``--seed first-success`` renders an episode the policy wins: the first evaluation seed
+(10000 + i) on which it captures every evader, found by evaluating it episode by episode.
 """
 
 from __future__ import annotations
@@ -12,18 +15,35 @@ import argparse
 import os
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import imageio_ffmpeg
 import numpy as np
 from tqdm import tqdm
 
-from ..config import make_scenario
+from ..config import Scenario, make_scenario
 from ..envs.backends import BACKENDS
 from ..envs.gym_env import PursuitEvasionEnv
 from ..physics.config import CAMERAS, QUALITIES
 from .arguments import parse_backend_options, parse_set_overrides, positive_int
 
+if TYPE_CHECKING:
+    from ..policies import Policy
+
 VIDEO_SUFFIXES = (".mp4", ".gif")
+FIRST_SUCCESS = "first-success"
+DEFAULT_SEARCH = 100
+
+
+def episode_seed(text: str) -> int | str:
+    """argparse type of ``--seed``: an int or ``first-success``."""
+    if text == FIRST_SUCCESS:
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an int or {FIRST_SUCCESS!r}, got {text!r}"
+                                         ) from None
 
 
 def _make_readable(path: str) -> None:
@@ -47,7 +67,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--camera", choices=list(CAMERAS), default="top",
                         help="MuJoCo camera (the grid raster is always top-down)")
     parser.add_argument("--out", required=True, help="videos/NAME.mp4 or videos/NAME.gif")
-    parser.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    parser.add_argument("--seed", type=episode_seed, default=0,
+                        help=f"episode seed (default 0), or {FIRST_SUCCESS}: the first "
+                             "evaluation seed 10000+i on which the policy captures every "
+                             "evader (printed)")
+    parser.add_argument("--search", type=positive_int, default=DEFAULT_SEARCH, metavar="N",
+                        help=f"with --seed {FIRST_SUCCESS}: try at most the first N "
+                             f"evaluation seeds (default {DEFAULT_SEARCH})")
     parser.add_argument("--steps", type=positive_int, default=None,
                         help="at most this many grid steps (default: the scenario's max_steps)")
     parser.add_argument("--fps", type=positive_int, default=5,
@@ -128,6 +154,36 @@ def record(env: PursuitEvasionEnv, policy, writer, seed: int, steps: int,
     return frames + 1
 
 
+def first_success_seed(policy: Policy, scenario: Scenario, backend: str,
+                       backend_options: dict, limit: int) -> int:
+    """The first evaluation seed of the first ``limit`` on which ``policy`` captures every
+    evader, playing one episode at a time as the renderer does.
+
+    The grid stands in for the MuJoCo arena in reserve mode (the referee decides, so the
+    two are equal step for step); physics mode, where collisions decide, is searched on the
+    arena itself. Blocks of 1, 2, 4, ... episodes keep the search short when an early seed
+    succeeds.
+    """
+    from .evaluation import SEED_SETS, evaluate
+
+    if backend != "mujoco" or backend_options.get("conflicts", "reserve") == "reserve":
+        backend, backend_options = "grid", {}
+    n = 1
+    while True:
+        n = min(n, limit)
+        result = evaluate(policy, scenario, episodes=n, backend=backend, num_envs=1,
+                          **backend_options)
+        won = np.flatnonzero(result.episode_success)
+        if len(won):
+            return SEED_SETS["evaluation"] + int(won[0])
+        if n == limit:
+            first = SEED_SETS["evaluation"]
+            raise ValueError(f"--seed {FIRST_SUCCESS}: {policy.name} captures every evader on "
+                             f"none of the first {limit} evaluation seeds ({first}.."
+                             f"{first + limit - 1}); raise --search or give --seed N")
+        n *= 2
+
+
 def run(args: argparse.Namespace) -> int:
     from ..policies import make_policy
 
@@ -136,9 +192,20 @@ def run(args: argparse.Namespace) -> int:
                          "(pursuit-only, equal-weights, random, or a run directory)")
     args.policy = args.policy or args.run_dir
     path = check_out_path(args.out)
+    search = args.seed == FIRST_SUCCESS
+    if search and args.policy == "random":
+        raise ValueError(f"--seed {FIRST_SUCCESS} needs a deterministic policy: 'random' "
+                         "plays other moves every time; give --seed N")
     env = make_env(args)
-    policy = make_policy(args.policy, env.scenario, seed=args.seed)
+    policy = make_policy(args.policy, env.scenario, seed=0 if search else args.seed)
     steps = args.steps or env.scenario.max_steps
+    if search:
+        # Searched within the rendered steps, so the video shows the last capture.
+        scenario = make_scenario(env.scenario, max_steps=min(steps, env.scenario.max_steps))
+        args.seed = first_success_seed(policy, scenario, args.backend,
+                                       parse_backend_options(args.backend_option), args.search)
+        print(f"{FIRST_SUCCESS}: seed {args.seed}, the first evaluation seed on which "
+              f"{policy.name} captures every evader", flush=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
     os.close(fd)
     try:
