@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from . import jit_cache  # noqa: F401  (first: sets numba's cache directory before numba loads)
 from .config import PRESETS, ConfigError, Scenario, make_scenario
 
 __version__ = "0.1.0"
