@@ -229,7 +229,6 @@ def test_make_policy_rejects_unknown_specs(tmp_path):
 
 def test_mujoco_backend_gives_the_grid_metrics():
     """``backend`` passes straight through: reserve-mode physics plays the referee's game."""
-    pytest.importorskip("pe_mujoco.physics.backend")
     kwargs = dict(episodes=2, num_envs=2, max_steps=15)
     physics = evaluate("pursuit-only", "paper", backend="mujoco", **kwargs)
     grid = evaluate("pursuit-only", "paper", backend="grid", **kwargs)

@@ -327,7 +327,6 @@ def test_cli_train_logs_and_trace(tmp_path, capsys):
 
 
 def test_trains_and_validates_on_the_mujoco_backend(tmp_path):
-    pytest.importorskip("mujoco")
     result = train(_run(episodes=2, backend="mujoco", eval_every=2, eval_episodes=2),
                    MHDDPGConfig(), tmp_path / "mj")
     assert result.episodes == 2 and result.final_validation["episodes"] == 2
