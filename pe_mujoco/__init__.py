@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from . import jit_cache  # noqa: F401  (first: sets numba's cache directory before numba loads)
 from .config import PRESETS, ConfigError, Scenario, UnexpectedKeywordError, make_scenario
 from .envs.registration import ENV_ID, register_envs
 

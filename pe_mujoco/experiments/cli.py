@@ -38,28 +38,18 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
         description="Multi-agent pursuit-evasion on an exact grid and on MuJoCo physics.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     wanted = next((a for a in argv if a in COMMANDS), None)
-    for name, (module, help_text) in COMMANDS.items():
+    for name, (_, help_text) in COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         # Only the chosen command's module is imported (torch and MuJoCo load slowly).
         if name == wanted:
-            try:
-                _load(name).add_arguments(p)
-            except ModuleNotFoundError as err:
-                if err.name != module:
-                    raise
+            _load(name).add_arguments(p)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(argv).parse_args(argv)
-    try:
-        module = _load(args.command)
-    except ModuleNotFoundError as err:
-        if err.name == COMMANDS[args.command][0]:
-            print(f"pe-mujoco: command {args.command!r} is not available yet", file=sys.stderr)
-            return 2
-        raise
+    module = _load(args.command)
     try:
         return int(module.run(args) or 0)
     except (ConfigError, ValueError, FileNotFoundError) as err:
