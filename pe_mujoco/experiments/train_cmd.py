@@ -6,7 +6,9 @@ DESIGN §6 / Table 2 and a new hyperparameter is a new flag without further code
 are taken, later winning: dataclass defaults, ``--config FILE`` (TOML or JSON, e.g. the
 presets in ``train/``), the flags given. With ``--resume`` the run directory's own
 ``config.json`` replaces the defaults, so ``pe-mujoco train --out runs/X --resume`` continues
-a killed run unchanged.
+a killed run unchanged. A file written for another algorithm than ``--algo`` lends it the
+``[hyperparameters]`` they share (``actor_lr`` from mhddpg to ppo) and stops on any other, so
+no setting of the file is silently dropped.
 """
 
 from __future__ import annotations
@@ -156,26 +158,23 @@ def resolve_configs(args: argparse.Namespace) -> tuple[Any, Any]:
     from .arguments import parse_set_overrides
 
     run_values: dict[str, Any] = {}
-    hyper: dict[str, Any] = {}
+    # Hyperparameter sets with the algorithm they were written for (None: the chosen one).
+    sources: list[tuple[str | None, dict[str, Any], str | None]] = []
     saved = Path(args.out) / "config.json"
     if args.resume and saved.is_file():
         data = json.loads(saved.read_text())
         run_values.update(data.get("run", {}))
-        hyper.update(data.get("algo_config", {}))
+        sources.append((run_values.get("algo"), data.get("algo_config", {}), None))
     if args.config:
         data = dict(_read_file(args.config))
         file_hyper = data.pop("hyperparameters", {})
         if not isinstance(file_hyper, dict):
             raise ConfigError(f"--config {args.config!r}: [hyperparameters] must be a table")
         run_values.update(data)
-        hyper.update(file_hyper)
+        sources.append((data.get("algo"), file_hyper, f"--config {args.config!r}"))
     given = {k: v for k, v in vars(args).items() if v is not None}
-    if "algo" in given:
-        if given["algo"] != run_values.get("algo", given["algo"]):
-            hyper = {}  # another algorithm's hyperparameters do not carry over
-        run_values["algo"] = given["algo"]
     run_fields = {f.name for f in dataclasses.fields(RunConfig)}
-    for name in run_fields - set(RUN_ONLY):
+    for name in run_fields - {"scenario_overrides"}:
         if name in given:
             run_values[name] = given[name]
     if args.overrides:
@@ -184,6 +183,18 @@ def resolve_configs(args: argparse.Namespace) -> tuple[Any, Any]:
     algo = run_values.get("algo", "mhddpg")
     _, cfg_cls = resolve_algorithm(algo)
     cfg_fields = {f.name for f in dataclasses.fields(cfg_cls)}
+    hyper: dict[str, Any] = {}
+    for owner, values, where in sources:
+        if owner in (None, algo):
+            hyper.update(values)
+        elif where:  # a file for another algorithm lends the keys this one shares
+            foreign = sorted(set(values) - cfg_fields)
+            if foreign:
+                raise ConfigError(f"{where} trains {owner}; its [hyperparameters] "
+                                  f"{', '.join(foreign)} are not hyperparameters of --algo "
+                                  f"{algo}: remove them or use a file written for {algo}")
+            hyper.update(values)
+        # A resumed run's own settings belong to its algorithm; the trainer refuses another.
     for name, owners in getattr(args, "_hyper_owners", {}).items():
         if name in given:
             if name not in cfg_fields:
