@@ -185,16 +185,16 @@ def resolve_configs(args: argparse.Namespace) -> tuple[Any, Any]:
     cfg_fields = {f.name for f in dataclasses.fields(cfg_cls)}
     hyper: dict[str, Any] = {}
     for owner, values, where in sources:
-        if owner in (None, algo):
-            hyper.update(values)
-        elif where:  # a file for another algorithm lends the keys this one shares
+        if owner not in (None, algo):
+            if where is None:
+                continue  # a resumed run of another algorithm: the trainer refuses it by name
+            # A file for another algorithm lends the keys this one shares, and no others.
             foreign = sorted(set(values) - cfg_fields)
             if foreign:
                 raise ConfigError(f"{where} trains {owner}; its [hyperparameters] "
                                   f"{', '.join(foreign)} are not hyperparameters of --algo "
                                   f"{algo}: remove them or use a file written for {algo}")
-            hyper.update(values)
-        # A resumed run's own settings belong to its algorithm; the trainer refuses another.
+        hyper.update(values)
     for name, owners in getattr(args, "_hyper_owners", {}).items():
         if name in given:
             if name not in cfg_fields:
