@@ -13,13 +13,15 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 from scipy import stats
 
 BOOTSTRAP_REPS = 2000
+PROFILE_REPS = 500
 BOOTSTRAP_SEED = 0
 PROFILE_TAUS = np.linspace(0.0, 1.0, 21)
 
@@ -86,9 +88,26 @@ def _rng() -> np.random.RandomState:
     return np.random.RandomState(BOOTSTRAP_SEED)
 
 
+@contextmanager
+def _seeded_global_numpy() -> Iterator[None]:
+    """rliable's stratified bootstrap draws from numpy's global RNG: seed it for the call
+    and give the caller's state back afterwards."""
+    saved = np.random.get_state()
+    np.random.seed(BOOTSTRAP_SEED)
+    try:
+        yield
+    finally:
+        np.random.set_state(saved)
+
+
 def aggregate(scores: dict[str, np.ndarray], reference: str | None = None) -> dict[str, Any]:
     """rliable on ``scores`` (name -> (runs, tasks) matrix): IQM and its interval, the
     probability that ``reference`` improves on each other name, and score distributions."""
+    with _seeded_global_numpy():
+        return _aggregate(scores, reference)
+
+
+def _aggregate(scores: dict[str, np.ndarray], reference: str | None) -> dict[str, Any]:
     from rliable import library as rly
     from rliable import metrics
 
@@ -100,7 +119,7 @@ def aggregate(scores: dict[str, np.ndarray], reference: str | None = None) -> di
         "iqm_ci95": {k: (float(v[0, 0]), float(v[1, 0])) for k, v in iqm_ci.items()},
     }
     profile, profile_ci = rly.get_interval_estimates(
-        scores, lambda x: rly.score_distributions(x, PROFILE_TAUS), reps=BOOTSTRAP_REPS,
+        scores, lambda x: rly.score_distributions(x, PROFILE_TAUS), reps=PROFILE_REPS,
         random_state=_rng())
     out["taus"] = PROFILE_TAUS.tolist()
     out["profile"] = {k: np.asarray(v, np.float64).tolist() for k, v in profile.items()}

@@ -23,13 +23,9 @@ import typing
 from pathlib import Path
 from typing import Any
 
-from ..config import ConfigError
+from ..validate import ConfigError, flag
 
 RUN_ONLY = ("algo", "scenario_overrides")  # flags with their own spelling below
-
-
-def _flag(name: str) -> str:
-    return "--" + name.replace("_", "-")
 
 
 def _algo_configs() -> dict[str, type]:
@@ -65,7 +61,7 @@ def _argument(parser: Any, name: str, hint: Any, help_text: str) -> None:
         kwargs.update(type=_tuple_of_ints, metavar="N,N")
     else:
         return
-    parser.add_argument(_flag(name), **kwargs)
+    parser.add_argument(flag(name), **kwargs)
 
 
 def _field_help(cls: type) -> dict[str, str]:
@@ -198,7 +194,7 @@ def resolve_configs(args: argparse.Namespace) -> tuple[Any, Any]:
     for name, owners in getattr(args, "_hyper_owners", {}).items():
         if name in given:
             if name not in cfg_fields:
-                raise ConfigError(f"{_flag(name)} is not a hyperparameter of --algo {algo} "
+                raise ConfigError(f"{flag(name)} is not a hyperparameter of --algo {algo} "
                                   f"(it belongs to {', '.join(owners)})")
             hyper[name] = given[name]
     run = config_from_dict(RunConfig, run_values, f"--config {args.config}"
