@@ -7,9 +7,9 @@ import re
 import numpy as np
 import pytest
 
+from pe_mujoco.algos import make_policy
 from pe_mujoco.envs.gym_env import PursuitEvasionEnv
 from pe_mujoco.experiments.cli import main
-from pe_mujoco.policies import make_policy
 
 
 def _wins(policy: str, seed: int, steps: int, backend: str = "grid") -> bool:
