@@ -115,6 +115,8 @@ def copy_data(results: str | Path, out: Path) -> None:
             atomic_write_json(target, _metrics(data))
             if all(k in data for k in PER_EPISODE):
                 atomic_write_text(target.with_suffix(".csv"), _episodes_csv(data))
+            elif path.with_suffix(".csv").is_file():  # rebuilding from a report's data/
+                shutil.copyfile(path.with_suffix(".csv"), target.with_suffix(".csv"))
         else:
             atomic_write_json(target, {k: v for k, v in data.items() if k != "timing"})
     if (root / "strip.json").is_file():

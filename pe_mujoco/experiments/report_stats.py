@@ -40,6 +40,11 @@ def seed_summary(values: Sequence[float]) -> dict[str, Any]:
     return {"n": n, "mean": mean, "std": std, "ci95": (mean - half, mean + half)}
 
 
+def clip_unit(interval: tuple[float, float]) -> tuple[float, float]:
+    """An interval of a rate, clipped to [0, 1]."""
+    return max(0.0, interval[0]), min(1.0, interval[1])
+
+
 def welch(a: Sequence[float], b: Sequence[float]) -> float | None:
     """Two-sided p-value of Welch's t-test (unequal variances); None when undefined."""
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)

@@ -1,0 +1,214 @@
+"""``pe-mujoco report SWEEP_DIR --out docs/results``: the study's tables and figures.
+
+Reads only the sweep's result JSONs (or a report's own ``data/`` copy) and writes
+``OUT/README.md`` (Table 3 and Table 4 analogs, statistics, the paper's numbers beside ours,
+findings in sentences), ``OUT/figures/*.png`` and ``OUT/data/`` (the results it was built
+from, so it can be rebuilt and checked without the checkpoints). The same results give the
+same bytes. ``--readme README.md`` also rewrites the block between the markers
+``<!-- results:start -->`` and ``<!-- results:end -->`` of that file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+from ..files import atomic_write_json, atomic_write_text
+from ..validate import ConfigError
+
+START, END = "<!-- results:start -->", "<!-- results:end -->"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("sweep_dir", metavar="SWEEP_DIR",
+                        help="a sweep directory, or a report's data/ folder")
+    parser.add_argument("--out", default="docs/results", metavar="DIR",
+                        help="report directory (default: docs/results)")
+    parser.add_argument("--readme", default=None, metavar="FILE",
+                        help="also rewrite the results block of this markdown file")
+    parser.add_argument("--link", default="docs/results/README.md", metavar="PATH",
+                        help="where the README's block links to (default: "
+                             "docs/results/README.md)")
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    summary = build_report(args.sweep_dir, out)
+    print(f"wrote {out / 'README.md'}, {len(list((out / 'figures').glob('*.png')))} figures, "
+          f"data/ ({sum(1 for _ in (out / 'data').rglob('*.json'))} JSON files)")
+    if args.readme:
+        update_readme(Path(args.readme), readme_block(summary, args.link))
+        print(f"updated the results block of {args.readme}")
+    return 0
+
+
+def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
+    """Write the whole report; returns its summary (what ``summary.json`` holds)."""
+    from . import report_figures as fig
+    from .report_data import copy_data, load_study
+    from .report_tables import summarise
+
+    study = load_study(sweep_dir)
+    data = out / "data"
+    copy_data(sweep_dir, data)
+    study = load_study(data)  # the report is built from its own copy: rebuildable from it
+    summary = summarise(study)
+    figures = out / "figures"
+    if figures.is_dir():
+        shutil.rmtree(figures)
+    figures.mkdir(parents=True)
+    shown: dict[str, list[tuple[str, str]]] = {}
+    for scenario, s in summary.items():
+        items = shown.setdefault(scenario, [])
+        if fig.learning_curves(study, scenario, figures / f"learning-curves-{scenario}.png"):
+            items.append(("Learning curves (Fig. 6): mean and 95 % band over seeds",
+                          f"learning-curves-{scenario}.png"))
+        if s["aggregate"] is not None:
+            fig.performance_profile(s["aggregate"], figures / f"profile-{scenario}.png",
+                                    f"performance profile, grid, {scenario} + OOD presets")
+            items.append(("Performance profile (rliable score distributions, grid)",
+                          f"profile-{scenario}.png"))
+        traces = [t for t in study.traces.values() if t["scenario"] == scenario]
+        if traces:
+            shown_run = _best_run(summary, study, scenario)
+            trace = study.traces.get(shown_run, traces[0])
+            fig.role_weights(trace, figures / f"role-weights-{scenario}.png")
+            fig.weight_heatmap(trace, figures / f"weight-heatmap-{scenario}.png")
+            fig.weights_vs_forces(traces, figures / f"weights-vs-forces-{scenario}.png")
+            items += [(f"Role weights over time per pursuer (Fig. 7), {trace['run']}",
+                       f"role-weights-{scenario}.png"),
+                      (f"Mean role weight per pursuer (Fig. 8), {trace['run']}",
+                       f"weight-heatmap-{scenario}.png"),
+                      ("Weights against force magnitudes (Fig. 9), all traced runs",
+                       f"weights-vs-forces-{scenario}.png")]
+    if study.strip_png is not None and study.strip and study.strip.get("run"):
+        shutil.copyfile(study.strip_png, figures / "episode-strip.png")
+        st = study.strip
+        shown.setdefault(st["scenario"], []).append((
+            f"An episode on the MuJoCo arena (Fig. 10): {st['run']}, seed {st['seed']}, "
+            f"steps {', '.join(map(str, st['steps']))}", "episode-strip.png"))
+    atomic_write_json(out / "summary.json", _plain(summary))
+    atomic_write_text(out / "README.md", report_markdown(study, summary, shown))
+    return summary
+
+
+def _best_run(summary: dict[str, Any], study: Any, scenario: str) -> str:
+    """The Multi-Head DDPG seed with the highest grid success on its training preset."""
+    rows = [e for e in study.evaluations if e["kind"] == "trained" and e["algo"] == "mhddpg"
+            and e["train_scenario"] == scenario and e["preset"] == scenario
+            and e["backend"] == "grid"]
+    if not rows:
+        return ""
+    return max(rows, key=lambda e: (e["success_rate"], -e["seed"]))["policy_id"]
+
+
+def _plain(x: Any) -> Any:
+    return json.loads(json.dumps(x))
+
+
+def report_markdown(study: Any, summary: dict[str, Any],
+                    shown: dict[str, list[tuple[str, str]]]) -> str:
+    from .report_tables import (
+        aggregate_markdown,
+        findings,
+        gap_markdown,
+        paper_table3_markdown,
+        paper_table4_markdown,
+        table3_markdown,
+        table4_markdown,
+    )
+
+    spec = study.spec
+    ev = spec["evaluate"]
+    n_files = len(study.evaluations)
+    lines = [
+        "# Results", "",
+        f"Generated by `pe-mujoco report` from {n_files} evaluation files of one sweep "
+        f"(`data/spec.json`): {', '.join(spec['algos'])} on {', '.join(spec['scenarios'])}, "
+        f"seeds {', '.join(map(str, spec['seeds']))}, {spec['episodes']} training episodes "
+        f"each; heuristics {', '.join(spec['heuristics'])}. Do not edit by hand: rerun "
+        f"`pe-mujoco report` instead.", "",
+        f"Every trained policy is its run's `best.pt` (best validation success on the seeds "
+        f"20000+i during training), evaluated without exploration noise on the evaluation "
+        f"seeds 10000+i: {ev['episodes']} episodes per grid evaluation, "
+        f"{ev['mujoco_episodes']} per MuJoCo evaluation. On the MuJoCo arena the evaluations "
+        f"use `conflicts=\"physics\"` (every move sent at once, collisions decide); reserve "
+        f"mode is not run again because it equals the grid step for step (the parity tests "
+        f"prove it). Success is a percentage; ± is the standard deviation over seeds and the "
+        f"interval a Student-t 95 % interval of the mean over seeds.", ""]
+    for scenario in summary:
+        lines += [f"## `{scenario}`", "", "### What the numbers say", ""]
+        lines += [f"- {s}" for s in findings(summary, scenario)]
+        lines += ["", "### Table 3 analog (grid, training preset)", "",
+                  table3_markdown(summary, scenario), "",
+                  "p: Welch's t-test (scipy) of Multi-Head DDPG's seeds against each learner's; "
+                  "against a heuristic (deterministic, one value), a one-sample t-test. Holm: "
+                  "the same p-values after Holm's step-down correction over the table.", ""]
+        if scenario == "paper":
+            lines += ["The paper's own Table 3, as printed (not measured here):", "",
+                      paper_table3_markdown(), ""]
+        lines += ["### Aggregates (rliable, grid, training preset and OOD presets)", "",
+                  aggregate_markdown(summary, scenario), "",
+                  "IQM: interquartile mean over runs × presets with stratified-bootstrap 95 % "
+                  "intervals; P(·): probability of improvement.", "",
+                  "### Table 4 analog: out of distribution, grid and MuJoCo arena", "",
+                  table4_markdown(summary, scenario, study.backends()), "",
+                  "### Transfer gap: MuJoCo arena minus grid, success points", "",
+                  gap_markdown(summary, scenario), ""]
+        if scenario == "paper":
+            lines += ["The paper's own Table 4, as printed (grid only; not measured here):", "",
+                      paper_table4_markdown(), ""]
+        if shown.get(scenario):
+            lines += ["### Figures", ""]
+            for caption, file in shown[scenario]:
+                lines += [f"**{caption}**", "", f"![{caption}](figures/{file})", ""]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def readme_block(summary: dict[str, Any], link: str) -> str:
+    """The README's results section: success on each training preset, grid and physics."""
+    from .report_tables import findings, name
+
+    lines = [START, "", f"Generated by `pe-mujoco report` (full tables, statistics and "
+                        f"figures: [{link}]({link})). Success rate, mean ± std over seeds, "
+                        f"`best.pt`, evaluation seeds:", ""]
+    for scenario, s in summary.items():
+        t4 = s["table4"][scenario]
+        backends = list(t4)
+        head = " | ".join("grid" if b == "grid" else "MuJoCo (physics)" for b in backends)
+        lines += [f"| `{scenario}` | {head} |", "|---|" + "---|" * len(backends)]
+        for p in s["table3"]:
+            cells = []
+            for b in backends:
+                v = t4[b][p]
+                cells.append("–" if v["mean"] is None else (
+                    f"{100 * v['mean']:.1f} %" if v["n"] == 1 else
+                    f"{100 * v['mean']:.1f} ± {100 * v['std']:.1f} %"))
+            lines.append(f"| {name(p)} | " + " | ".join(cells) + " |")
+        lines += [""] + [f"- {f}" for f in findings(summary, scenario)] + [""]
+    lines.append(END)
+    return "\n".join(lines)
+
+
+def update_readme(path: Path, block: str) -> None:
+    text = path.read_text()
+    if START not in text or END not in text:
+        raise ConfigError(f"--readme {str(path)!r} has no {START} ... {END} block to rewrite")
+    head, rest = text.split(START, 1)
+    _, tail = rest.split(END, 1)
+    atomic_write_text(path, head + block + tail)
+
+
+def readme_is_current(readme: Path, data: Path, link: str = "docs/results/README.md") -> bool:
+    """True when ``readme``'s results block is what the report's ``summary.json`` in
+    ``data``'s parent gives."""
+    text = readme.read_text()
+    if START not in text:
+        return False
+    current = START + text.split(START, 1)[1].split(END, 1)[0] + END
+    summary = json.loads((Path(data).parent / "summary.json").read_text())
+    return current == readme_block(summary, link)
+

@@ -1,0 +1,241 @@
+"""The report's numbers and words: a summary computed from a ``Study``, then markdown.
+
+``summarise`` does every computation (seed statistics, tests, rliable aggregates, transfer
+gaps); the markdown functions only format it, and ``findings`` turns it into sentences, so
+a sentence can never disagree with a table.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .report_data import Study
+from .report_stats import aggregate, clip_unit, compare, seed_summary
+
+REFERENCE = "mhddpg"
+NAMES = {"mhddpg": "Multi-Head DDPG", "ddpg": "DDPG", "ppo": "PPO", "dqn": "DQN"}
+# The paper's own numbers (Tables 3-4, 10 runs), quoted beside ours, never mixed with them.
+# Table 3: success ± sd, avg reward ± sd, steps to capture ± sd.
+PAPER_TABLE3 = {"mhddpg": (85.2, 2.1, 14.5, 0.9, 28.9, 2.3),
+                "ddpg": (72.6, 3.4, 11.8, 1.3, 39.7, 2.6),
+                "ppo": (67.4, 2.2, 10.1, 1.1, 44.2, 2.9),
+                "dqn": (61.2, 2.7, 9.3, 1.5, 48.5, 3.1)}
+PAPER_TABLE4 = {"dense-15": {"dqn": 54.3, "ppo": 61.8, "ddpg": 67.1, "mhddpg": 81.7},
+                "fast-evaders": {"dqn": 45.6, "ppo": 52.0, "ddpg": 60.4, "mhddpg": 75.3},
+                "dynamic-obstacles": {"dqn": 40.1, "ppo": 49.2, "ddpg": 57.3, "mhddpg": 69.8}}
+PAPER_TABLE4_NAMES = {"dense-15": "Dense Swarm (15 agents)", "fast-evaders": "Faster Evaders",
+                      "dynamic-obstacles": "With Obstacles"}
+
+
+def name(policy: str) -> str:
+    return NAMES.get(policy, policy)
+
+
+def _policies(study: Study) -> list[str]:
+    return [*study.algos(), *study.heuristics()]
+
+
+def _values(study: Study, policy: str, scenario: str, preset: str, backend: str,
+            metric: str) -> list[float]:
+    if policy in study.algos():
+        return study.seeds_of(policy, scenario, preset, backend, metric)
+    row = study.heuristic(policy, preset, backend)
+    return [] if row is None or row[metric] is None else [row[metric]]
+
+
+def summarise(study: Study) -> dict[str, Any]:
+    """Every number of the report, per training scenario."""
+    out: dict[str, Any] = {}
+    for scenario in study.spec["scenarios"]:
+        table3: dict[str, Any] = {}
+        for p in _policies(study):
+            table3[p] = {"kind": "trained" if p in study.algos() else "heuristic"}
+            for metric, key in (("success_rate", "success"), ("avg_reward_mean", "avg_reward"),
+                                ("steps_to_capture_mean", "steps")):
+                vals = _values(study, p, scenario, scenario, "grid", metric)
+                table3[p][key] = seed_summary(vals)
+            table3[p]["seeds"] = _values(study, p, scenario, scenario, "grid", "success_rate")
+        if REFERENCE in table3 and table3[REFERENCE]["success"]["n"]:
+            others = {p: (v["seeds"] if v["kind"] == "trained" else v["seeds"][0])
+                      for p, v in table3.items() if p != REFERENCE and v["seeds"]}
+            for p, test in compare(table3[REFERENCE]["seeds"], others).items():
+                table3[p].update(test)
+        table4: dict[str, Any] = {}
+        for preset in study.presets_for(scenario):
+            table4[preset] = {b: {p: seed_summary(_values(study, p, scenario, preset, b,
+                                                          "success_rate"))
+                                  for p in _policies(study)} for b in study.backends()}
+        gaps: dict[str, Any] = {}
+        if "mujoco" in study.backends() and "grid" in study.backends():
+            for p in _policies(study):
+                per = {pr: table4[pr]["mujoco"][p]["mean"] - table4[pr]["grid"][p]["mean"]
+                       for pr in table4 if table4[pr]["mujoco"][p]["mean"] is not None
+                       and table4[pr]["grid"][p]["mean"] is not None}
+                gaps[p] = {"per_preset": per,
+                           "mean": float(np.mean(list(per.values()))) if per else None}
+        scores = {}
+        presets = study.presets_for(scenario)
+        for p in _policies(study):
+            cols = [_values(study, p, scenario, pr, "grid", "success_rate") for pr in presets]
+            if cols and all(cols) and len({len(c) for c in cols}) == 1:
+                scores[p] = np.asarray(cols, np.float64).T
+        out[scenario] = {"table3": table3, "table4": table4, "gaps": gaps,
+                         "aggregate": aggregate(scores, REFERENCE) if scores else None,
+                         "presets": presets}
+    return out
+
+
+# ------------------------------------------------------------------------------ format
+def pct(x: float | None, digits: int = 1) -> str:
+    return "–" if x is None else f"{100 * x:.{digits}f}"
+
+
+def _num(x: float | None, digits: int = 2) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"
+
+
+def _mean_std(s: dict[str, Any], scale: float = 1.0, digits: int = 1) -> str:
+    if s["mean"] is None:
+        return "–"
+    if s["n"] == 1:
+        return f"{scale * s['mean']:.{digits}f}"
+    return f"{scale * s['mean']:.{digits}f} ± {scale * s['std']:.{digits}f}"
+
+
+def _p(x: float | None) -> str:
+    if x is None:
+        return "–"
+    return "< 0.001" if x < 0.001 else f"{x:.3f}"
+
+
+def table3_markdown(summary: dict[str, Any], scenario: str) -> str:
+    t3 = summary[scenario]["table3"]
+    lines = ["| policy | seeds | success % (mean ± std) | 95 % interval | avg reward | "
+             "steps to capture | p vs Multi-Head DDPG | Holm |",
+             "|---|---|---|---|---|---|---|---|"]
+    for p, v in t3.items():
+        s = v["success"]
+        ci = "–"
+        if s["ci95"] is not None and s["n"] >= 2:
+            lo, hi = clip_unit(s["ci95"])
+            ci = f"[{pct(lo)}, {pct(hi)}]"
+        lines.append(f"| {name(p)} | {s['n'] if v['kind'] == 'trained' else 'heuristic'} | "
+                     f"{_mean_std(s, 100)} | {ci} | {_mean_std(v['avg_reward'], 1, 2)} | "
+                     f"{_mean_std(v['steps'], 1, 1)} | {_p(v.get('p'))} | "
+                     f"{_p(v.get('p_holm'))} |")
+    return "\n".join(lines)
+
+
+def paper_table3_markdown() -> str:
+    lines = ["| algorithm (paper, Table 3) | success % | avg reward | steps to capture |",
+             "|---|---|---|---|"]
+    for algo, (s, sd, r, rsd, n, nsd) in PAPER_TABLE3.items():
+        lines.append(f"| {name(algo)} | {s} ± {sd} | {r} ± {rsd} | {n} ± {nsd} |")
+    return "\n".join(lines)
+
+
+def aggregate_markdown(summary: dict[str, Any], scenario: str) -> str:
+    agg = summary[scenario]["aggregate"]
+    if agg is None:
+        return "_No complete score matrix for rliable yet._"
+    lines = ["| policy | IQM success % [95 % CI] | P(Multi-Head DDPG > policy) [95 % CI] |",
+             "|---|---|---|"]
+    for p, iqm in agg["iqm"].items():
+        lo, hi = agg["iqm_ci95"][p]
+        poi = "–"
+        if p in agg.get("poi", {}):
+            plo, phi = agg["poi_ci95"][p]
+            poi = f"{agg['poi'][p]:.2f} [{plo:.2f}, {phi:.2f}]"
+        lines.append(f"| {name(p)} | {pct(iqm)} [{pct(lo)}, {pct(hi)}] | {poi} |")
+    return "\n".join(lines)
+
+
+def table4_markdown(summary: dict[str, Any], scenario: str, backends: list[str]) -> str:
+    t4 = summary[scenario]["table4"]
+    policies = list(summary[scenario]["table3"])
+    head = " | ".join(f"{name(p)}" for p in policies)
+    lines = [f"| preset | backend | {head} |", "|---|---|" + "---|" * len(policies)]
+    for preset, per_backend in t4.items():
+        for b in backends:
+            label = "grid" if b == "grid" else "MuJoCo (physics)"
+            cells = " | ".join(_mean_std(per_backend[b][p], 100) for p in policies)
+            lines.append(f"| {preset} | {label} | {cells} |")
+    return "\n".join(lines)
+
+
+def gap_markdown(summary: dict[str, Any], scenario: str) -> str:
+    gaps = summary[scenario]["gaps"]
+    if not gaps:
+        return "_Needs both the grid and the MuJoCo backend in the SPEC._"
+    presets = summary[scenario]["presets"]
+    lines = ["| policy | " + " | ".join(presets) + " | mean |",
+             "|---|" + "---|" * (len(presets) + 1)]
+    for p, g in gaps.items():
+        cells = " | ".join(_signed(g["per_preset"].get(pr)) for pr in presets)
+        lines.append(f"| {name(p)} | {cells} | {_signed(g['mean'])} |")
+    return "\n".join(lines)
+
+
+def _signed(x: float | None) -> str:
+    return "–" if x is None else f"{100 * x:+.1f}"
+
+
+def paper_table4_markdown() -> str:
+    algos = ["dqn", "ppo", "ddpg", "mhddpg"]
+    lines = ["| scenario (paper, Table 4) | our preset | " + " | ".join(map(name, algos)) + " |",
+             "|---|---|" + "---|" * len(algos)]
+    for preset, row in PAPER_TABLE4.items():
+        lines.append(f"| {PAPER_TABLE4_NAMES[preset]} | {preset} | "
+                     + " | ".join(f"{row[a]}" for a in algos) + " |")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- findings
+def findings(summary: dict[str, Any], scenario: str) -> list[str]:
+    """Sentences generated from the numbers: where the paper is confirmed or contradicted."""
+    t3 = summary[scenario]["table3"]
+    trained = {p: v["success"]["mean"] for p, v in t3.items()
+               if v["kind"] == "trained" and v["success"]["mean"] is not None}
+    out: list[str] = []
+    if not trained:
+        return ["No trained policy has been evaluated yet."]
+    order = sorted(trained, key=lambda p: (-trained[p], p))
+    ranking = " > ".join(f"{name(p)} ({pct(trained[p])} %)" for p in order)
+    out.append(f"On `{scenario}`, mean success over seeds ranks {ranking}.")
+    if scenario == "paper" and set(PAPER_TABLE3) <= set(trained):
+        paper_order = sorted(PAPER_TABLE3, key=lambda p: -PAPER_TABLE3[p][0])
+        verdict = ("confirms" if order == paper_order else "contradicts")
+        out.append(f"This {verdict} the paper's order (Multi-Head DDPG > DDPG > PPO > DQN, "
+                   f"Table 3); the paper's Multi-Head DDPG reaches 85.2 %, ours "
+                   f"{pct(trained.get('mhddpg'))} %.")
+    if REFERENCE in trained:
+        for p, v in t3.items():
+            if p == REFERENCE or v.get("p_holm") is None:
+                continue
+            diff = trained[REFERENCE] - v["success"]["mean"]
+            sig = v["p_holm"] < 0.05
+            word = "above" if diff > 0 else "below"
+            out.append(f"Multi-Head DDPG is {pct(abs(diff))} points {word} {name(p)} "
+                       f"({'significant' if sig else 'not significant'} at 5 % after Holm, "
+                       f"p = {_p(v['p_holm'])}).")
+    t4 = summary[scenario]["table4"]
+    ood = [pr for pr in PAPER_TABLE4 if pr in t4 and "grid" in t4[pr]]
+    if scenario == "paper" and ood and REFERENCE in trained:
+        best = [pr for pr in ood if max(
+            (t4[pr]["grid"][p]["mean"] or -1, p) for p in trained)[1] == REFERENCE]
+        out.append(f"Out of distribution on the grid, Multi-Head DDPG has the highest success "
+                   f"of the learners in {len(best)} of {len(ood)} settings of the paper's "
+                   f"Table 4 ({', '.join(best) or 'none'}); the paper reports it best in all "
+                   f"three, by over 10 points.")
+    gaps = summary[scenario]["gaps"]
+    if gaps:
+        means = {p: g["mean"] for p, g in gaps.items() if g["mean"] is not None}
+        if means:
+            worst = min(means, key=lambda p: (means[p], p))
+            out.append(f"On the MuJoCo arena (collisions decide), success changes by "
+                       f"{_signed(float(np.mean(list(means.values()))))} points on average "
+                       f"against the grid; the largest drop is {name(worst)}'s "
+                       f"({_signed(means[worst])} points).")
+    return out
