@@ -41,11 +41,54 @@ def state_dim(n_pursuers: int, n_evaders: int) -> int:
 
 
 @njit(cache=True)
+def _nearest(cells, live, b, x, y, skip, r_s2, k, best_d, best_j):
+    """The ``k`` nearest bodies of ``cells[b]`` within r_s of (x, y), leaving out ``skip``
+    and those ``live`` marks dead (None: none), into ``best_j`` nearest first (insertion
+    into a sorted top list; strict < keeps index order on ties). Returns how many."""
+    n_best = 0
+    for j in range(cells.shape[1]):
+        if j == skip or (live is not None and not live[b, j]):
+            continue
+        dx, dy = cells[b, j, 0] - x, cells[b, j, 1] - y
+        d2 = dx * dx + dy * dy
+        if d2 > r_s2:
+            continue
+        pos = n_best
+        while pos > 0 and d2 < best_d[pos - 1]:
+            best_d[pos] = best_d[pos - 1]
+            best_j[pos] = best_j[pos - 1]
+            pos -= 1
+        best_d[pos] = d2
+        best_j[pos] = j
+        if n_best < k:
+            n_best += 1
+    return n_best
+
+
+@njit(cache=True)
+def _write_slots(cells, b, a, x, y, best_j, n_best, k, r_s, rel, pres, obs, first):
+    """``(dx/r_s, dy/r_s, present)`` slots of pursuer ``a`` from ``obs[b, a, first]`` on,
+    and the raw offsets."""
+    for s in range(k):
+        present = s < n_best
+        pres[b, a, s] = present
+        if present:
+            j = best_j[s]
+            dx, dy = cells[b, j, 0] - x, cells[b, j, 1] - y
+        else:
+            dx, dy = 0, 0
+        rel[b, a, s, 0] = dx
+        rel[b, a, s, 1] = dy
+        obs[b, a, first + 3 * s] = dx / r_s
+        obs[b, a, first + 3 * s + 1] = dy / r_s
+        obs[b, a, first + 3 * s + 2] = 1.0 if present else 0.0
+
+
+@njit(cache=True)
 def _fill_local(pursuers, evaders, alive, occ, r_s, r_rep, obs, rel_p, pres_p, rel_e, pres_e,
                 forces):
     """Neighbour slots, wall distances, obstacle patch and forces of every pursuer."""
     n_b, n_p = pursuers.shape[0], pursuers.shape[1]
-    n_e = evaders.shape[1]
     W, H = occ.shape[1], occ.shape[2]
     r_s2 = r_s * r_s
     best_d = np.empty(N_OBS_PURSUERS + 1, np.int64)
@@ -55,67 +98,12 @@ def _fill_local(pursuers, evaders, alive, occ, r_s, r_rep, obs, rel_p, pres_p, r
             x, y = pursuers[b, a, 0], pursuers[b, a, 1]
             row = obs[b, a]
             row[:] = 0.0
-            # Nearest pursuers: insertion into a sorted top list; strict < keeps index order.
-            n_best = 0
-            for j in range(n_p):
-                if j == a:
-                    continue
-                dx, dy = pursuers[b, j, 0] - x, pursuers[b, j, 1] - y
-                d2 = dx * dx + dy * dy
-                if d2 > r_s2:
-                    continue
-                pos = n_best
-                while pos > 0 and d2 < best_d[pos - 1]:
-                    best_d[pos] = best_d[pos - 1]
-                    best_j[pos] = best_j[pos - 1]
-                    pos -= 1
-                best_d[pos] = d2
-                best_j[pos] = j
-                if n_best < N_OBS_PURSUERS:
-                    n_best += 1
-            for s in range(N_OBS_PURSUERS):
-                present = s < n_best
-                pres_p[b, a, s] = present
-                if present:
-                    j = best_j[s]
-                    dx, dy = pursuers[b, j, 0] - x, pursuers[b, j, 1] - y
-                else:
-                    dx, dy = 0, 0
-                rel_p[b, a, s, 0] = dx
-                rel_p[b, a, s, 1] = dy
-                row[3 * s] = dx / r_s
-                row[3 * s + 1] = dy / r_s
-                row[3 * s + 2] = 1.0 if present else 0.0
-            n_best = 0
-            for j in range(n_e):
-                if not alive[b, j]:
-                    continue
-                dx, dy = evaders[b, j, 0] - x, evaders[b, j, 1] - y
-                d2 = dx * dx + dy * dy
-                if d2 > r_s2:
-                    continue
-                pos = n_best
-                while pos > 0 and d2 < best_d[pos - 1]:
-                    best_d[pos] = best_d[pos - 1]
-                    best_j[pos] = best_j[pos - 1]
-                    pos -= 1
-                best_d[pos] = d2
-                best_j[pos] = j
-                if n_best < N_OBS_EVADERS:
-                    n_best += 1
-            for s in range(N_OBS_EVADERS):
-                present = s < n_best
-                pres_e[b, a, s] = present
-                if present:
-                    j = best_j[s]
-                    dx, dy = evaders[b, j, 0] - x, evaders[b, j, 1] - y
-                else:
-                    dx, dy = 0, 0
-                rel_e[b, a, s, 0] = dx
-                rel_e[b, a, s, 1] = dy
-                row[12 + 3 * s] = dx / r_s
-                row[12 + 3 * s + 1] = dy / r_s
-                row[12 + 3 * s + 2] = 1.0 if present else 0.0
+            n = _nearest(pursuers, None, b, x, y, a, r_s2, N_OBS_PURSUERS, best_d, best_j)
+            _write_slots(pursuers, b, a, x, y, best_j, n, N_OBS_PURSUERS, r_s, rel_p, pres_p,
+                         obs, 0)
+            n = _nearest(evaders, alive, b, x, y, -1, r_s2, N_OBS_EVADERS, best_d, best_j)
+            _write_slots(evaders, b, a, x, y, best_j, n, N_OBS_EVADERS, r_s, rel_e, pres_e,
+                         obs, 12)
             row[18] = min(H - 1 - y, r_s) / r_s
             row[19] = min(y, r_s) / r_s
             row[20] = min(x, r_s) / r_s

@@ -74,12 +74,7 @@ def resolve_algorithm(name: str) -> tuple[type, type]:
     if name not in ALGORITHMS:
         raise ConfigError(f"--algo must be one of {sorted(ALGORITHMS)}, got {name!r}")
     module_name, cls_name, cfg_name = ALGORITHMS[name]
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as err:
-        if err.name != module_name:
-            raise
-        raise ConfigError(f"--algo {name}: module {module_name} is not available yet") from err
+    module = importlib.import_module(module_name)
     return getattr(module, cls_name), getattr(module, cfg_name)
 
 

@@ -61,6 +61,27 @@ def joint_action_space(n_pursuers: int) -> spaces.MultiDiscrete:
     return spaces.MultiDiscrete(np.full(n_pursuers, 5, np.int64))
 
 
+def render_metadata() -> dict[str, Any]:
+    """A fresh ``metadata`` dict (fronts and wrappers may change their own copy)."""
+    return {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS}
+
+
+class FrontShell:
+    """What every front's constructor does first: check ``render_mode`` and open the
+    ``GameFront`` of its arguments (scenario overrides and backend options mixed)."""
+
+    front: GameFront
+    scenario: Scenario
+    render_mode: str | None
+
+    def _open_front(self, scenario: str | Scenario | dict | None, backend: str, num_envs: int,
+                    render_mode: str | None, kwargs: dict[str, Any]) -> Scenario:
+        self.render_mode = check_render_mode(render_mode)
+        self.front = GameFront.from_arguments(scenario, backend, num_envs, kwargs)
+        self.scenario = self.front.scenario
+        return self.scenario
+
+
 class GameFront:
     """A backend of B envs plus the observation, state and info they produce."""
 

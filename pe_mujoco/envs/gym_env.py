@@ -9,17 +9,10 @@ import numpy as np
 
 from ..config import Scenario
 from ..grid.game import validate_actions
-from .core import (
-    RENDER_FPS,
-    RENDER_MODES,
-    GameFront,
-    check_render_mode,
-    joint_action_space,
-    pursuer_observation_space,
-)
+from .core import FrontShell, joint_action_space, pursuer_observation_space, render_metadata
 
 
-class PursuitEvasionEnv(gym.Env):
+class PursuitEvasionEnv(FrontShell, gym.Env):
     """``pe_mujoco/PursuitEvasion-v0``.
 
     Observation ``Box(n_pursuers, 53)`` (DESIGN §3), action ``MultiDiscrete([5] * n_pursuers)``
@@ -31,14 +24,11 @@ class PursuitEvasionEnv(gym.Env):
     the backend's own options.
     """
 
-    metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS}
+    metadata = render_metadata()
 
     def __init__(self, scenario: str | Scenario | dict | None = "paper", backend: str = "grid",
                  render_mode: str | None = None, **kwargs: Any):
-        self.render_mode = check_render_mode(render_mode)
-        self.front = GameFront.from_arguments(scenario, backend, 1, kwargs)
-        sc = self.front.scenario
-        self.scenario = sc
+        sc = self._open_front(scenario, backend, 1, render_mode, kwargs)
         self.observation_space = pursuer_observation_space(sc.n_pursuers)
         self.action_space = joint_action_space(sc.n_pursuers)
         self._overlay: dict | None = None

@@ -21,16 +21,10 @@ except ImportError as _err:  # an optional dependency (extra "pettingzoo")
 
 from ..config import Scenario
 from ..grid.game import OPTION_KEYS, validate_actions
-from .core import (
-    RENDER_FPS,
-    RENDER_MODES,
-    GameFront,
-    check_render_mode,
-    observation_bounds,
-)
+from .core import FrontShell, observation_bounds, render_metadata
 
 
-class PursuitEvasionParallelEnv(ParallelEnv):
+class PursuitEvasionParallelEnv(FrontShell, ParallelEnv):
     """Parallel pursuit-evasion: agents ``pursuer_0 .. pursuer_{P-1}``.
 
     ``observation_space(agent)`` is ``Box(53)`` (DESIGN §3), ``action_space(agent)`` is
@@ -39,15 +33,12 @@ class PursuitEvasionParallelEnv(ParallelEnv):
     Per-agent ``info``: ``forces`` (3, 2), ``invalid_move``, ``captured`` (E,), ``step``.
     """
 
-    metadata = {"name": "pe_mujoco_pursuit_evasion_v0", "render_modes": list(RENDER_MODES),
-                "render_fps": RENDER_FPS, "is_parallelizable": True}
+    metadata = {"name": "pe_mujoco_pursuit_evasion_v0", **render_metadata(),
+                "is_parallelizable": True}
 
     def __init__(self, scenario: str | Scenario | dict | None = "paper", backend: str = "grid",
                  render_mode: str | None = None, **kwargs: Any):
-        self.render_mode = check_render_mode(render_mode)
-        self.front = GameFront.from_arguments(scenario, backend, 1, kwargs)
-        sc = self.front.scenario
-        self.scenario = sc
+        sc = self._open_front(scenario, backend, 1, render_mode, kwargs)
         self.possible_agents = [f"pursuer_{i}" for i in range(sc.n_pursuers)]
         self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
         self.agents: list[str] = []

@@ -14,19 +14,12 @@ from gymnasium.vector.utils import batch_space
 
 from ..config import Scenario
 from ..grid.game import validate_actions
-from .core import (
-    RENDER_FPS,
-    RENDER_MODES,
-    GameFront,
-    check_render_mode,
-    joint_action_space,
-    pursuer_observation_space,
-)
+from .core import FrontShell, joint_action_space, pursuer_observation_space, render_metadata
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 
 
-class PursuitEvasionVectorEnv(VectorEnv):
+class PursuitEvasionVectorEnv(FrontShell, VectorEnv):
     """B pursuit-evasion games; observations (B, P, 53), actions (B, P), rewards (B,).
 
     ``autoreset_mode``: ``"NextStep"`` (gymnasium's default: the step after an episode ends
@@ -45,15 +38,12 @@ class PursuitEvasionVectorEnv(VectorEnv):
         if mode not in AUTORESET_MODES:
             raise ValueError(f"autoreset_mode must be one of "
                              f"{[m.value for m in AUTORESET_MODES]}, got {autoreset_mode!r}")
-        self.render_mode = check_render_mode(render_mode)
-        self.front = GameFront.from_arguments(scenario, backend, num_envs, kwargs)
-        sc = self.front.scenario
-        self.scenario = sc
+        sc = self._open_front(scenario, backend, num_envs, render_mode, kwargs)
         self.num_envs = num_envs
         # An attribute as on gymnasium's own vector envs, and in the metadata, where
         # gymnasium's wrappers look for it.
         self.autoreset_mode = mode
-        self.metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS,
+        self.metadata = {**render_metadata(),
                          "autoreset_mode": mode}
         self.single_observation_space = pursuer_observation_space(sc.n_pursuers)
         self.single_action_space = joint_action_space(sc.n_pursuers)

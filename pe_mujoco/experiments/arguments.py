@@ -12,6 +12,12 @@ from ..config import SCENARIO_FIELDS, ConfigError, Scenario
 _FIELD_TYPES = {f.name: f.type for f in dataclasses.fields(Scenario)}
 
 
+def add_examples(parser: argparse.ArgumentParser, *commands: str) -> None:
+    """Show ``commands`` under "examples:" at the end of ``--help``, as written."""
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = "examples:\n" + "\n".join(f"  {c}" for c in commands)
+
+
 def positive_int(text: str) -> int:
     """argparse type: an int >= 1 (argparse names the flag in its error)."""
     try:

@@ -107,12 +107,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def benchmark_parser(what: str) -> tuple[argparse.ArgumentParser, object]:
     """The parser of one benchmark and its module (import errors name the benchmark)."""
     module_name, text = BENCHMARKS[what]
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as err:
-        if err.name != module_name:
-            raise
-        raise ValueError(f"benchmark {what!r} is not available yet (no {module_name})") from err
+    module = importlib.import_module(module_name)
     parser = argparse.ArgumentParser(prog=f"pe-mujoco bench {what}", description=text)
     module.add_arguments(parser)
     return parser, module

@@ -13,20 +13,19 @@ import time
 from ..config import PRESETS, SCENARIO_FIELDS, ConfigError, make_scenario
 from ..envs.backends import BACKENDS
 from ..evaluation import SEED_SETS, EvalResult, evaluate
-from .arguments import parse_backend_options, parse_set_overrides, positive_int
+from .arguments import add_examples, parse_backend_options, parse_set_overrides, positive_int
 from .output import format_table, write_json
 
 DEFAULT_POLICIES = ("pursuit-only", "equal-weights", "random")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.formatter_class = argparse.RawDescriptionHelpFormatter
-    parser.epilog = (
-        "examples:\n"
-        "  pe-mujoco evaluate --policy pursuit-only --scenario paper --episodes 1000\n"
-        "  pe-mujoco evaluate --policy pursuit-only --policy equal-weights --json out.json\n"
-        "  pe-mujoco evaluate runs/mhddpg-seed0 --scenario dense-15\n"
-        "  pe-mujoco evaluate --policy random --set n_pursuers=15 --seeds validation")
+    add_examples(
+        parser,
+        "pe-mujoco evaluate --policy pursuit-only --scenario paper --episodes 1000",
+        "pe-mujoco evaluate --policy pursuit-only --policy equal-weights --json out.json",
+        "pe-mujoco evaluate runs/mhddpg-seed0 --scenario dense-15",
+        "pe-mujoco evaluate --policy random --set n_pursuers=15 --seeds validation")
     parser.add_argument("run_dir", nargs="?", metavar="RUN_DIR",
                         help="a trained run directory (same as --policy RUN_DIR)")
     parser.add_argument("--policy", action="append", metavar="SPEC",

@@ -14,17 +14,17 @@ import sys
 import time
 from pathlib import Path
 
-from .arguments import positive_int
+from .arguments import add_examples, positive_int
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from .sweep import EXECUTORS
 
-    parser.formatter_class = argparse.RawDescriptionHelpFormatter
-    parser.epilog = ("examples:\n"
-                     "  pe-mujoco sweep train/protocol-paper.toml --out runs/paper\n"
-                     "  pe-mujoco sweep train/protocol-k3.toml --out runs/k3 --executor ray\n"
-                     "  pe-mujoco report runs/paper --out docs/results")
+    add_examples(parser,
+                 "pe-mujoco sweep train/protocol-paper.toml --out runs/protocol-paper",
+                 "pe-mujoco sweep train/protocol-k3.toml --out runs/protocol-k3 --executor ray",
+                 "pe-mujoco report runs/protocol-paper --out docs/results/paper "
+                 "--readme README.md")
     parser.add_argument("spec", metavar="SPEC.toml", help="the sweep specification")
     parser.add_argument("--out", required=True, metavar="SWEEP_DIR",
                         help="sweep directory (created, or resumed if it holds this SPEC)")

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from ..validate import ConfigError, flag
+from .arguments import add_examples
 
 RUN_ONLY = ("algo", "scenario_overrides")  # flags with their own spelling below
 
@@ -91,13 +92,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..algos import ALGORITHMS
     from ..algos.run_config import RunConfig
 
-    parser.formatter_class = argparse.RawDescriptionHelpFormatter
-    parser.epilog = (
-        "examples:\n"
-        "  pe-mujoco train --algo mhddpg --scenario paper --seed 0 --episodes 1000 "
-        "--out runs/mhddpg-s0\n"
-        "  pe-mujoco train --config train/quick.toml --out runs/quick\n"
-        "  pe-mujoco train --out runs/mhddpg-s0 --resume")
+    add_examples(
+        parser,
+        "pe-mujoco train --algo mhddpg --scenario paper --seed 0 --episodes 1000 "
+        "--out runs/mhddpg-s0",
+        "pe-mujoco train --config train/quick.toml --out runs/quick",
+        "pe-mujoco train --out runs/mhddpg-s0 --resume")
     parser.add_argument("--out", required=True, metavar="DIR", help="run directory to write")
     parser.add_argument("--resume", action="store_true",
                         help="continue the run in --out from its checkpoint.pt")

@@ -45,6 +45,15 @@ def shuffle(order, n, rng, b):
 
 
 @njit(cache=True)
+def relocate(occ, cells, b, i, tx, ty, kind):
+    """Move body ``i`` of ``cells[b]`` to (tx, ty), keeping the occupancy grid in step."""
+    occ[b, cells[b, i, 0], cells[b, i, 1]] = FREE
+    occ[b, tx, ty] = kind
+    cells[b, i, 0] = tx
+    cells[b, i, 1] = ty
+
+
+@njit(cache=True)
 def capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
                    capture_reward, rewards, captured_phase, phase):
     """Capture every live evader that meets the rule; pay its contributors (Eq. 6)."""
@@ -100,10 +109,7 @@ def move_pursuers(b, occ, pursuers, actions, rng, penalty, rewards, invalid):
         x, y = pursuers[b, p, 0], pursuers[b, p, 1]
         tx, ty = x + MOVES[a, 0], y + MOVES[a, 1]
         if _inside(tx, ty, W, H) and occ[b, tx, ty] == FREE:
-            occ[b, x, y] = FREE
-            occ[b, tx, ty] = PURSUER
-            pursuers[b, p, 0] = tx
-            pursuers[b, p, 1] = ty
+            relocate(occ, pursuers, b, p, tx, ty, PURSUER)
         else:
             invalid[b, p] = True
             rewards[b, p] -= penalty
@@ -148,10 +154,7 @@ def evader_submove(b, e, occ, pursuers, evaders, rng, r_s2):
     m = cand[randbelow(rng, b, n_cand)]
     if m != STAY:
         tx, ty = ex + MOVES[m, 0], ey + MOVES[m, 1]
-        occ[b, ex, ey] = FREE
-        occ[b, tx, ty] = EVADER
-        evaders[b, e, 0] = tx
-        evaders[b, e, 1] = ty
+        relocate(occ, evaders, b, e, tx, ty, EVADER)
 
 
 @njit(cache=True)
@@ -175,10 +178,7 @@ def move_dynamic_obstacles(b, occ, dynamic, heading, rng):
             h = free[randbelow(rng, b, n_free)]
             heading[b, o] = h
             tx, ty = x + MOVES[h, 0], y + MOVES[h, 1]
-        occ[b, x, y] = FREE
-        occ[b, tx, ty] = DYNAMIC
-        dynamic[b, o, 0] = tx
-        dynamic[b, o, 1] = ty
+        relocate(occ, dynamic, b, o, tx, ty, DYNAMIC)
 
 
 @njit(cache=True)

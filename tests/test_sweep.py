@@ -1,0 +1,197 @@
+"""``pe-mujoco sweep``: the SPEC format, resume after SIGKILL, Ray equal to local, bad input.
+
+One tiny real sweep (Multi-Head DDPG and DQN on a small game, two seeds, both backends) is
+run once per module with the local executor; the other tests compare against it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pe_mujoco.config import ConfigError
+from pe_mujoco.experiments import cli
+from pe_mujoco.experiments.sweep import LocalExecutor, make_executor, plan, run_sweep
+from pe_mujoco.experiments.sweep_spec import load_spec, parse_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY_SPEC = """
+algos = ["mhddpg", "dqn"]
+scenarios = ["paper"]
+seeds = [0, 1]
+episodes = 4
+[hyperparameters]
+batch_size = 32
+[hyperparameters.dqn]
+learning_starts = 32
+[run]
+eval_every = 2
+eval_episodes = 4
+checkpoint_every = 2
+tensorboard = false
+scenario_overrides = {width = 8, height = 8, n_pursuers = 4, n_evaders = 1, max_steps = 20}
+[evaluate]
+presets = []
+backends = ["grid", "mujoco"]
+episodes = 10
+mujoco_episodes = 2
+"""
+
+
+def write_spec(tmp: Path, text: str = TINY_SPEC) -> Path:
+    path = tmp / "tiny.toml"
+    path.write_text(text)
+    return path
+
+
+def results(sweep_dir: Path) -> dict[str, dict]:
+    """Every result JSON of a sweep, timings removed."""
+    out = {}
+    for path in sorted((sweep_dir / "results").rglob("*.json")):
+        data = json.loads(path.read_text())
+        data.pop("timing", None)
+        out[str(path.relative_to(sweep_dir))] = data
+    return out
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("straight")
+    spec = load_spec(write_spec(tmp))
+    run_sweep(spec, tmp / "sweep", LocalExecutor(2), progress=False)
+    return tmp / "sweep"
+
+
+def test_spec_format_is_the_documented_one(tmp_path):
+    spec = load_spec(write_spec(tmp_path))
+    assert spec.algos == ("mhddpg", "dqn") and spec.seeds == (0, 1) and spec.episodes == 4
+    assert spec.heuristics == ("pursuit-only", "equal-weights")
+    # Shared keys go to every algorithm that has the field; tables to one algorithm.
+    assert spec.hyperparameters == {"mhddpg": {"batch_size": 32},
+                                    "dqn": {"batch_size": 32, "learning_starts": 32}}
+    assert spec.evaluate.backends == ("grid", "mujoco") and spec.evaluate.mujoco_episodes == 2
+    keys = [j.key for j in plan(spec)]
+    assert "train/mhddpg-paper-s0" in keys and "evaluate/dqn-paper-s1/paper-mujoco" in keys
+    assert "evaluate/pursuit-only/paper-grid" in keys and "trace/mhddpg-paper-s1" in keys
+    assert "trace/dqn-paper-s0" not in keys and keys[-1] == "strip"
+    for name in ("protocol-paper.toml", "protocol-k3.toml"):
+        assert load_spec(ROOT / "train" / name).evaluate.backends == ("grid", "mujoco")
+    paper = load_spec(ROOT / "train" / "protocol-paper.toml")
+    assert len(paper.seeds) == 10 and paper.episodes == 1000
+    assert paper.presets_for("paper") == ("paper", "dense-15", "fast-evaders",
+                                          "dynamic-obstacles", "static-obstacles")
+
+
+def test_straight_sweep_writes_one_directory_per_run_and_every_result(straight):
+    for run in ("mhddpg-paper-s0", "mhddpg-paper-s1", "dqn-paper-s0", "dqn-paper-s1"):
+        assert (straight / run / "best.pt").is_file()
+        curves = json.loads((straight / "results" / run / "training.json").read_text())
+        assert curves["episode"] == [1, 2, 3, 4] and len(curves["eval_success"]) == 2
+        for backend in ("grid", "mujoco"):
+            ev = json.loads((straight / "results" / run / f"paper-{backend}.json").read_text())
+            assert ev["backend"] == backend and ev["checkpoint"] == "best.pt"
+            assert len(ev["episode_success"]) == (10 if backend == "grid" else 2)
+    physics = json.loads((straight / "results/pursuit-only/paper-mujoco.json").read_text())
+    assert physics["backend_options"] == {"conflicts": "physics"}
+    assert (straight / "results/strip.png").is_file()
+    trace = json.loads((straight / "results/mhddpg-paper-s0/trace.json").read_text())
+    assert len(trace["alpha"]) == 1000
+
+
+def test_killed_sweep_resumes_and_equals_a_straight_one(straight, tmp_path):
+    spec_file = write_spec(tmp_path)
+    out = tmp_path / "sweep"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "pe_mujoco.experiments.cli", "sweep",
+                             str(spec_file), "--out", str(out), "--workers", "1",
+                             "--no-progress"], env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    first = out / "results" / "mhddpg-paper-s0" / "training.json"
+    deadline = time.monotonic() + 240
+    while not first.is_file() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert first.is_file(), "the first run did not finish in time"
+    done_before = {str(p.relative_to(out)) for p in (out / "results").rglob("*.json")}
+    trained = []
+    counts = run_sweep(load_spec(spec_file), out, LocalExecutor(2), progress=False,
+                       on_done=lambda job, _: trained.append(job.key)
+                       if job.kind == "train" else None)
+    assert "train/mhddpg-paper-s0" not in trained
+    assert set(trained) <= {"train/mhddpg-paper-s1", "train/dqn-paper-s0", "train/dqn-paper-s1"}
+    assert counts["skipped"] >= len(done_before)
+    assert results(out) == results(straight)
+
+
+def test_ray_executor_gives_the_local_results(straight, tmp_path):
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             runtime_env={"env_vars": {"PYTHONPATH": str(ROOT)}})
+    try:
+        run_sweep(load_spec(write_spec(tmp_path)), tmp_path / "sweep",
+                  make_executor("ray", 2), progress=False)
+    finally:
+        ray.shutdown()
+    assert results(tmp_path / "sweep") == results(straight)
+
+
+def test_rerun_of_a_finished_sweep_runs_nothing(straight, tmp_path):
+    counts = run_sweep(load_spec(write_spec(tmp_path)), straight, LocalExecutor(1),
+                       progress=False)
+    assert counts["ran"] == 0 and counts["skipped"] == counts["planned"]
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (("episodes = 4", "episodes = 4\nepisods = 3"),
+     r"unknown SPEC tiny.toml key\(s\) \['episods'\]"),
+    (('algos = ["mhddpg", "dqn"]', 'algos = ["mhddpg", "sac"]'), "algos entry must be one of"),
+    (('scenarios = ["paper"]', 'scenarios = ["papr"]'), "scenarios entry must be one of"),
+    (('backends = ["grid", "mujoco"]', 'backends = ["grid", "unity"]'),
+     r"\[evaluate\] backends entry must be one of \('grid', 'mujoco'\)"),
+    (("presets = []", 'presets = ["dense-16"]'), r"\[evaluate\] presets entry"),
+    (("batch_size = 32", "batch_sizes = 32"), r"'batch_sizes' is a field of none"),
+    (("eval_every = 2", "eval_every = 2\nseed = 3"), r"unknown \[run\] key\(s\) \['seed'\]"),
+    (("seeds = [0, 1]", "seeds = [0, 0]"), "seeds lists a seed twice"),
+    (("episodes = 4", "episodes = 0"), "episodes must be >= 1"),
+])
+def test_bad_spec_is_refused_before_any_run(tmp_path, capsys, edit, message):
+    import re
+
+    spec = write_spec(tmp_path, TINY_SPEC.replace(*edit, 1))
+    rc = cli.main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--no-progress"])
+    assert rc == 2
+    assert re.search(message, capsys.readouterr().err)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_sweep_dir_of_another_spec_is_refused(straight, tmp_path, capsys):
+    spec = write_spec(tmp_path, TINY_SPEC.replace("seeds = [0, 1]", "seeds = [0, 1, 2]"))
+    rc = cli.main(["sweep", str(spec), "--out", str(straight), "--no-progress"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "holds a different SPEC" in err and "'seeds'" in err
+
+
+def test_ray_executor_without_ray_says_how_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # what an install without the extra sees
+    with pytest.raises(ConfigError, match=r"pip install 'pe-mujoco\[ray\]'"):
+        make_executor("ray", 2)
+    with pytest.raises(ConfigError, match="--executor must be one of"):
+        make_executor("slurm", 2)
+    with pytest.raises(ConfigError, match="--ray-address goes with --executor ray"):
+        make_executor("local", 2, "10.0.0.1:6379")
+
+
+def test_spec_without_required_keys_names_them():
+    with pytest.raises(ConfigError, match="lacks the key 'seeds'"):
+        parse_spec({"algos": ["mhddpg"], "scenarios": ["paper"], "episodes": 1,
+                    "evaluate": {}})
