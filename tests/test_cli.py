@@ -141,3 +141,25 @@ def test_console_entry_point_runs():
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "pursuit-only" in proc.stdout
+
+
+def test_written_files_take_the_umask_not_0600(tmp_path):
+    """--json results, checkpoints and exports go through one atomic writer that gives the
+    permissions the umask allows (a bare mkstemp leaves 0600)."""
+    import os
+    import stat
+
+    from pe_mujoco.files import atomic_write_json
+
+    old = os.umask(0o022)
+    try:
+        out = tmp_path / "eval.json"
+        assert main(["evaluate", "--policy", "pursuit-only", "--episodes", "2",
+                     "--json", str(out), "--no-progress"]) == 0
+        assert stat.S_IMODE(out.stat().st_mode) == 0o644
+        os.umask(0o002)
+        atomic_write_json(tmp_path / "shared.json", {"a": 1})
+        assert stat.S_IMODE((tmp_path / "shared.json").stat().st_mode) == 0o664
+    finally:
+        os.umask(old)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["eval.json", "shared.json"]

@@ -14,8 +14,6 @@ import argparse
 import time
 from typing import Any
 
-import numpy as np
-
 GOAL_S = 300.0
 
 
@@ -60,13 +58,8 @@ def measure(algo: str, steps: int, scenario: str = "paper", seed: int = 0) -> di
         t0 = time.perf_counter()
         next_obs, _, term, trunc, infos = env.step(out.moves)
         t_env += time.perf_counter() - t0
-        done = term | trunc
-        succ_obs, succ_state = next_obs, infos["state"]
-        if done.any():
-            succ_obs = np.where(done[:, None, None], infos["final_obs"], next_obs)
-            succ_state = np.where(done[:, None], infos["final_info"]["state"], infos["state"])
-        learner.record(Transition(obs, state, out, infos["agent_rewards"], succ_obs,
-                                  succ_state, term, trunc))
+        learner.record(Transition.from_vector_step(obs, state, out, next_obs, term, trunc,
+                                                   infos))
         obs, state = next_obs, infos["state"]
     wall = time.perf_counter() - start
     env.close()

@@ -99,6 +99,24 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
         atomic_write_json(saved, data)
 
 
+def timing_breakdown(spec: SweepSpec, sweep_dir: Path) -> dict[str, dict[str, float]]:
+    """Worker seconds per kind of job (MuJoCo and grid evaluations apart), read from the
+    ``timing`` field of every finished job's result."""
+    out: dict[str, dict[str, float]] = {}
+    for job in plan(spec):
+        path = sweep_dir / job.output
+        if not path.is_file():
+            continue
+        seconds = json.loads(path.read_text()).get("timing", {}).get("wall_time_s", 0.0)
+        kind = job.kind
+        if kind == "evaluate":
+            kind = f"evaluate ({job.arguments()['backend']})"
+        row = out.setdefault(kind, {"jobs": 0, "worker_s": 0.0})
+        row["jobs"] += 1
+        row["worker_s"] += float(seconds)
+    return out
+
+
 # ------------------------------------------------------------------------------ executors
 class LocalExecutor:
     """A process pool; each worker runs one job at a time with one torch thread."""

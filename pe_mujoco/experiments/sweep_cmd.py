@@ -42,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .sweep import make_executor, plan, prepare, run_sweep
+    from .sweep import make_executor, plan, prepare, run_sweep, timing_breakdown
     from .sweep_spec import load_spec
 
     spec = load_spec(args.spec)
@@ -56,9 +56,28 @@ def run(args: argparse.Namespace) -> int:
         return 0
     prepare(spec, out)  # a different SPEC in SWEEP_DIR stops here, before any worker starts
     executor = make_executor(args.executor, args.workers, args.ray_address)
+    workers = executor.workers
     start = time.perf_counter()
     counts = run_sweep(spec, out, executor, progress=not args.no_progress)
+    wall = time.perf_counter() - start
     print(f"sweep {out}: {counts['ran']} jobs run, {counts['skipped']} already done, "
-          f"{counts['planned']} planned, {time.perf_counter() - start:.0f} s")
-    print(f"next: pe-mujoco report {out} --out docs/results")
+          f"{counts['planned']} planned, {wall:.0f} s wall with {workers} workers")
+    print_breakdown(timing_breakdown(spec, out), wall if counts["ran"] else None, workers)
+    print(f"next: pe-mujoco report {out} --out docs/results/{spec.scenarios[0]}")
     return 0
+
+
+def print_breakdown(rows: dict[str, dict[str, float]], wall: float | None,
+                    workers: int) -> None:
+    """Worker time per kind of job (all finished jobs, this run and earlier ones) and, for
+    this run, the share of the workers' time that jobs used."""
+    from .output import format_table
+
+    total = sum(r["worker_s"] for r in rows.values())
+    table = [[kind, f"{int(r['jobs'])}", f"{r['worker_s'] / 60:.1f}",
+              f"{100 * r['worker_s'] / max(total, 1e-9):.0f} %"] for kind, r in rows.items()]
+    print(format_table(["jobs", "count", "worker minutes", "share"], table))
+    if wall:
+        print(f"utilisation of this run: {100 * total / (wall * workers):.0f} % of {workers} "
+              f"workers x {wall / 60:.1f} min (counts every finished job; exact for a sweep "
+              f"run in one go)")
