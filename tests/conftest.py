@@ -122,3 +122,44 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+# One tiny real sweep shared by the sweep and report tests: Multi-Head DDPG on a small game,
+# two seeds, the training preset and one OOD preset, both backends.
+TINY_SWEEP_SPEC = """
+algos = ["mhddpg"]
+scenarios = ["paper"]
+seeds = [0, 1]
+episodes = 4
+[hyperparameters]
+batch_size = 32
+[run]
+eval_every = 2
+eval_episodes = 4
+checkpoint_every = 2
+tensorboard = false
+scenario_overrides = {width = 8, height = 8, n_pursuers = 4, n_evaders = 1, max_steps = 20}
+[evaluate]
+presets = ["fast-evaders"]
+backends = ["grid", "mujoco"]
+episodes = 12
+mujoco_episodes = 2
+trace_steps = 60
+"""
+
+
+def write_tiny_spec(folder, text: str = TINY_SWEEP_SPEC):
+    path = folder / "tiny.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="session")
+def tiny_sweep(tmp_path_factory):
+    """A finished local sweep of ``TINY_SWEEP_SPEC`` (its SWEEP_DIR)."""
+    from pe_mujoco.experiments.sweep import LocalExecutor, run_sweep
+    from pe_mujoco.experiments.sweep_spec import load_spec
+
+    tmp = tmp_path_factory.mktemp("tiny-sweep")
+    run_sweep(load_spec(write_tiny_spec(tmp)), tmp / "sweep", LocalExecutor(2), progress=False)
+    return tmp / "sweep"

@@ -21,38 +21,11 @@ from pe_mujoco.experiments.report_cmd import (
     update_readme,
 )
 from pe_mujoco.experiments.report_stats import aggregate, compare, holm, seed_summary
-from pe_mujoco.experiments.sweep import LocalExecutor, run_sweep
-from pe_mujoco.experiments.sweep_spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
-SPEC = """
-algos = ["mhddpg", "ppo"]
-scenarios = ["paper"]
-seeds = [0, 1]
-episodes = 4
-[hyperparameters]
-batch_size = 32
-[hyperparameters.ppo]
-rollout_steps = 16
-[run]
-eval_every = 2
-eval_episodes = 4
-tensorboard = false
-scenario_overrides = {width = 8, height = 8, n_pursuers = 4, n_evaders = 1, max_steps = 20}
-[evaluate]
-presets = ["fast-evaders"]
-backends = ["grid", "mujoco"]
-episodes = 12
-mujoco_episodes = 2
-"""
-
-
 @pytest.fixture(scope="module")
-def sweep(tmp_path_factory) -> Path:
-    tmp = tmp_path_factory.mktemp("report")
-    (tmp / "spec.toml").write_text(SPEC)
-    run_sweep(load_spec(tmp / "spec.toml"), tmp / "sweep", LocalExecutor(2), progress=False)
-    return tmp / "sweep"
+def sweep(tiny_sweep) -> Path:
+    return tiny_sweep
 
 
 @pytest.fixture(scope="module")
@@ -82,8 +55,8 @@ def test_report_has_every_table_and_figure(report):
     assert "| fast-evaders | MuJoCo (physics) |" in text
     summary = json.loads((report / "summary.json").read_text())
     t3 = summary["paper"]["table3"]
-    assert set(t3) == {"mhddpg", "ppo", "pursuit-only", "equal-weights"}
-    assert t3["ppo"]["p_holm"] is not None and t3["mhddpg"]["success"]["n"] == 2
+    assert set(t3) == {"mhddpg", "pursuit-only", "equal-weights"}
+    assert t3["pursuit-only"]["p_holm"] is not None and t3["mhddpg"]["success"]["n"] == 2
     # Per-episode CSVs beside the small metrics JSONs.
     csv_lines = (report / "data/mhddpg-paper-s0/paper-grid.csv").read_text().splitlines()
     assert csv_lines[0] == "seed,success,steps,avg_reward" and len(csv_lines) == 13

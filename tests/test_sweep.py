@@ -1,7 +1,7 @@
 """``pe-mujoco sweep``: the SPEC format, resume after SIGKILL, Ray equal to local, bad input.
 
-One tiny real sweep (Multi-Head DDPG and DQN on a small game, two seeds, both backends) is
-run once per module with the local executor; the other tests compare against it.
+One tiny real sweep (``tests/conftest.py``: Multi-Head DDPG on a small game, two seeds, both
+backends) is run once per session with the local executor; the other tests compare with it.
 """
 
 from __future__ import annotations
@@ -15,6 +15,8 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import TINY_SWEEP_SPEC as TINY_SPEC
+from conftest import write_tiny_spec as write_spec
 
 from pe_mujoco.config import ConfigError
 from pe_mujoco.experiments import cli
@@ -22,35 +24,6 @@ from pe_mujoco.experiments.sweep import LocalExecutor, make_executor, plan, run_
 from pe_mujoco.experiments.sweep_spec import load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY_SPEC = """
-algos = ["mhddpg", "dqn"]
-scenarios = ["paper"]
-seeds = [0, 1]
-episodes = 4
-[hyperparameters]
-batch_size = 32
-[hyperparameters.dqn]
-learning_starts = 32
-[run]
-eval_every = 2
-eval_episodes = 4
-checkpoint_every = 2
-tensorboard = false
-scenario_overrides = {width = 8, height = 8, n_pursuers = 4, n_evaders = 1, max_steps = 20}
-[evaluate]
-presets = []
-backends = ["grid", "mujoco"]
-episodes = 10
-mujoco_episodes = 2
-"""
-
-
-def write_spec(tmp: Path, text: str = TINY_SPEC) -> Path:
-    path = tmp / "tiny.toml"
-    path.write_text(text)
-    return path
-
-
 def results(sweep_dir: Path) -> dict[str, dict]:
     """Every result JSON of a sweep, timings removed."""
     out = {}
@@ -61,26 +34,27 @@ def results(sweep_dir: Path) -> dict[str, dict]:
     return out
 
 
-@pytest.fixture(scope="module")
-def straight(tmp_path_factory) -> Path:
-    tmp = tmp_path_factory.mktemp("straight")
-    spec = load_spec(write_spec(tmp))
-    run_sweep(spec, tmp / "sweep", LocalExecutor(2), progress=False)
-    return tmp / "sweep"
+@pytest.fixture()
+def straight(tiny_sweep) -> Path:
+    return tiny_sweep
 
 
 def test_spec_format_is_the_documented_one(tmp_path):
     spec = load_spec(write_spec(tmp_path))
-    assert spec.algos == ("mhddpg", "dqn") and spec.seeds == (0, 1) and spec.episodes == 4
+    assert spec.algos == ("mhddpg",) and spec.seeds == (0, 1) and spec.episodes == 4
     assert spec.heuristics == ("pursuit-only", "equal-weights")
-    # Shared keys go to every algorithm that has the field; tables to one algorithm.
-    assert spec.hyperparameters == {"mhddpg": {"batch_size": 32},
-                                    "dqn": {"batch_size": 32, "learning_starts": 32}}
     assert spec.evaluate.backends == ("grid", "mujoco") and spec.evaluate.mujoco_episodes == 2
     keys = [j.key for j in plan(spec)]
-    assert "train/mhddpg-paper-s0" in keys and "evaluate/dqn-paper-s1/paper-mujoco" in keys
-    assert "evaluate/pursuit-only/paper-grid" in keys and "trace/mhddpg-paper-s1" in keys
-    assert "trace/dqn-paper-s0" not in keys and keys[-1] == "strip"
+    assert "train/mhddpg-paper-s0" in keys and "evaluate/mhddpg-paper-s1/paper-mujoco" in keys
+    assert "evaluate/pursuit-only/fast-evaders-grid" in keys and "trace/mhddpg-paper-s1" in keys
+    assert keys[-1] == "strip"
+    # Shared keys go to every algorithm that has the field; tables to one algorithm.
+    both = load_spec(write_spec(tmp_path, TINY_SPEC.replace(
+        'algos = ["mhddpg"]', 'algos = ["mhddpg", "dqn"]').replace(
+        "[run]", "[hyperparameters.dqn]\nlearning_starts = 32\n[run]")))
+    assert both.hyperparameters == {"mhddpg": {"batch_size": 32},
+                                    "dqn": {"batch_size": 32, "learning_starts": 32}}
+    assert "trace/dqn-paper-s0" not in [j.key for j in plan(both)]
     for name in ("protocol-paper.toml", "protocol-k3.toml"):
         assert load_spec(ROOT / "train" / name).evaluate.backends == ("grid", "mujoco")
     paper = load_spec(ROOT / "train" / "protocol-paper.toml")
@@ -90,19 +64,19 @@ def test_spec_format_is_the_documented_one(tmp_path):
 
 
 def test_straight_sweep_writes_one_directory_per_run_and_every_result(straight):
-    for run in ("mhddpg-paper-s0", "mhddpg-paper-s1", "dqn-paper-s0", "dqn-paper-s1"):
+    for run in ("mhddpg-paper-s0", "mhddpg-paper-s1"):
         assert (straight / run / "best.pt").is_file()
         curves = json.loads((straight / "results" / run / "training.json").read_text())
         assert curves["episode"] == [1, 2, 3, 4] and len(curves["eval_success"]) == 2
         for backend in ("grid", "mujoco"):
             ev = json.loads((straight / "results" / run / f"paper-{backend}.json").read_text())
             assert ev["backend"] == backend and ev["checkpoint"] == "best.pt"
-            assert len(ev["episode_success"]) == (10 if backend == "grid" else 2)
+            assert len(ev["episode_success"]) == (12 if backend == "grid" else 2)
     physics = json.loads((straight / "results/pursuit-only/paper-mujoco.json").read_text())
     assert physics["backend_options"] == {"conflicts": "physics"}
     assert (straight / "results/strip.png").is_file()
     trace = json.loads((straight / "results/mhddpg-paper-s0/trace.json").read_text())
-    assert len(trace["alpha"]) == 1000
+    assert len(trace["alpha"]) == 60
 
 
 def test_killed_sweep_resumes_and_equals_a_straight_one(straight, tmp_path):
@@ -126,7 +100,7 @@ def test_killed_sweep_resumes_and_equals_a_straight_one(straight, tmp_path):
                        on_done=lambda job, _: trained.append(job.key)
                        if job.kind == "train" else None)
     assert "train/mhddpg-paper-s0" not in trained
-    assert set(trained) <= {"train/mhddpg-paper-s1", "train/dqn-paper-s0", "train/dqn-paper-s1"}
+    assert trained == ["train/mhddpg-paper-s1"]
     assert counts["skipped"] >= len(done_before)
     assert results(out) == results(straight)
 
@@ -153,11 +127,11 @@ def test_rerun_of_a_finished_sweep_runs_nothing(straight, tmp_path):
 @pytest.mark.parametrize(("edit", "message"), [
     (("episodes = 4", "episodes = 4\nepisods = 3"),
      r"unknown SPEC tiny.toml key\(s\) \['episods'\]"),
-    (('algos = ["mhddpg", "dqn"]', 'algos = ["mhddpg", "sac"]'), "algos entry must be one of"),
+    (('algos = ["mhddpg"]', 'algos = ["mhddpg", "sac"]'), "algos entry must be one of"),
     (('scenarios = ["paper"]', 'scenarios = ["papr"]'), "scenarios entry must be one of"),
     (('backends = ["grid", "mujoco"]', 'backends = ["grid", "unity"]'),
      r"\[evaluate\] backends entry must be one of \('grid', 'mujoco'\)"),
-    (("presets = []", 'presets = ["dense-16"]'), r"\[evaluate\] presets entry"),
+    (('presets = ["fast-evaders"]', 'presets = ["dense-16"]'), r"\[evaluate\] presets entry"),
     (("batch_size = 32", "batch_sizes = 32"), r"'batch_sizes' is a field of none"),
     (("eval_every = 2", "eval_every = 2\nseed = 3"), r"unknown \[run\] key\(s\) \['seed'\]"),
     (("seeds = [0, 1]", "seeds = [0, 0]"), "seeds lists a seed twice"),

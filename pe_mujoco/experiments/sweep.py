@@ -16,6 +16,7 @@ sweep's.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import sys
@@ -27,7 +28,7 @@ from typing import Any
 from ..files import atomic_write_json
 from ..validate import ConfigError
 from .sweep_jobs import Job, run_id, run_job
-from .sweep_spec import SweepSpec
+from .sweep_spec import EvaluateSpec, SweepSpec
 
 EXECUTORS = ("local", "ray")
 
@@ -51,7 +52,8 @@ def plan(spec: SweepSpec) -> list[Job]:
                 if algo == "mhddpg":
                     evaluations.append(Job("trace", f"trace/{name}",
                                            f"results/{name}/trace.json",
-                                           (("run", name), ("scenario", scenario)),
+                                           (("run", name), ("scenario", scenario),
+                                            ("steps", spec.evaluate.trace_steps)),
                                            (train_key,)))
     presets = tuple(dict.fromkeys(p for s in spec.scenarios for p in spec.presets_for(s)))
     for heuristic in spec.heuristics:
@@ -87,12 +89,14 @@ def _evaluations(spec: SweepSpec, policy_id: str, policy: str, scenario: str,
 def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
     """Create SWEEP_DIR with its ``spec.json``, or check that it holds this same SPEC."""
     saved = sweep_dir / "spec.json"
-    data = spec.to_dict()
+    data = json.loads(json.dumps(spec.to_dict()))
     if saved.is_file():
         old = json.loads(saved.read_text())
-        if old != json.loads(json.dumps(data)):
-            changed = sorted(k for k in set(old) | set(data)
-                             if old.get(k) != json.loads(json.dumps(data)).get(k))
+        # A SPEC saved before a key existed holds that key's default.
+        defaults = json.loads(json.dumps(dataclasses.asdict(EvaluateSpec())))
+        old["evaluate"] = {**defaults, **old.get("evaluate", {})}
+        if old != data:
+            changed = sorted(k for k in set(old) | set(data) if old.get(k) != data.get(k))
             raise ConfigError(f"SWEEP_DIR {str(sweep_dir)!r} holds a different SPEC (keys "
                               f"{changed} differ); choose another --out or remove it")
     else:

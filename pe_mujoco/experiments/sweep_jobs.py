@@ -28,7 +28,6 @@ from ..files import atomic_write_json
 # The MuJoCo evaluations let collisions decide (DESIGN §5): reserve mode equals the grid
 # step for step, so running it again would only repeat the grid numbers.
 MUJOCO_OPTIONS = {"conflicts": "physics"}
-TRACE_STEPS = 1000
 STRIP_FRAMES = 6
 
 
@@ -124,8 +123,8 @@ def evaluate_job(sweep_dir: Path, policy_id: str, policy: str, preset: str, back
     return {"policy": policy_id, "preset": preset, "backend": backend}
 
 
-def trace_job(sweep_dir: Path, run: str, scenario: str) -> dict[str, Any]:
-    """Role weights and force norms of the noise-free policy over ``TRACE_STEPS`` steps."""
+def trace_job(sweep_dir: Path, run: str, scenario: str, steps: int = 1000) -> dict[str, Any]:
+    """Role weights and force norms of the noise-free policy over ``steps`` steps."""
     import torch
 
     from ..algos import make_policy
@@ -135,10 +134,10 @@ def trace_job(sweep_dir: Path, run: str, scenario: str) -> dict[str, Any]:
     start = time.perf_counter()
     torch.set_num_threads(1)
     sc = make_scenario(scenario)
-    trace = record_trace(make_policy(str(sweep_dir / run), sc), sc, TRACE_STEPS, 10_000)
+    trace = record_trace(make_policy(str(sweep_dir / run), sc), sc, steps, 10_000)
     keys = ("alpha", "beta", "gamma", "f_goal", "f_coh", "f_sep", "f_total")
     atomic_write_json(sweep_dir / "results" / run / "trace.json", {
-        "run": run, "scenario": scenario, "steps": TRACE_STEPS, "first_seed": 10_000,
+        "run": run, "scenario": scenario, "steps": steps, "first_seed": 10_000,
         "episode": trace["episode"].tolist(),
         **{k: np.round(trace[k], 4).tolist() for k in keys}, "timing": _timing(start)})
     return {"run": run}

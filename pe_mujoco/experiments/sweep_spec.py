@@ -22,6 +22,7 @@ A SPEC is a TOML file (``train/protocol-paper.toml``)::
     backends = ["grid", "mujoco"]
     episodes = 1000          # per grid evaluation
     mujoco_episodes = 200    # per MuJoCo evaluation (conflicts = "physics")
+    trace_steps = 1000       # traced steps of each Multi-Head DDPG run (Figs. 7-9)
 
 Every policy is evaluated on its training scenario plus ``presets``; the heuristics on every
 training scenario plus ``presets``. Every name is checked here, before any run starts.
@@ -41,7 +42,7 @@ from ..validate import ConfigError, check_choice, check_int, check_names
 
 TOP_KEYS = ("algos", "scenarios", "seeds", "episodes", "heuristics", "hyperparameters", "run",
             "evaluate")
-EVALUATE_KEYS = ("presets", "backends", "episodes", "mujoco_episodes")
+EVALUATE_KEYS = ("presets", "backends", "episodes", "mujoco_episodes", "trace_steps")
 BACKENDS = ("grid", "mujoco")
 # Run settings a SPEC may not set: the sweep owns them.
 SWEEP_OWNED_RUN_FIELDS = ("algo", "scenario", "seed", "episodes", "progress")
@@ -54,6 +55,7 @@ class EvaluateSpec:
     backends: tuple[str, ...] = ("grid",)
     episodes: int = 1000
     mujoco_episodes: int = 200
+    trace_steps: int = 1000
 
 
 @dataclass(frozen=True)
@@ -156,7 +158,8 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
         backends=_names("[evaluate] backends", ev.get("backends", ["grid"]), BACKENDS),
         episodes=check_int("[evaluate] episodes", ev.get("episodes", 1000), 1),
         mujoco_episodes=check_int("[evaluate] mujoco_episodes", ev.get("mujoco_episodes", 200),
-                                  1))
+                                  1),
+        trace_steps=check_int("[evaluate] trace_steps", ev.get("trace_steps", 1000), 1))
     spec = SweepSpec(algos=algos, scenarios=scenarios, seeds=seeds, episodes=episodes,
                      heuristics=heuristics,
                      hyperparameters=_hyperparameters(data.get("hyperparameters", {}), algos),
