@@ -77,6 +77,10 @@ class Transition:
 class Learner(Protocol):
     """One algorithm. ``record`` does its learning (one gradient step per env step for the
     off-policy ones, a PPO update when a rollout is full) and returns the losses it computed.
+
+    Counters, the same for every learner and the trainer: ``env_steps`` counts game steps
+    summed over the envs (a vector step of B envs adds B), ``updates`` gradient updates
+    (one minibatch step for DDPG / DQN, one whole rollout update for PPO).
     """
 
     def act(self, obs: np.ndarray, state: np.ndarray, explore: bool) -> ActOutput: ...
