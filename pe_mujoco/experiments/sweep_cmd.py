@@ -37,7 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ray-address", default=None, metavar="ADDR",
                         help="connect to a running Ray cluster (its nodes must share SWEEP_DIR)")
     parser.add_argument("--dry-run", action="store_true",
-                        help="list the jobs still to run and exit")
+                        help="list the jobs still to run, the worker time of the finished "
+                             "ones, and exit")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -53,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
         for job in todo:
             print(job.key)
         print(f"{len(todo)} of {len(jobs)} jobs to run", file=sys.stderr)
+        if out.is_dir():
+            print_breakdown(timing_breakdown(spec, out), None, 1)
         return 0
     prepare(spec, out)  # a different SPEC in SWEEP_DIR stops here, before any worker starts
     executor = make_executor(args.executor, args.workers, args.ray_address)
