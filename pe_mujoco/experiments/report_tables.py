@@ -217,9 +217,11 @@ def findings(summary: dict[str, Any], scenario: str) -> list[str]:
             diff = trained[REFERENCE] - v["success"]["mean"]
             sig = v["p_holm"] < 0.05
             word = "above" if diff > 0 else "below"
+            p_text = _p(v["p_holm"])
+            p_text = f"p {p_text}" if p_text.startswith("<") else f"p = {p_text}"
             out.append(f"Multi-Head DDPG is {pct(abs(diff))} points {word} {name(p)} "
                        f"({'significant' if sig else 'not significant'} at 5 % after Holm, "
-                       f"p = {_p(v['p_holm'])}).")
+                       f"{p_text}).")
     t4 = summary[scenario]["table4"]
     ood = [pr for pr in PAPER_TABLE4 if pr in t4 and "grid" in t4[pr]]
     if scenario == "paper" and ood and REFERENCE in trained:
