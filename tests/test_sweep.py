@@ -108,6 +108,7 @@ def test_killed_sweep_resumes_and_equals_a_straight_one(straight, tmp_path):
 def test_ray_executor_gives_the_local_results(straight, tmp_path):
     import ray
 
+    os.environ.setdefault("RAY_worker_niceness", "0")  # as the sweep's own local Ray does
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
              runtime_env={"env_vars": {"PYTHONPATH": str(ROOT)}})
     try:

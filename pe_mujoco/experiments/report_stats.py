@@ -21,6 +21,9 @@ import numpy as np
 from scipy import stats
 
 BOOTSTRAP_REPS = 2000
+# The probability of improvement runs a Mann-Whitney test per task and replicate, and the
+# profiles a threshold sweep: fewer replicates keep a report within seconds.
+POI_REPS = 500
 PROFILE_REPS = 500
 BOOTSTRAP_SEED = 0
 PROFILE_TAUS = np.linspace(0.0, 1.0, 21)
@@ -133,7 +136,7 @@ def _aggregate(scores: dict[str, np.ndarray], reference: str | None) -> dict[str
         pairs = {k: (scores[reference], v) for k, v in scores.items() if k != reference}
         if pairs:
             poi, poi_ci = rly.get_interval_estimates(
-                pairs, metrics.probability_of_improvement, reps=BOOTSTRAP_REPS,
+                pairs, metrics.probability_of_improvement, reps=POI_REPS,
                 random_state=_rng())
             out["poi"] = {k: float(v) for k, v in poi.items()}
             out["poi_ci95"] = {k: tuple(float(x) for x in np.ravel(v)) for k, v in poi_ci.items()}

@@ -164,6 +164,10 @@ class RayExecutor:
         if not ray.is_initialized():
             kwargs: dict[str, Any] = {"address": address} if address else {
                 "num_cpus": workers or os.cpu_count()}
+            if not address:
+                # A local Ray starts its workers at nice 15; the sweep's jobs are the work
+                # itself, so they run at the caller's priority.
+                os.environ.setdefault("RAY_worker_niceness", "0")
             ray.init(include_dashboard=False, log_to_driver=False, **kwargs)
         self.task = ray.remote(num_cpus=1, max_retries=2)(run_job)
         self.workers = int(ray.cluster_resources().get("CPU", 1))
