@@ -63,7 +63,6 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
     from .report_data import copy_data, load_study
     from .report_tables import summarise
 
-    study = load_study(sweep_dir)
     data = out / "data"
     copy_data(sweep_dir, data)
     study = load_study(data)  # the report is built from its own copy: rebuildable from it
@@ -85,7 +84,7 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
                           f"profile-{scenario}.png"))
         traces = [t for t in study.traces.values() if t["scenario"] == scenario]
         if traces:
-            shown_run = _best_run(summary, study, scenario)
+            shown_run = _best_run(study, scenario)
             trace = study.traces.get(shown_run, traces[0])
             fig.role_weights(trace, figures / f"role-weights-{scenario}.png")
             fig.weight_heatmap(trace, figures / f"weight-heatmap-{scenario}.png")
@@ -107,7 +106,7 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
     return summary
 
 
-def _best_run(summary: dict[str, Any], study: Any, scenario: str) -> str:
+def _best_run(study: Any, scenario: str) -> str:
     """The Multi-Head DDPG seed with the highest grid success on its training preset."""
     rows = [e for e in study.evaluations if e["kind"] == "trained" and e["algo"] == "mhddpg"
             and e["train_scenario"] == scenario and e["preset"] == scenario

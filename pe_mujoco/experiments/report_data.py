@@ -64,12 +64,17 @@ class Study:
         return None
 
 
+def _without_timing(data: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in data.items() if k not in TIMING_KEYS}
+
+
 def _metrics(data: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in data.items() if k not in PER_EPISODE and k not in TIMING_KEYS}
+    return {k: v for k, v in _without_timing(data).items() if k not in PER_EPISODE}
 
 
-def load_study(results: str | Path) -> Study:
-    """Read ``results`` (a SWEEP_DIR, its ``results/`` folder, or a report's ``data/``)."""
+def results_root(results: str | Path) -> tuple[Path, Path]:
+    """``(folder of the result files, its spec.json)`` of a SWEEP_DIR, its ``results/``
+    folder, or a report's ``data/``."""
     root = Path(results)
     if (root / "results").is_dir():
         root = root / "results"
@@ -78,19 +83,24 @@ def load_study(results: str | Path) -> Study:
     if spec_file is None:
         raise FileNotFoundError(f"{str(results)!r} holds no sweep results (no spec.json in it "
                                 f"or beside its results/ folder)")
+    return root, spec_file
+
+
+def load_study(results: str | Path) -> Study:
+    """Read ``results`` (a SWEEP_DIR, its ``results/`` folder, or a report's ``data/``)."""
+    root, spec_file = results_root(results)
     study = Study(spec=json.loads(spec_file.read_text()), evaluations=[])
     for path in sorted(root.glob("*/*.json")):
         data = json.loads(path.read_text())
         if path.name == "training.json":
-            study.training[data["run"]] = {k: v for k, v in data.items() if k != "timing"}
+            study.training[data["run"]] = _without_timing(data)
         elif path.name == "trace.json":
-            study.traces[data["run"]] = {k: v for k, v in data.items() if k != "timing"}
+            study.traces[data["run"]] = _without_timing(data)
         elif "policy_id" in data:
             study.evaluations.append(_metrics(data))
     study.evaluations.sort(key=lambda e: (e["policy_id"], e["preset"], e["backend"]))
     if (root / "strip.json").is_file():
-        study.strip = {k: v for k, v in json.loads((root / "strip.json").read_text()).items()
-                       if k != "timing"}
+        study.strip = _without_timing(json.loads((root / "strip.json").read_text()))
         if (root / "strip.png").is_file():
             study.strip_png = root / "strip.png"
     if not study.evaluations:
@@ -101,12 +111,9 @@ def load_study(results: str | Path) -> Study:
 def copy_data(results: str | Path, out: Path) -> None:
     """The report's ``data/``: metrics JSON and per-episode CSV for each evaluation, plus the
     learning curves, traces and strip, without timings."""
-    root = Path(results)
-    if (root / "results").is_dir():
-        root = root / "results"
+    root, spec_file = results_root(results)
     if root.resolve() == out.resolve():
         return
-    spec_file = root / "spec.json" if (root / "spec.json").is_file() else root.parent / "spec.json"
     atomic_write_json(out / "spec.json", json.loads(spec_file.read_text()))
     for path in sorted(root.glob("*/*.json")):
         data = json.loads(path.read_text())
@@ -118,10 +125,10 @@ def copy_data(results: str | Path, out: Path) -> None:
             elif path.with_suffix(".csv").is_file():  # rebuilding from a report's data/
                 shutil.copyfile(path.with_suffix(".csv"), target.with_suffix(".csv"))
         else:
-            atomic_write_json(target, {k: v for k, v in data.items() if k != "timing"})
+            atomic_write_json(target, _without_timing(data))
     if (root / "strip.json").is_file():
-        strip = json.loads((root / "strip.json").read_text())
-        atomic_write_json(out / "strip.json", {k: v for k, v in strip.items() if k != "timing"})
+        atomic_write_json(out / "strip.json",
+                          _without_timing(json.loads((root / "strip.json").read_text())))
     if (root / "strip.png").is_file():
         shutil.copyfile(root / "strip.png", out / "strip.png")
 

@@ -89,7 +89,7 @@ def _evaluations(spec: SweepSpec, policy_id: str, policy: str, scenario: str,
 def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
     """Create SWEEP_DIR with its ``spec.json``, or check that it holds this same SPEC."""
     saved = sweep_dir / "spec.json"
-    data = json.loads(json.dumps(spec.to_dict()))
+    data = spec.to_dict()
     if saved.is_file():
         old = json.loads(saved.read_text())
         # A SPEC saved before a key existed holds that key's default.
@@ -146,10 +146,8 @@ class LocalExecutor:
 
 
 def _init_worker() -> None:
+    # Before any library starts its OpenMP pool (torch's own threads are set per job).
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    import torch
-
-    torch.set_num_threads(1)
 
 
 class RayExecutor:

@@ -61,20 +61,13 @@ def train_job(sweep_dir: Path, algo: str, scenario: str, seed: int, episodes: in
               run: dict[str, Any], hyperparameters: dict[str, Any]) -> dict[str, Any]:
     """Train one run (resuming its checkpoint if a killed sweep left one), then write its
     learning curves."""
-    import torch
-
-    from ..algos.run_config import RunConfig, config_from_dict
-    from ..algos.trainer import CHECKPOINT, resolve_algorithm, train
+    from ..algos.trainer import CHECKPOINT, train
+    from .sweep_spec import run_configs
 
     start = time.perf_counter()
-    torch.set_num_threads(1)
     name = run_id(algo, scenario, seed)
     out = sweep_dir / name
-    run_cfg = config_from_dict(RunConfig, {**run, "algo": algo, "scenario": scenario,
-                                           "seed": seed, "episodes": episodes,
-                                           "progress": False, "torch_threads": 1}, "[run]")
-    _, cfg_cls = resolve_algorithm(algo)
-    algo_cfg = config_from_dict(cfg_cls, hyperparameters, f"[hyperparameters] of {algo}")
+    run_cfg, algo_cfg = run_configs(algo, scenario, seed, episodes, run, hyperparameters)
     result = train(run_cfg, algo_cfg, out, resume=(out / CHECKPOINT).is_file())
     curves = learning_curves(out)
     atomic_write_json(sweep_dir / "results" / name / "training.json", {
@@ -104,35 +97,29 @@ def learning_curves(run_dir: Path) -> dict[str, list]:
 def evaluate_job(sweep_dir: Path, policy_id: str, policy: str, preset: str, backend: str,
                  episodes: int, meta: dict[str, Any]) -> dict[str, Any]:
     """Noise-free evaluation of a run's ``best.pt`` or a heuristic on one preset."""
-    import torch
-
     from ..algos import make_policy
     from ..evaluation import evaluate
 
     start = time.perf_counter()
-    torch.set_num_threads(1)
     spec = str(sweep_dir / policy) if meta.get("kind") == "trained" else policy
     options = MUJOCO_OPTIONS if backend == "mujoco" else {}
     result = evaluate(make_policy(spec, preset), scenario=preset, backend=backend,
                       episodes=episodes, seeds="evaluation", **options)
     data = result.to_dict(per_episode=True)
-    timing = {"wall_time_s": data.pop("wall_time_s"), **_timing(start)}
+    data.pop("wall_time_s")  # the job's own time, policy loading included, is the timing
     atomic_write_json(sweep_dir / "results" / policy_id / f"{preset}-{backend}.json", {
         "policy_id": policy_id, "preset": preset, **meta, "backend_options": options,
-        **data, "timing": timing})
+        **data, "timing": _timing(start)})
     return {"policy": policy_id, "preset": preset, "backend": backend}
 
 
 def trace_job(sweep_dir: Path, run: str, scenario: str, steps: int = 1000) -> dict[str, Any]:
     """Role weights and force norms of the noise-free policy over ``steps`` steps."""
-    import torch
-
     from ..algos import make_policy
     from ..config import make_scenario
     from .trace_cmd import record_trace
 
     start = time.perf_counter()
-    torch.set_num_threads(1)
     sc = make_scenario(scenario)
     trace = record_trace(make_policy(str(sweep_dir / run), sc), sc, steps, 10_000)
     keys = ("alpha", "beta", "gamma", "f_goal", "f_coh", "f_sep", "f_total")
@@ -150,14 +137,12 @@ def strip_job(sweep_dir: Path, candidates: list[str], scenario: str) -> dict[str
     the first evaluation seed on which it captures every evader; reserve mode equals the
     grid, so that seed is read from the grid evaluation."""
     import imageio.v3 as iio
-    import torch
 
     from ..algos import make_policy
     from ..envs.gym_env import PursuitEvasionEnv
     from ..files import atomic_path
 
     start = time.perf_counter()
-    torch.set_num_threads(1)
     best, best_success, seed = None, -1.0, None
     for run in candidates:
         data = json.loads((sweep_dir / "results" / run / f"{scenario}-grid.json").read_text())
@@ -198,5 +183,9 @@ RUNNERS = {"train": train_job, "evaluate": evaluate_job, "trace": trace_job,
 
 
 def run_job(sweep_dir: str, job: Job) -> dict[str, Any]:
-    """Entry point of every worker (local process or Ray task)."""
+    """Entry point of every worker (local process or Ray task): one torch thread, since the
+    sweep runs one job per core."""
+    import torch
+
+    torch.set_num_threads(1)
     return RUNNERS[job.kind](Path(sweep_dir), **job.arguments())

@@ -31,6 +31,7 @@ training scenario plus ``presets``. Every name is checked here, before any run s
 from __future__ import annotations
 
 import dataclasses
+import json
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -73,10 +74,7 @@ class SweepSpec:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain, order-stable data (the SWEEP_DIR's ``spec.json``)."""
-        out = dataclasses.asdict(self)
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in out.items()} | {
-            "evaluate": {k: (list(v) if isinstance(v, tuple) else v)
-                         for k, v in out["evaluate"].items()}}
+        return json.loads(json.dumps(dataclasses.asdict(self)))
 
     def presets_for(self, scenario: str) -> tuple[str, ...]:
         """The presets a policy trained on ``scenario`` is evaluated on (its own first)."""
@@ -168,18 +166,26 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
     return spec
 
 
-def _check_configs(spec: SweepSpec) -> None:
-    """Build every run's configs once, so a bad value stops the sweep before it starts."""
+def run_configs(algo: str, scenario: str, seed: int, episodes: int, run: dict[str, Any],
+                hyperparameters: dict[str, Any]) -> tuple[Any, Any]:
+    """``(RunConfig, algorithm config)`` of one run of a sweep (no progress bar, one torch
+    thread: the sweep runs one job per core)."""
     from ..algos.run_config import RunConfig, config_from_dict
     from ..algos.trainer import resolve_algorithm
 
+    run_cfg = config_from_dict(RunConfig, {**run, "algo": algo, "scenario": scenario,
+                                           "seed": seed, "episodes": episodes,
+                                           "progress": False, "torch_threads": 1}, "[run]")
+    _, cfg_cls = resolve_algorithm(algo)
+    return run_cfg, config_from_dict(cfg_cls, hyperparameters, f"[hyperparameters] of {algo}")
+
+
+def _check_configs(spec: SweepSpec) -> None:
+    """Build every run's configs once, so a bad value stops the sweep before it starts."""
     for algo in spec.algos:
-        _, cfg_cls = resolve_algorithm(algo)
-        config_from_dict(cfg_cls, spec.hyperparameters.get(algo, {}),
-                         f"[hyperparameters] of {algo}")
         for scenario in spec.scenarios:
-            config_from_dict(RunConfig, {**spec.run, "algo": algo, "scenario": scenario,
-                                         "episodes": spec.episodes}, "[run]")
+            run_configs(algo, scenario, spec.seeds[0], spec.episodes, spec.run,
+                        spec.hyperparameters.get(algo, {}))
 
 
 def load_spec(path: str | Path) -> SweepSpec:
