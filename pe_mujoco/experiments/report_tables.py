@@ -52,11 +52,12 @@ def summarise(study: Study) -> dict[str, Any]:
         table3: dict[str, Any] = {}
         for p in _policies(study):
             table3[p] = {"kind": "trained" if p in study.algos() else "heuristic"}
-            for metric, key in (("success_rate", "success"), ("avg_reward_mean", "avg_reward"),
-                                ("steps_to_capture_mean", "steps")):
-                vals = _values(study, p, scenario, scenario, "grid", metric)
-                table3[p][key] = seed_summary(vals)
-            table3[p]["seeds"] = _values(study, p, scenario, scenario, "grid", "success_rate")
+            per_seed = {key: _values(study, p, scenario, scenario, "grid", metric)
+                        for metric, key in (("success_rate", "success"),
+                                            ("avg_reward_mean", "avg_reward"),
+                                            ("steps_to_capture_mean", "steps"))}
+            table3[p].update({key: seed_summary(v) for key, v in per_seed.items()})
+            table3[p]["seeds"] = per_seed["success"]
         if REFERENCE in table3 and table3[REFERENCE]["success"]["n"]:
             others = {p: (v["seeds"] if v["kind"] == "trained" else v["seeds"][0])
                       for p, v in table3.items() if p != REFERENCE and v["seeds"]}
