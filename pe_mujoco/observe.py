@@ -41,15 +41,29 @@ def state_dim(n_pursuers: int, n_evaders: int) -> int:
 
 
 @njit(cache=True)
-def _nearest(cells, live, b, x, y, skip, r_s2, k, best_d, best_j):
-    """The ``k`` nearest bodies of ``cells[b]`` within r_s of (x, y), leaving out ``skip``
-    and those ``live`` marks dead (None: none), into ``best_j`` nearest first (insertion
-    into a sorted top list; strict < keeps index order on ties). Returns how many."""
+def _offset(cells, b, j, x, y, a, first, noise):
+    """(dx, dy) of body ``j`` of ``cells[b]`` as pursuer ``a`` at (x, y) senses it: the cell
+    offset, plus ``noise[b, a, first + j]`` when there is sensor noise."""
+    dx, dy = float(cells[b, j, 0] - x), float(cells[b, j, 1] - y)
+    if noise is not None:
+        dx += noise[b, a, first + j, 0]
+        dy += noise[b, a, first + j, 1]
+    return dx, dy
+
+
+@njit(cache=True)
+def _nearest(cells, live, b, x, y, skip, r_s2, k, best_d, best_j, a, first, seen, noise):
+    """The ``k`` nearest bodies of ``cells[b]`` within r_s of (x, y), leaving out ``skip``,
+    those ``live`` marks dead (None: none) and those pursuer ``a`` does not see (``seen[b, a,
+    first + j]``; None: all seen), into ``best_j`` nearest first (insertion into a sorted top
+    list; strict < keeps index order on ties). Returns how many."""
     n_best = 0
     for j in range(cells.shape[1]):
         if j == skip or (live is not None and not live[b, j]):
             continue
-        dx, dy = cells[b, j, 0] - x, cells[b, j, 1] - y
+        if seen is not None and not seen[b, a, first + j]:
+            continue
+        dx, dy = _offset(cells, b, j, x, y, a, first, noise)
         d2 = dx * dx + dy * dy
         if d2 > r_s2:
             continue
@@ -66,44 +80,50 @@ def _nearest(cells, live, b, x, y, skip, r_s2, k, best_d, best_j):
 
 
 @njit(cache=True)
-def _write_slots(cells, b, a, x, y, best_j, n_best, k, r_s, rel, pres, obs, first):
-    """``(dx/r_s, dy/r_s, present)`` slots of pursuer ``a`` from ``obs[b, a, first]`` on,
+def _write_slots(cells, b, a, x, y, best_j, n_best, k, r_s, rel, pres, obs, slot0, first,
+                 noise):
+    """``(dx/r_s, dy/r_s, present)`` slots of pursuer ``a`` from ``obs[b, a, slot0]`` on,
     and the raw offsets."""
     for s in range(k):
         present = s < n_best
         pres[b, a, s] = present
         if present:
-            j = best_j[s]
-            dx, dy = cells[b, j, 0] - x, cells[b, j, 1] - y
+            dx, dy = _offset(cells, b, best_j[s], x, y, a, first, noise)
         else:
-            dx, dy = 0, 0
+            dx, dy = 0.0, 0.0
         rel[b, a, s, 0] = dx
         rel[b, a, s, 1] = dy
-        obs[b, a, first + 3 * s] = dx / r_s
-        obs[b, a, first + 3 * s + 1] = dy / r_s
-        obs[b, a, first + 3 * s + 2] = 1.0 if present else 0.0
+        obs[b, a, slot0 + 3 * s] = dx / r_s
+        obs[b, a, slot0 + 3 * s + 1] = dy / r_s
+        obs[b, a, slot0 + 3 * s + 2] = 1.0 if present else 0.0
 
 
 @njit(cache=True)
 def _fill_local(pursuers, evaders, alive, occ, r_s, r_rep, obs, rel_p, pres_p, rel_e, pres_e,
-                forces):
-    """Neighbour slots, wall distances, obstacle patch and forces of every pursuer."""
+                forces, seen, noise):
+    """Neighbour slots, wall distances, obstacle patch and forces of every pursuer.
+
+    ``seen`` (B, P, P + E) and ``noise`` (B, P, P + E, 2), or None: what each pursuer's
+    sensors miss and their error on each body's offset (pursuers first, then evaders).
+    """
     n_b, n_p = pursuers.shape[0], pursuers.shape[1]
     W, H = occ.shape[1], occ.shape[2]
     r_s2 = r_s * r_s
-    best_d = np.empty(N_OBS_PURSUERS + 1, np.int64)
+    best_d = np.empty(N_OBS_PURSUERS + 1, np.float64)
     best_j = np.empty(N_OBS_PURSUERS + 1, np.int64)
     for b in range(n_b):
         for a in range(n_p):
             x, y = pursuers[b, a, 0], pursuers[b, a, 1]
             row = obs[b, a]
             row[:] = 0.0
-            n = _nearest(pursuers, None, b, x, y, a, r_s2, N_OBS_PURSUERS, best_d, best_j)
+            n = _nearest(pursuers, None, b, x, y, a, r_s2, N_OBS_PURSUERS, best_d, best_j,
+                         a, 0, seen, noise)
             _write_slots(pursuers, b, a, x, y, best_j, n, N_OBS_PURSUERS, r_s, rel_p, pres_p,
-                         obs, 0)
-            n = _nearest(evaders, alive, b, x, y, -1, r_s2, N_OBS_EVADERS, best_d, best_j)
+                         obs, 0, 0, noise)
+            n = _nearest(evaders, alive, b, x, y, -1, r_s2, N_OBS_EVADERS, best_d, best_j,
+                         a, n_p, seen, noise)
             _write_slots(evaders, b, a, x, y, best_j, n, N_OBS_EVADERS, r_s, rel_e, pres_e,
-                         obs, 12)
+                         obs, 12, n_p, noise)
             row[18] = min(H - 1 - y, r_s) / r_s
             row[19] = min(y, r_s) / r_s
             row[20] = min(x, r_s) / r_s
@@ -139,10 +159,17 @@ class Observer:
         self.forces = np.zeros((B, P, 3, 2), np.float64)
 
     def observe(self, pursuers: np.ndarray, evaders: np.ndarray, alive: np.ndarray,
-                occ: np.ndarray) -> np.ndarray:
-        """Fill and return ``self.obs``; ``self.forces`` holds the same forces in float64."""
+                occ: np.ndarray, seen: np.ndarray | None = None,
+                noise: np.ndarray | None = None) -> np.ndarray:
+        """Fill and return ``self.obs``; ``self.forces`` holds the same forces in float64.
+
+        ``seen`` (B, P, P + E) bool and ``noise`` (B, P, P + E, 2) cells model imperfect
+        sensors (``None``: perfect): pursuer a misses body j where ``seen[b, a, j]`` is
+        False and reads its offset with the error ``noise[b, a, j]``; bodies are indexed
+        pursuers first, then evaders.
+        """
         _fill_local(pursuers, evaders, alive, occ, self.r_s, self.r_rep, self.obs, self.rel_p,
-                    self.pres_p, self.rel_e, self.pres_e, self.forces)
+                    self.pres_p, self.rel_e, self.pres_e, self.forces, seen, noise)
         return self.obs
 
 

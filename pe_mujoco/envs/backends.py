@@ -46,6 +46,11 @@ class Backend(Protocol):
         """Per-env extra numbers for ``info`` (physics diagnostics); empty for the grid."""
         ...
 
+    def sensed(self) -> Any:
+        """Imperfect sensors' view (``pursuers``, ``evaders``, ``alive``, ``occ``, ``seen``,
+        ``noise``, as ``Observer.observe`` takes them), or None when sensing is exact."""
+        ...
+
     def render(self, env_index: int = 0, overlay: dict | None = None, **kwargs: Any
                ) -> np.ndarray: ...
 
@@ -67,6 +72,9 @@ class GridBackend(GridGame):
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         return {}
+
+    def sensed(self) -> None:
+        return None
 
     def render(self, env_index: int = 0, overlay: dict | None = None, **kwargs: Any
                ) -> np.ndarray:

@@ -104,7 +104,10 @@ class GameFront:
     def observe(self) -> np.ndarray:
         """(B, P, 53) observations of the current cells (a reused buffer)."""
         b = self.backend
-        return self.observer.observe(b.pursuers, b.evaders, b.alive, b.occ)
+        s = b.sensed()
+        if s is None:
+            return self.observer.observe(b.pursuers, b.evaders, b.alive, b.occ)
+        return self.observer.observe(s.pursuers, s.evaders, s.alive, s.occ, s.seen, s.noise)
 
     @property
     def forces(self) -> np.ndarray:

@@ -169,7 +169,12 @@ class PursuitEvasionTask(control.Task):
         sc = self.scenario
         pursuers, evaders = physics.pursuer_cells()[None], physics.evader_cells()[None]
         alive = physics.evaders_alive()[None]
-        local = self._observer.observe(pursuers, evaders, alive, physics.occupancy()[None])
+        sensed = physics.backend.sensed()
+        if sensed is None:
+            local = self._observer.observe(pursuers, evaders, alive, physics.occupancy()[None])
+        else:  # imperfect sensors (DESIGN §5.1)
+            local = self._observer.observe(sensed.pursuers, sensed.evaders, sensed.alive,
+                                           sensed.occ, sensed.seen, sensed.noise)
         state = global_state(pursuers, evaders, alive, np.array([physics.steps_taken()]),
                              sc.width, sc.height, sc.max_steps)
         return {"pursuers": local[0].copy(), "state": state[0]}

@@ -1,6 +1,7 @@
-"""``pe-mujoco bench env|physics|train``: throughput benchmarks, one module each.
+"""``pe-mujoco bench env|physics|realism|train``: throughput benchmarks, one module each.
 
-Each benchmark module (``bench_env``, ``bench_physics``, ``bench_train``) exposes
+Each benchmark module (``bench_env``, ``bench_physics``, ``bench_realism``, ``bench_train``)
+exposes
 ``add_arguments(parser)`` and ``run(args)``; only the chosen one is imported, because the
 physics and training benchmarks load MuJoCo and torch.
 
@@ -27,13 +28,17 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
             "grid env steps/s (single, batched), 1,000 evaluation episodes, vs PettingZoo "
             "pursuit"),
     "physics": ("pe_mujoco.experiments.bench_physics", "MuJoCo backend steps/s and parity"),
+    "realism": ("pe_mujoco.experiments.bench_realism",
+                "cost of each physics imperfection, and the harsh arena crowded"),
     "train": ("pe_mujoco.experiments.bench_train", "training updates and env steps per second"),
 }
 
 
-# How a goal is judged: "ratio" goals compare two figures of the same run, "absolute" ones
-# compare one figure with a fixed target.
-GOAL_KINDS = ("ratio", "absolute")
+# How a goal is judged: "ratio" goals compare two figures of the same run, "count" goals a
+# machine-independent tally (warnings, shared cells) with its bound, both judged; "absolute"
+# ones compare one figure with a fixed target, this machine's now.
+GOAL_KINDS = ("ratio", "count", "absolute")
+KIND_TEXT = {"ratio": "ratio, same run", "count": "count", "absolute": "absolute"}
 
 
 def machine_now() -> dict[str, Any]:
@@ -71,7 +76,7 @@ def goal(name: str, value: float, target: float, unit: str, kind: str,
 
 def verdict(row: dict[str, Any]) -> str:
     """``met``/``missed`` for a ratio goal; an absolute one is qualified as here and now."""
-    if row["kind"] == "ratio":
+    if row["kind"] != "absolute":
         return "met" if row["met"] else "missed"
     return ("reached" if row["met"] else "not reached") + " (this machine, now)"
 
@@ -81,6 +86,10 @@ def with_unit(value: float, unit: str) -> str:
         return f"{value:.2f}x" if value < 10 else f"{value:.1f}x"
     if unit in ("s", "min"):
         return f"{value:.2f} {unit}"
+    if unit == "cell":
+        return f"{value:.3f} cell"
+    if not unit:
+        return f"{value:,.0f}"
     return f"{value:,.0f} {unit}" if value >= 100 else f"{value:,.1f} {unit}"
 
 
@@ -89,7 +98,7 @@ def goal_table(rows: list[dict[str, Any]]) -> str:
         ["goal", "measured", "target", "kind", "verdict"],
         [[r["goal"], with_unit(r["value"], r["unit"]),
           ("<= " if r["at_most"] else ">= ") + with_unit(r["target"], r["unit"]),
-          "ratio, same run" if r["kind"] == "ratio" else "absolute", verdict(r)]
+          KIND_TEXT[r["kind"]], verdict(r)]
          for r in rows])
 
 

@@ -129,6 +129,17 @@ class GridGame:
         self._rewards64 = np.zeros((B, P), np.float64)
         self._all_active = np.ones(B, np.bool_)  # read-only default of step(active=None)
 
+    def spawn_episode_seed(self, b: int) -> np.random.SeedSequence:
+        """A child of env ``b``'s seed for what else an episode draws (physics realism).
+
+        Spawning does not advance the game's own stream, so the game plays the same with
+        or without it; the k-th child after a seeded reset is the same for any batch size.
+        """
+        gen = self._generators[b]
+        if gen is None:
+            raise GameStateError(f"env {b}: spawn_episode_seed() called before reset()")
+        return gen.bit_generator.seed_seq.spawn(1)[0]
+
     # ------------------------------------------------------------------ reset
     def reset(
         self,

@@ -179,7 +179,7 @@ def build_arena(sc: Scenario, cfg: PhysicsConfig, layout: Layout | None = None,
     for i, cell in enumerate(layout.dynamic_obstacles):
         _attach(spec, pieces["dynamic_obstacle"], f"dynamic_{i}/", cell)
     _share_materials(spec)
-    if cfg.wall_colliders:
+    if cfg.walls_collide:
         for side in ("north", "south", "east", "west"):
             wall = spec.geom(f"wall_{side}")
             wall.contype = wall.conaffinity = 1
@@ -187,6 +187,8 @@ def build_arena(sc: Scenario, cfg: PhysicsConfig, layout: Layout | None = None,
         if geom.contype or geom.conaffinity:
             geom.solref = list(cfg.solref)
             geom.margin = cfg.contact_margin / 2  # MuJoCo adds the margins of a pair
+    if cfg.agent_friction or cfg.wall_friction:
+        _frictional_contacts(spec, cfg)
     for kind, cells, speed in (("pursuer", layout.pursuers, 1),
                                ("evader", layout.evaders, sc.evader_speed)):
         for i, cell in enumerate(cells):
@@ -198,7 +200,7 @@ def build_arena(sc: Scenario, cfg: PhysicsConfig, layout: Layout | None = None,
                 joint = spec.joint(prefix + axis)
                 joint.ref = float(value)
                 # The walls: faces at -0.5 and cells - 0.5, the collider's radius away.
-                if not cfg.wall_colliders:
+                if not cfg.walls_collide:
                     joint.range = [-0.5 + cfg.collider_radius,
                                    cells - 0.5 - cfg.collider_radius]
                     joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
@@ -207,6 +209,22 @@ def build_arena(sc: Scenario, cfg: PhysicsConfig, layout: Layout | None = None,
                 act.gainprm[0] = kp
                 act.biasprm[:3] = [0.0, -kp, -kv]
     return spec
+
+
+def _frictional_contacts(spec: mujoco.MjSpec, cfg: PhysicsConfig) -> None:
+    """Sliding friction (condim 3) where the config asks for it (DESIGN §5.1).
+
+    Walls and obstacles get priority 1, so a body-wall contact takes the wall's condim and
+    friction and a body-body contact the bodies'; the coefficients are drawn per episode.
+    """
+    for geom in spec.geoms:
+        if not (geom.contype or geom.conaffinity):
+            continue
+        if geom.name.endswith("/collider"):
+            geom.condim = 3 if cfg.agent_friction else 1
+        else:
+            geom.priority = 1
+            geom.condim = 3 if cfg.wall_friction else 1
 
 
 def compile_arena(spec: mujoco.MjSpec) -> mujoco.MjModel:
@@ -225,6 +243,9 @@ class ArenaIndex:
     evader_geoms: np.ndarray  # (E, k) geom ids of each evader (collider and visual)
     static_geoms: np.ndarray  # (S,)
     dynamic_mocap: np.ndarray  # (D,)
+    agent_bodies: np.ndarray  # (N,) body ids, pursuers then evaders
+    colliders: np.ndarray  # (N,) collider geom ids
+    world_colliders: np.ndarray  # geoms that collide and do not belong to an agent
 
     @staticmethod
     def of(model: mujoco.MjModel, sc: Scenario) -> ArenaIndex:
@@ -244,4 +265,9 @@ class ArenaIndex:
                            for s in range(sc.n_static_obstacles)], dtype=np.int64)
         mocap = np.array([model.body(f"dynamic_{d}/block").mocapid[0]
                           for d in range(sc.n_dynamic_obstacles)], dtype=np.int64)
-        return ArenaIndex(len(names), evader_geoms, static, mocap)
+        bodies = np.array([model.body(f"{name}/agent").id for name in names], np.int64)
+        colliders = np.array([model.geom(f"{name}/collider").id for name in names], np.int64)
+        colliding = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
+        world = np.flatnonzero(colliding & ~np.isin(model.geom_bodyid, bodies))
+        return ArenaIndex(len(names), evader_geoms, static, mocap, bodies, colliders,
+                          world.astype(np.int64))

@@ -24,6 +24,7 @@ from .config import PHYSICS_FIELDS, PhysicsConfig
 from .controller import ArenaControl
 from .discretise import fill_occupancy, settle_agents
 from .physics_mode import PhysicsMode
+from .realism import EpisodeStreams, SensorHistory
 from .reserve_mode import ReserveMode
 
 # Largest w * timestep of a position actuator (kp = m w^2) accepted; explicit limit is 2.
@@ -50,8 +51,11 @@ class MujocoBackend:
         self.spec = build_arena(sc, cfg)
         base = compile_arena(self.spec)
         self.index = ArenaIndex.of(base, sc)
+        # Discretisation reads per grid step: one per evader sub-move slice in physics mode.
+        reads = sc.evader_speed if cfg.conflicts == "physics" else 1
         self.arenas = [ArenaControl(base if b == 0 else copy.deepcopy(base), self.index, cfg,
-                                    (sc.width, sc.height)) for b in range(B)]
+                                    (sc.width, sc.height), sc.max_steps, reads)
+                       for b in range(B)]
         # The fronts read the referee's arrays; they always equal the physics cells.
         self.pursuers, self.evaders, self.alive = game.pursuers, game.evaders, game.alive
         self.occ, self.t = game.occ, game.t
@@ -63,6 +67,8 @@ class MujocoBackend:
                       "cell_mismatch": np.zeros(B, np.int64)}
         self._n_pursuers = P
         self._mode = ReserveMode(self) if cfg.conflicts == "reserve" else PhysicsMode(self)
+        imperfect_sensors = cfg.obs_delay or cfg.obs_noise or cfg.obs_dropout
+        self.sensors = SensorHistory(cfg, game, B) if imperfect_sensors else None
         self._renderers: dict[int, Any] = {}
 
     # ------------------------------------------------------------ inspection
@@ -91,8 +97,12 @@ class MujocoBackend:
             b = int(b)
             self.cells[b, :P] = game.pursuers[b]
             self.cells[b, P:] = game.evaders[b]
+            streams = (EpisodeStreams(game.spawn_episode_seed(b)) if self.config.realism_on
+                       else None)
             self.arenas[b].place(self.cells[b], game.static_obstacles[b],
-                                 game.dynamic_obstacles[b])
+                                 game.dynamic_obstacles[b], streams)
+            if self.sensors is not None:
+                self.sensors.record(game, b, self.arenas[b].sensor_draws, fresh=True)
             for value in self._diag.values():
                 value[b] = 0
 
@@ -103,7 +113,17 @@ class MujocoBackend:
             active = np.asarray(active, np.bool_)
         for arena in self.arenas:
             arena.max_penetration = 0.0
-        return self._mode.step(self, actions, active)
+        out = self._mode.step(self, actions, active)
+        if self.sensors is not None:
+            envs = range(self.num_envs) if active is None else np.flatnonzero(active)
+            for b in envs:
+                self.sensors.record(self.game, int(b), self.arenas[b].sensor_draws,
+                                    fresh=False)
+        return out
+
+    def sensed(self) -> SensorHistory | None:
+        """What the pursuers' sensors read (DESIGN §5.1), or None when they are perfect."""
+        return self.sensors
 
     def settle_cells(self, envs, alive_before: np.ndarray, referee: bool = True) -> None:
         """Discretise every body of ``envs`` and keep the referee's cells equal to them.
@@ -115,10 +135,14 @@ class MujocoBackend:
         W, H = self.scenario.width, self.scenario.height
         margin = self.config.snap_margin
         snap_error, mismatch = self._diag["max_snap_error"], self._diag["cell_mismatch"]
+        sigma = self.config.position_noise
         for b in envs:
-            cells = self.cells[b]
+            cells, arena = self.cells[b], self.arenas[b]
+            positions = arena.positions
+            if sigma:  # the localisation error of what the layer reads
+                positions = positions + arena.sensor_draws.next_position_noise()
             snap_error[b], differ = settle_agents(
-                self.arenas[b].positions, cells, alive_before[b], game.alive[b],
+                positions, cells, alive_before[b], game.alive[b],
                 game.pursuers[b], game.evaders[b], margin, W, H, self._snaps, self._holds)
             if differ:
                 mismatch[b] += referee

@@ -21,8 +21,10 @@ from ..validate import (
     check_int,
     check_number,
 )
+from .profiles import PHYSICS_PROFILES, PROFILES, REALISM_FIELDS
 
 CONFLICT_MODES = ("reserve", "physics")
+FLOOR_FRICTION_MODELS = ("coulomb", "viscous")
 QUALITIES = ("fast", "high")
 # Camera names of assets/arena.xml.
 CAMERAS = ("top", "perspective")
@@ -69,7 +71,64 @@ class PhysicsConfig:
     camera: str = "top"
     """Default camera, one of ``CAMERAS``."""
 
+    # --- Realism (DESIGN §5.1). ``None``: the value of ``physics_profile``. Every quantity
+    # drawn per episode comes from the episode's own stream (``realism.EpisodeStreams``).
+    physics_profile: str = "ideal"
+    """A named set of the realism fields below (``profiles.PROFILES``): ``"ideal"`` (all
+    off, the exact arena), ``"realistic"`` or ``"harsh"``; a field given explicitly wins."""
+    mass_spread: float | None = None
+    """s in [0, 0.5]: each body's mass (and inertia) x U(1 - s, 1 + s) per episode; the
+    controller keeps the gains of the nominal mass."""
+    gain_spread: float | None = None
+    """s in [0, 0.5]: each agent's actuator stiffness kp x U(1 - s, 1 + s) per episode."""
+    damping_spread: float | None = None
+    """s in [0, 0.5]: each agent's damping ratio x U(1 - s, 1 + s) per episode."""
+    radius_spread: float | None = None
+    """s in [0, 0.5]: each collider's radius x U(1 - s, 1) per episode (never above
+    ``collider_radius``, the chain-move bound of §5)."""
+    floor_friction: float | None = None
+    """mu in [0, 2]: Coulomb friction against the floor, each body's coefficient
+    mu x U(0.4, 1) per episode (a friction loss of mu m g on each slide joint)."""
+    floor_friction_model: str = "coulomb"
+    """``"coulomb"``: a friction loss of mu m g on each slide joint (exact dry friction; its
+    constraint rows make the solver run every substep); ``"viscous"``: a drag of mu m g per
+    cell/s of speed (implicit joint damping, almost free), equal to it at 1 cell/s."""
+    wall_friction: float | None = None
+    """mu in [0, 2]: sliding friction of walls and obstacles, mu x U(0.4, 1) per episode;
+    above 0 the walls collide as boxes (a joint limit has no friction)."""
+    agent_friction: float | None = None
+    """mu in [0, 2]: sliding friction between bodies, each body's coefficient mu x U(0.4, 1)
+    per episode (MuJoCo takes the larger of a pair)."""
+    push_rate: float | None = None
+    """Random kicks per agent per simulated second, in [0, 20] (a Poisson process)."""
+    push_impulse: float | None = None
+    """Impulse of one kick in N s, in [0, 20], in a uniform random direction, delivered
+    within one substep (a 1 kg body gains this many m/s)."""
+    position_noise: float | None = None
+    """sigma in cells, in [0, 0.5]: Gaussian noise on the body positions the
+    discretisation layer reads (it decides cells, invalid moves and captures)."""
+    obs_noise: float | None = None
+    """sigma in cells, in [0, 3]: Gaussian noise on every neighbour offset an observation
+    reads (each observer draws its own), before the range test and the forces."""
+    obs_delay: int | None = None
+    """d grid steps, in [0, 20]: the observation at step t shows the cells of step t - d
+    (of step 0 while t < d)."""
+    obs_dropout: float | None = None
+    """p in [0, 1): each neighbour within r_s is missed by each observer with probability p
+    per step."""
+    command_latency: int | None = None
+    """d substeps, in [0, substeps]: a new target reaches the actuators d substeps after the
+    controller set it."""
+    weak_actuator_prob: float | None = None
+    """p in [0, 1]: per episode, each pursuer's actuators are weakened with probability p."""
+    weak_actuator_gain: float | None = None
+    """Factor in (0, 1] on a weakened actuator's force (stiffness and damping alike)."""
+    dead_actuator_prob: float | None = None
+    """p in [0, 1]: per episode, each pursuer's actuators are dead (no force) with
+    probability p; weak and dead together at most 1."""
+
     def __post_init__(self) -> None:
+        self._check_realism()
         timestep = check_number("timestep", self.timestep, 0.0, 0.05, low_open=True)
         check_int("substeps", self.substeps, 1)
         check_number("settle", self.settle, 0.0, low_open=True)
@@ -101,6 +160,46 @@ class PhysicsConfig:
                      "contact_margin"):
             object.__setattr__(self, name, float(getattr(self, name)))
 
+    def _check_realism(self) -> None:
+        profile = check_choice("physics_profile", self.physics_profile, PHYSICS_PROFILES)
+        for name in REALISM_FIELDS:
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, PROFILES[profile][name])
+        for name in ("mass_spread", "gain_spread", "damping_spread", "radius_spread"):
+            check_number(name, getattr(self, name), 0.0, 0.5)
+        for name in ("floor_friction", "wall_friction", "agent_friction"):
+            check_number(name, getattr(self, name), 0.0, 2.0)
+        check_choice("floor_friction_model", self.floor_friction_model, FLOOR_FRICTION_MODELS)
+        check_number("push_rate", self.push_rate, 0.0, 20.0)
+        check_number("push_impulse", self.push_impulse, 0.0, 20.0)
+        check_number("position_noise", self.position_noise, 0.0, 0.5)
+        check_number("obs_noise", self.obs_noise, 0.0, 3.0)
+        check_int("obs_delay", self.obs_delay, 0, 20)
+        check_number("obs_dropout", self.obs_dropout, 0.0, 1.0, high_open=True)
+        substeps = check_int("substeps", self.substeps, 1)
+        check_int("command_latency", self.command_latency, 0, substeps)
+        weak = check_number("weak_actuator_prob", self.weak_actuator_prob, 0.0, 1.0)
+        check_number("weak_actuator_gain", self.weak_actuator_gain, 0.0, 1.0, low_open=True)
+        dead = check_number("dead_actuator_prob", self.dead_actuator_prob, 0.0, 1.0)
+        if weak + dead > 1.0:
+            raise ConfigError(f"weak_actuator_prob + dead_actuator_prob must be <= 1, got "
+                              f"{weak} + {dead}")
+        for name in REALISM_FIELDS:
+            if name not in ("obs_delay", "command_latency"):
+                object.__setattr__(self, name, float(getattr(self, name)))
+
+    @property
+    def walls_collide(self) -> bool:
+        """Walls as colliding boxes: asked for, or needed for wall friction."""
+        return self.wall_colliders or self.wall_friction > 0
+
+    @property
+    def realism_on(self) -> bool:
+        """Whether any realism field differs from the ideal arena."""
+        ideal = PROFILES["ideal"]
+        return any(getattr(self, name) != ideal[name] for name in REALISM_FIELDS
+                   if name != "weak_actuator_gain")
+
     @property
     def step_duration(self) -> float:
         """T: simulated seconds per grid step."""
@@ -116,7 +215,13 @@ class PhysicsConfig:
         return kp, 2.0 * self.dampratio * math.sqrt(kp * mass)
 
     def replace(self, **changes: Any) -> PhysicsConfig:
-        return PhysicsConfig.from_options(**{**dataclasses.asdict(self), **changes})
+        """A copy with ``changes``; a new ``physics_profile`` also brings its own values of
+        the realism fields not named in ``changes``."""
+        base = dataclasses.asdict(self)
+        if "physics_profile" in changes:
+            for name in REALISM_FIELDS:
+                base.pop(name)
+        return PhysicsConfig.from_options(**{**base, **changes})
 
     @classmethod
     def from_options(cls, **options: Any) -> PhysicsConfig:

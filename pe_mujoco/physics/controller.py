@@ -4,9 +4,15 @@ Every agent's two position actuators aim at a cell centre (``qpos`` is the world
 see ``arena``); a move is a jump of the target by one cell, executed by the critically
 damped actuator within the grid step. Dynamic obstacles are mocap bodies whose position is
 interpolated every substep.
+
+With realism on (DESIGN §5.1) the arena keeps a substep clock and a queue of timed events:
+targets that reach the actuators ``command_latency`` substeps after they were set, and
+random kicks. Stepping runs from event to event, so events cost no per-substep Python.
 """
 
 from __future__ import annotations
+
+import heapq
 
 import mujoco
 import numpy as np
@@ -14,6 +20,14 @@ import numpy as np
 from ..config import ConfigError
 from .arena import ArenaIndex
 from .config import PhysicsConfig
+from .realism import (
+    BodyDraws,
+    EpisodeStreams,
+    KickSchedule,
+    NominalBodies,
+    SensorDraws,
+    apply_bodies,
+)
 
 
 def phase_starts(n_phases: int, cfg: PhysicsConfig) -> np.ndarray:
@@ -35,7 +49,7 @@ class ArenaControl:
     """One environment's ``MjModel``/``MjData`` with (N, 2) views of agents and obstacles."""
 
     def __init__(self, model: mujoco.MjModel, index: ArenaIndex, cfg: PhysicsConfig,
-                 grid_size: tuple[int, int]):
+                 grid_size: tuple[int, int], max_steps: int = 100, reads_per_step: int = 1):
         self.model = model
         self.grid_size = grid_size  # (W, H) cells
         self.data = mujoco.MjData(model)
@@ -44,20 +58,58 @@ class ArenaControl:
         n = index.n_agents
         self.positions = self.data.qpos[: 2 * n].reshape(n, 2)  # world x, y of each agent
         self.velocities = self.data.qvel[: 2 * n].reshape(n, 2)
-        self.targets = self.data.ctrl[: 2 * n].reshape(n, 2)
+        # ``applied``: the targets the actuators track; ``targets``: those the modes set.
+        # They are one array unless commands arrive late.
+        self.applied = self.data.ctrl[: 2 * n].reshape(n, 2)
+        self.latency = cfg.command_latency
+        self.targets = self.applied if not self.latency else np.zeros((n, 2))
+        self._sent = np.zeros((n, 2))  # the last targets queued for the actuators
         self.mocap = self.data.mocap_pos
+        self.config = cfg
+        self.randomised = cfg.realism_on
+        self.pushes = cfg.push_rate > 0 and cfg.push_impulse > 0
+        self.timed = bool(self.latency) or self.pushes
+        self.nominal = NominalBodies(model, index.agent_bodies, index.colliders,
+                                     index.world_colliders)
+        self.draws: BodyDraws | None = None
+        self.sensor_draws: SensorDraws | None = None
+        self.kicks: KickSchedule | None = None
+        self.max_steps, self.reads_per_step = max_steps, reads_per_step
+        self.clock = 0  # substeps since the episode started
+        # Targets on their way to the actuators: (substep they arrive, order, targets).
+        self._events: list[tuple[int, int, np.ndarray]] = []
+        self._seq = 0
         self._collide = {int(g): (int(model.geom_contype[g]), int(model.geom_conaffinity[g]))
                          for g in index.evader_geoms.ravel()}
         self._alpha = {int(g): float(model.geom_rgba[g, 3]) for g in index.evader_geoms.ravel()}
         self.max_penetration = 0.0
 
     # -------------------------------------------------------------- episode
-    def place(self, agents: np.ndarray, obstacles: np.ndarray, dynamic: np.ndarray) -> None:
-        """Start an episode: bodies at rest on their cells, targets on them, obstacles set."""
+    def place(self, agents: np.ndarray, obstacles: np.ndarray, dynamic: np.ndarray,
+              streams: EpisodeStreams | None = None) -> None:
+        """Start an episode: bodies at rest on their cells, targets on them, obstacles set;
+        with realism on, the episode's dynamics drawn from ``streams``."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
+        if self.randomised:
+            if streams is None:
+                raise ValueError("a randomised arena needs the episode's streams")
+            cfg, n = self.config, self.index.n_agents
+            n_pursuers = n - len(self.index.evader_geoms)
+            self.draws = BodyDraws.draw(cfg, n, n_pursuers, streams)
+            apply_bodies(m, d, self.nominal, cfg, self.draws)
+            self.sensor_draws = SensorDraws(cfg, n, n_pursuers,
+                                            self.reads_per_step * self.max_steps + 1,
+                                            self.max_steps + 1, streams)
+            if self.pushes:
+                self.kicks = KickSchedule(cfg, self.nominal.bodies, self.max_steps,
+                                          streams["pushes"])
+        self.clock = 0
+        self._events.clear()
         self.positions[:] = agents
         self.targets[:] = agents
+        self.applied[:] = agents
+        self._sent[:] = agents
         if len(obstacles):
             m.geom_pos[self.index.static_geoms, :2] = obstacles
         if len(dynamic):
@@ -82,6 +134,13 @@ class ArenaControl:
         """Run ``nstep`` substeps with the current targets."""
         if nstep <= 0:
             return
+        if self.timed:
+            self._run(self.clock + nstep)
+        else:
+            self._step(nstep)
+
+    def _step(self, nstep: int) -> None:
+        """``nstep`` MuJoCo steps, tracking penetration after each (monitor) or after all."""
         m, d = self.model, self.data
         if self.monitor:
             for _ in range(nstep):
@@ -103,11 +162,36 @@ class ArenaControl:
             s = k / total
             # Smoothstep: zero speed at both ends, so a box never jolts a touching body.
             self.mocap[rows, :2] = old + delta * (s * s * (3.0 - 2.0 * s))
+            if self.timed:
+                self._run(self.clock + 1)
+                continue
             mujoco.mj_step(m, d)
             if self.monitor:
                 self._track_penetration()
         if not self.monitor:
             self._track_penetration()
+
+    # ----------------------------------------------------------------- events
+    def _queue_commands(self) -> None:
+        """New targets from the modes reach the actuators ``latency`` substeps later."""
+        if self.latency and not np.array_equal(self.targets, self._sent):
+            self._sent[:] = self.targets
+            self._seq += 1
+            heapq.heappush(self._events, (self.clock + self.latency, self._seq,
+                                          self.targets.copy()))
+
+    def _run(self, end: int) -> None:
+        """Step to substep ``end``, delivering late targets and kicks on their substeps."""
+        d, events = self.data, self._events
+        self._queue_commands()
+        while self.clock < end:
+            while events and events[0][0] <= self.clock:
+                self.applied[:] = heapq.heappop(events)[2]
+            nxt = min(end, events[0][0]) if events else end
+            if self.kicks is not None:
+                nxt = self.kicks.apply(d.xfrc_applied, self.clock, nxt)
+            self._step(nxt - self.clock)
+            self.clock = nxt
 
     def _track_penetration(self) -> None:
         d = self.data
