@@ -57,7 +57,7 @@ def test_profiles_fill_every_realism_field_and_explicit_fields_win():
     assert back.mass_spread == 0.0 and back.obs_noise == 0.2
     env = gymnasium.make(ENV_ID, backend="mujoco", physics_profile="realistic",
                          command_latency=3)
-    cfg = env.unwrapped.front.backend.config
+    cfg = env.unwrapped.backend.config
     assert cfg.command_latency == 3 and cfg.agent_friction == PROFILES["realistic"][
         "agent_friction"]
     env.close()
