@@ -359,3 +359,23 @@ def test_the_harsh_arena_crowded_keeps_the_rules(conflicts):
         assert shared_cells(backend) == 0, f"step {step}"
         if out.terminated[0] or out.truncated[0]:
             backend.reset()
+
+
+def test_gymnasium_checker_and_vector_autoreset_with_the_harsh_profile():
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+
+    env = gymnasium.make(ENV_ID, backend="mujoco", conflicts="physics",
+                         physics_profile="harsh", max_steps=15)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+    vec = gymnasium.make_vec(ENV_ID, num_envs=3, vectorization_mode="vector_entry_point",
+                             backend="mujoco", physics_profile="harsh", max_steps=6)
+    obs, _ = vec.reset(seed=[1, 2, 3])
+    for _ in range(14):  # two autoresets per env, the delay ring restarting each time
+        obs, _, _, _, _ = vec.step(vec.action_space.sample())
+        assert vec.observation_space.contains(obs)
+    vec.close()
