@@ -25,6 +25,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
               "train and evaluate a whole study from a SPEC (resumable; local or Ray)"),
     "report": ("pe_mujoco.experiments.report_cmd",
                "tables, statistics and figures of a sweep, as markdown and PNG"),
+    "robustness": ("pe_mujoco.experiments.robustness_cmd",
+                   "success against the strength of each imperfection of the MuJoCo arena"),
 }
 
 

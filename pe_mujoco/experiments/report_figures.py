@@ -24,7 +24,8 @@ NAMES = {"mhddpg": "Multi-Head DDPG", "ddpg": "DDPG", "ppo": "PPO", "dqn": "DQN"
 SMOOTH = 20  # episodes in the moving average of training returns
 
 
-def _plt():
+def pyplot():
+    """matplotlib's pyplot on the Agg backend, with the report's font size."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -35,7 +36,7 @@ def _plt():
 
 
 def save(fig: Any, path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png", metadata={"Software": None})
     plt.close(fig)
@@ -54,7 +55,7 @@ def _band(ax: Any, x: np.ndarray, rows: list[np.ndarray], colour: str, label: st
 
 def learning_curves(study: Study, scenario: str, path: Path) -> bool:
     """Fig. 6: validation success and smoothed training return against episodes."""
-    plt = _plt()
+    plt = pyplot()
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6))
     drawn = False
     for algo in study.algos():
@@ -88,7 +89,7 @@ def learning_curves(study: Study, scenario: str, path: Path) -> bool:
 
 def role_weights(trace: dict[str, Any], path: Path, steps: int = 300) -> None:
     """Fig. 7: α, β, γ of every pursuer over the first ``steps`` traced steps."""
-    plt = _plt()
+    plt = pyplot()
     alpha = np.asarray(trace["alpha"])[:steps]
     T, P = alpha.shape
     fig, axes = plt.subplots(P, 1, figsize=(9, 0.75 * P + 0.8), sharex=True, squeeze=False)
@@ -113,7 +114,7 @@ def role_weights(trace: dict[str, Any], path: Path, steps: int = 300) -> None:
 
 def weight_heatmap(trace: dict[str, Any], path: Path) -> None:
     """Fig. 8: mean α β γ per pursuer, over all steps and over steps with an evader sensed."""
-    plt = _plt()
+    plt = pyplot()
     w = np.stack([np.asarray(trace[k]) for k in ("alpha", "beta", "gamma")], axis=-1)
     in_range = np.asarray(trace["f_goal"]) > 0
     fig, axes = plt.subplots(1, 2, figsize=(7, 0.35 * w.shape[1] + 1.5))
@@ -139,7 +140,7 @@ def weight_heatmap(trace: dict[str, Any], path: Path) -> None:
 def weights_vs_forces(traces: list[dict[str, Any]], path: Path) -> None:
     """Fig. 9: each weight against the magnitude of its force, pooled over the traced runs;
     top row all steps, bottom row steps with an evader within r_s."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(10, 5.6), sharey=True)
     in_range = np.concatenate([np.asarray(t["f_goal"]).ravel() > 0 for t in traces])
     for col, k in enumerate(("alpha", "beta", "gamma")):
@@ -162,7 +163,7 @@ def weights_vs_forces(traces: list[dict[str, Any]], path: Path) -> None:
 
 def performance_profile(aggregate: dict[str, Any], path: Path, title: str) -> None:
     """rliable's score distributions: fraction of (run, preset) scores above τ."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
     taus = np.asarray(aggregate["taus"])
     for name, profile in aggregate["profile"].items():
