@@ -1,5 +1,5 @@
 """``pe-mujoco robustness``: every level and the plot, the ideal level equal to ``evaluate``,
-resume after a kill, bad input.
+resume after a kill, bad input, and the robustness section of a sweep and its report.
 
 One real run (two heuristics on ``paper``, 6 episodes per point, two perturbations thinned
 to three levels, the profiles) is shared by the tests of the command.
@@ -17,7 +17,9 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import TINY_SWEEP_SPEC
 
+from pe_mujoco.config import ConfigError
 from pe_mujoco.evaluation import evaluate
 from pe_mujoco.experiments import cli
 from pe_mujoco.experiments.robustness import PERTURBATIONS, PROFILE
@@ -194,3 +196,87 @@ def test_other_settings_in_the_output_folder_are_an_error(straight, tmp_path, ca
     shutil.copytree(straight, out)
     assert cli.main(command(out, "--episodes", "7")) == 2
     assert "episodes differ" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------- the study
+ROBUSTNESS_SECTION = """
+[robustness]
+scenario = "paper"
+perturbations = ["obs_delay"]
+levels = 2
+episodes = 3
+"""
+
+
+def test_spec_robustness_section_is_checked(tmp_path):
+    from pe_mujoco.experiments.sweep_spec import load_spec
+
+    path = tmp_path / "spec.toml"
+    for section, words in (('perturbations = ["warp"]', "warp"),
+                           ("levels = 1", "levels"), ('bodies = ["tracked"]', "tracked"),
+                           ("speed = 2", "speed"), ('scenario = "nowhere"', "scenario")):
+        path.write_text(TINY_SWEEP_SPEC + "\n[robustness]\n" + section + "\n")
+        with pytest.raises(ConfigError, match=r"\[robustness\]") as err:
+            load_spec(path)
+        assert words in str(err.value)
+    path.write_text(TINY_SWEEP_SPEC + ROBUSTNESS_SECTION)
+    rb = load_spec(path).robustness
+    assert rb.perturbations == ("obs_delay",) and rb.bodies == ("holonomic",)
+    path.write_text(TINY_SWEEP_SPEC + "\n[robustness]\n")
+    assert load_spec(path).robustness.perturbations == tuple(PERTURBATIONS)
+
+
+def test_sweep_with_robustness_and_its_report(tiny_sweep, tmp_path):
+    """A [robustness] section added to a finished sweep runs only its new jobs; the report
+    shows every algorithm's mean over seeds and best seed beside the heuristics."""
+    from pe_mujoco.experiments.report_cmd import build_report
+    from pe_mujoco.experiments.sweep import LocalExecutor, plan, prepare, run_sweep
+    from pe_mujoco.experiments.sweep_spec import load_spec
+
+    sweep = tmp_path / "sweep"
+    shutil.copytree(tiny_sweep, sweep)
+    spec_file = tmp_path / "spec.toml"
+    spec_file.write_text(TINY_SWEEP_SPEC + ROBUSTNESS_SECTION)
+    spec = load_spec(spec_file)
+    keys = [j.key for j in plan(spec)]
+    assert {"robustness/mhddpg-paper-s0", "robustness/mhddpg-paper-s1",
+            "robustness/pursuit-only", "robustness/equal-weights"} <= set(keys)
+    counts = run_sweep(spec, sweep, LocalExecutor(2), progress=False)
+    assert counts["ran"] == 4 and counts["skipped"] == counts["planned"] - 4
+    spec_file.write_text(TINY_SWEEP_SPEC + ROBUSTNESS_SECTION.replace("episodes = 3",
+                                                                      "episodes = 4"))
+    with pytest.raises(ConfigError, match="robustness"):  # a changed section is refused
+        prepare(load_spec(spec_file), sweep)
+
+    per_seed = {}
+    for seed in (0, 1):
+        data = json.loads((sweep / f"results/mhddpg-paper-s{seed}/robustness.json").read_text())
+        assert data["meta"]["seed"] == seed and data["episodes"] == 3
+        per_seed[seed] = {(r["perturbation"], r["level"]): r["success_rate"]
+                          for r in data["results"]}
+        assert set(per_seed[seed]) == {("obs_delay", 0), ("obs_delay", 16),
+                                       *((PROFILE, p) for p in PHYSICS_PROFILES)}
+    report = tmp_path / "report"
+    summary = build_report(sweep, report)
+    panels = summary["paper"]["robustness"]["bodies"]["holonomic"]
+    assert list(panels) == ["obs_delay", PROFILE]
+    mh = panels["obs_delay"]["policies"]["mhddpg"]
+    assert mh["n"] == 2 and mh["level"] == [0, 16]
+    assert mh["mean"] == pytest.approx([(per_seed[0][("obs_delay", v)]
+                                         + per_seed[1][("obs_delay", v)]) / 2
+                                        for v in (0, 16)])
+    best = mh["best_seed"]
+    assert per_seed[best][("obs_delay", 0)] == max(per_seed[s][("obs_delay", 0)]
+                                                   for s in (0, 1))
+    assert mh["best"] == [per_seed[best][("obs_delay", v)] for v in (0, 16)]
+    assert set(panels[PROFILE]["policies"]) == {"mhddpg", "pursuit-only", "equal-weights"}
+    text = (report / "README.md").read_text()
+    assert "### Robustness on the MuJoCo arena" in text
+    assert "| `obs_delay` = 16 |" in text and "| profile `harsh` |" in text
+    png = report / "figures" / "robustness-paper-holonomic.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "figures/robustness-paper-holonomic.png" in text
+    rebuilt = tmp_path / "rebuilt"
+    build_report(report / "data", rebuilt)
+    for name in ("README.md", "summary.json", "figures/robustness-paper-holonomic.png"):
+        assert (rebuilt / name).read_bytes() == (report / name).read_bytes(), name

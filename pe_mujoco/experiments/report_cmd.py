@@ -2,9 +2,10 @@
 
 Reads only the sweep's result JSONs (or a report's own ``data/`` copy) and writes
 ``OUT/README.md`` (Table 3 and Table 4 analogs, statistics, the paper's numbers beside ours,
-findings in sentences), ``OUT/figures/*.png`` and ``OUT/data/`` (the results it was built
-from, so it can be rebuilt and checked without the checkpoints). The same results give the
-same bytes. ``--readme README.md`` also rewrites the block between the markers
+findings in sentences, the robustness curves of a SPEC with ``[robustness]``),
+``OUT/figures/*.png`` and ``OUT/data/`` (the results it was built from, so it can be rebuilt
+and checked without the checkpoints). The same results give the same bytes.
+``--readme README.md`` also rewrites the block between the markers
 ``<!-- results:start -->`` and ``<!-- results:end -->`` of that file.
 """
 
@@ -61,6 +62,7 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
     """Write the whole report; returns its summary (what ``summary.json`` holds)."""
     from . import report_figures as fig
     from .report_data import copy_data, load_study
+    from .report_robustness import robustness_figures
     from .report_tables import summarise
 
     data = out / "data"
@@ -72,7 +74,10 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
         shutil.rmtree(figures)
     figures.mkdir(parents=True)
     shown: dict[str, list[tuple[str, str]]] = {}
+    robustness: dict[str, dict[str, str]] = {}
     for scenario, s in summary.items():
+        if "robustness" in s:
+            robustness[scenario] = robustness_figures(s["robustness"], scenario, figures)
         items = shown.setdefault(scenario, [])
         if fig.learning_curves(study, scenario, figures / f"learning-curves-{scenario}.png"):
             items.append(("Learning curves (Fig. 6): mean and 95 % band over seeds",
@@ -102,7 +107,7 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
             f"An episode on the MuJoCo arena (Fig. 10): {st['run']}, seed {st['seed']}, "
             f"steps {', '.join(map(str, st['steps']))}", "episode-strip.png"))
     atomic_write_json(out / "summary.json", _plain(summary))
-    atomic_write_text(out / "README.md", report_markdown(study, summary, shown))
+    atomic_write_text(out / "README.md", report_markdown(study, summary, shown, robustness))
     return summary
 
 
@@ -121,7 +126,10 @@ def _plain(x: Any) -> Any:
 
 
 def report_markdown(study: Any, summary: dict[str, Any],
-                    shown: dict[str, list[tuple[str, str]]]) -> str:
+                    shown: dict[str, list[tuple[str, str]]],
+                    robustness: dict[str, dict[str, str]] | None = None) -> str:
+    """The report's README; ``robustness``: per scenario, body -> robustness figure."""
+    from .report_robustness import robustness_markdown
     from .report_tables import (
         aggregate_markdown,
         findings,
@@ -172,6 +180,10 @@ def report_markdown(study: Any, summary: dict[str, Any],
         if scenario == "paper":
             lines += ["The paper's own Table 4, as printed (grid only; not measured here):", "",
                       paper_table4_markdown(), ""]
+        if "robustness" in summary[scenario]:
+            lines += robustness_markdown(summary[scenario]["robustness"],
+                                         [*study.algos(), *study.heuristics()],
+                                         (robustness or {}).get(scenario, {}))
         if shown.get(scenario):
             lines += ["### Figures", ""]
             for caption, file in shown[scenario]:

@@ -3,7 +3,8 @@
 The report reads nothing but these JSON files, from a SWEEP_DIR's ``results/`` or from a
 report's own ``data/`` copy (so a committed report can be regenerated and checked without
 the checkpoints). ``copy_data`` writes that copy: every evaluation's metrics as JSON, its
-per-episode numbers as CSV, the learning curves, traces and the episode strip.
+per-episode numbers as CSV, the learning curves, traces, robustness curves and the episode
+strip.
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ class Study:
     traces: dict[str, dict[str, Any]] = field(default_factory=dict)
     strip: dict[str, Any] | None = None
     strip_png: Path | None = None
+    robustness: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Robustness curves per policy id (``[robustness]`` SPECs), without timings."""
 
     # --------------------------------------------------------------------------- queries
     def algos(self) -> list[str]:
@@ -96,6 +99,8 @@ def load_study(results: str | Path) -> Study:
             study.training[data["run"]] = _without_timing(data)
         elif path.name == "trace.json":
             study.traces[data["run"]] = _without_timing(data)
+        elif path.name == "robustness.json":
+            study.robustness[data["meta"]["policy_id"]] = _without_timing(data)
         elif "policy_id" in data:
             study.evaluations.append(_metrics(data))
     study.evaluations.sort(key=lambda e: (e["policy_id"], e["preset"], e["backend"]))

@@ -1,8 +1,8 @@
 """The report's numbers and words: a summary computed from a ``Study``, then markdown.
 
 ``summarise`` does every computation (seed statistics, tests, rliable aggregates, transfer
-gaps); the markdown functions only format it, and ``findings`` turns it into sentences, so
-a sentence can never disagree with a table.
+gaps, robustness curves); the markdown functions only format it, and ``findings`` turns it
+into sentences, so a sentence can never disagree with a table.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from .report_data import Study
+from .report_robustness import robustness_summary
 from .report_stats import aggregate, clip_unit, compare, seed_summary
 
 REFERENCE = "mhddpg"
@@ -85,6 +86,9 @@ def summarise(study: Study) -> dict[str, Any]:
         out[scenario] = {"table3": table3, "table4": table4, "gaps": gaps,
                          "aggregate": aggregate(scores, REFERENCE) if scores else None,
                          "presets": presets}
+        robustness = robustness_summary(study, scenario)
+        if robustness is not None:  # only SPECs with [robustness]: other reports unchanged
+            out[scenario]["robustness"] = robustness
     return out
 
 

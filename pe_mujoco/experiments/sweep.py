@@ -1,8 +1,8 @@
 """A sweep: plan every job of a SPEC, skip the finished ones, run the rest on an executor.
 
-Jobs are released as soon as the jobs they need are done (an evaluation waits for its
-training, the episode strip for the grid evaluations of Multi-Head DDPG), so the workers
-stay busy. Executors:
+Jobs are released as soon as the jobs they need are done (an evaluation or a robustness
+sweep waits for its training, the episode strip for the grid evaluations of Multi-Head
+DDPG), so the workers stay busy. Executors:
 
 - ``local``: a process pool, one job per worker (default: one worker per core), torch with
   one thread each;
@@ -63,6 +63,8 @@ def plan(spec: SweepSpec) -> list[Job]:
             evaluations += _evaluations(spec, heuristic, heuristic, preset, meta, (),
                                         presets=(preset,))
     jobs += evaluations
+    if spec.robustness is not None:
+        jobs += _robustness_jobs(spec)
     if "mhddpg" in spec.algos and "grid" in spec.evaluate.backends:
         scenario = spec.scenarios[0]
         runs = [run_id("mhddpg", scenario, s) for s in spec.seeds]
@@ -86,8 +88,38 @@ def _evaluations(spec: SweepSpec, policy_id: str, policy: str, scenario: str,
     return out
 
 
+def _robustness_jobs(spec: SweepSpec) -> list[Job]:
+    """One robustness job per policy: every trained run (after its training), then every
+    heuristic, all on the ``[robustness]`` scenario."""
+    rb = spec.robustness
+    settings = (("scenario", rb.scenario), ("perturbations", list(rb.perturbations)),
+                ("levels", rb.levels), ("episodes", rb.episodes), ("bodies", list(rb.bodies)))
+    jobs = []
+    for scenario in spec.scenarios:
+        for algo in spec.algos:
+            for seed in spec.seeds:
+                name = run_id(algo, scenario, seed)
+                meta = {"kind": "trained", "algo": algo, "train_scenario": scenario,
+                        "seed": seed, "checkpoint": "best.pt"}
+                jobs.append(Job("robustness", f"robustness/{name}",
+                                f"results/{name}/robustness.json",
+                                (("policy_id", name), ("policy", name), ("meta", meta),
+                                 *settings), (f"train/{name}",)))
+    for heuristic in spec.heuristics:
+        meta = {"kind": "heuristic", "algo": heuristic, "train_scenario": None, "seed": None,
+                "checkpoint": None}
+        jobs.append(Job("robustness", f"robustness/{heuristic}",
+                        f"results/{heuristic}/robustness.json",
+                        (("policy_id", heuristic), ("policy", heuristic), ("meta", meta),
+                         *settings)))
+    return jobs
+
+
 def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
-    """Create SWEEP_DIR with its ``spec.json``, or check that it holds this same SPEC."""
+    """Create SWEEP_DIR with its ``spec.json``, or check that it holds this same SPEC.
+
+    A ``[robustness]`` section may be added to a sweep saved without one: it only adds
+    jobs, so the finished ones stay valid and ``spec.json`` takes the section."""
     saved = sweep_dir / "spec.json"
     data = spec.to_dict()
     if saved.is_file():
@@ -95,6 +127,10 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
         # A SPEC saved before a key existed holds that key's default.
         defaults = json.loads(json.dumps(dataclasses.asdict(EvaluateSpec())))
         old["evaluate"] = {**defaults, **old.get("evaluate", {})}
+        if "robustness" not in old and "robustness" in data:
+            old["robustness"] = data["robustness"]
+            if old == data:
+                atomic_write_json(saved, data)
         if old != data:
             changed = sorted(k for k in set(old) | set(data) if old.get(k) != data.get(k))
             raise ConfigError(f"SWEEP_DIR {str(sweep_dir)!r} holds a different SPEC (keys "

@@ -9,6 +9,8 @@ nothing or its whole result. Layout of a SWEEP_DIR::
     results/<policy>/<preset>-<backend>.json    one evaluation (per-episode arrays included)
     results/<run>/training.json                 learning curves of one run
     results/<run>/trace.json                    α β γ and force norms of 1,000 steps
+    results/<policy>/robustness.json            robustness curves ([robustness] SPECs)
+    robustness/<policy>/robustness.json         their points while they are measured
     results/strip.json, results/strip.png       an episode strip from the MuJoCo renderer
 """
 
@@ -178,8 +180,26 @@ def strip_job(sweep_dir: Path, candidates: list[str], scenario: str) -> dict[str
     return {"run": best}
 
 
+def robustness_job(sweep_dir: Path, policy_id: str, policy: str, meta: dict[str, Any],
+                   scenario: str, perturbations: list[str], levels: int | None, episodes: int,
+                   bodies: list[str]) -> dict[str, Any]:
+    """The robustness curves of one policy (``pe-mujoco robustness``). The points
+    accumulate in ``robustness/<policy>/`` (a killed job resumes from them); the result
+    file appears once every point is measured."""
+    from .robustness import ROBUSTNESS_JSON, measure
+
+    spec = str(sweep_dir / policy) if meta.get("kind") == "trained" else policy
+    data = measure([spec], scenario, sweep_dir / "robustness" / policy_id / ROBUSTNESS_JSON,
+                   perturbations=perturbations, levels=levels, bodies=bodies,
+                   episodes=episodes)
+    # The timing is the evaluations' own, summed over the attempts of a resumed job.
+    atomic_write_json(sweep_dir / "results" / policy_id / "robustness.json",
+                      {"meta": {"policy_id": policy_id, **meta}, **data})
+    return {"policy": policy_id}
+
+
 RUNNERS = {"train": train_job, "evaluate": evaluate_job, "trace": trace_job,
-           "strip": strip_job}
+           "strip": strip_job, "robustness": robustness_job}
 
 
 def run_job(sweep_dir: str, job: Job) -> dict[str, Any]:

@@ -24,8 +24,18 @@ A SPEC is a TOML file (``train/protocol-paper.toml``)::
     mujoco_episodes = 200    # per MuJoCo evaluation (conflicts = "physics")
     trace_steps = 1000       # traced steps of each Multi-Head DDPG run (Figs. 7-9)
 
+    [robustness]             # optional: robustness curves of every policy (MuJoCo arena)
+    scenario = "paper"       # default: the first of scenarios
+    perturbations = ["obs_noise", "obs_delay"]   # default: every one of the table
+    levels = 4               # default: every level of the table
+    episodes = 100           # per level (the default)
+    bodies = ["holonomic"]   # the default
+
 Every policy is evaluated on its training scenario plus ``presets``; the heuristics on every
-training scenario plus ``presets``. Every name is checked here, before any run starts.
+training scenario plus ``presets``. With ``[robustness]`` every trained run and every
+heuristic also gets its robustness curves on the MuJoCo arena (``pe-mujoco robustness``),
+and the section may be added to a finished sweep. Every name is checked here, before any
+run starts.
 """
 
 from __future__ import annotations
@@ -42,8 +52,9 @@ from ..policies import HEURISTICS
 from ..validate import ConfigError, check_choice, check_int, check_names
 
 TOP_KEYS = ("algos", "scenarios", "seeds", "episodes", "heuristics", "hyperparameters", "run",
-            "evaluate")
+            "evaluate", "robustness")
 EVALUATE_KEYS = ("presets", "backends", "episodes", "mujoco_episodes", "trace_steps")
+ROBUSTNESS_KEYS = ("scenario", "perturbations", "levels", "episodes", "bodies")
 BACKENDS = ("grid", "mujoco")
 # Run settings a SPEC may not set: the sweep owns them.
 SWEEP_OWNED_RUN_FIELDS = ("algo", "scenario", "seed", "episodes", "progress")
@@ -60,6 +71,17 @@ class EvaluateSpec:
 
 
 @dataclass(frozen=True)
+class RobustnessSpec:
+    """The ``[robustness]`` section: ``levels`` None keeps every level of the table."""
+
+    scenario: str
+    perturbations: tuple[str, ...]
+    levels: int | None
+    episodes: int
+    bodies: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class SweepSpec:
     """A validated SPEC (see the module docstring for the file format)."""
 
@@ -71,10 +93,15 @@ class SweepSpec:
     hyperparameters: dict[str, dict[str, Any]] = field(default_factory=dict)
     run: dict[str, Any] = field(default_factory=dict)
     evaluate: EvaluateSpec = EvaluateSpec()
+    robustness: RobustnessSpec | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain, order-stable data (the SWEEP_DIR's ``spec.json``)."""
-        return json.loads(json.dumps(dataclasses.asdict(self)))
+        """Plain, order-stable data (the SWEEP_DIR's ``spec.json``); a SPEC without
+        ``[robustness]`` has no such key, as before the section existed."""
+        data = json.loads(json.dumps(dataclasses.asdict(self)))
+        if data["robustness"] is None:
+            del data["robustness"]
+        return data
 
     def presets_for(self, scenario: str) -> tuple[str, ...]:
         """The presets a policy trained on ``scenario`` is evaluated on (its own first)."""
@@ -161,9 +188,43 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
     spec = SweepSpec(algos=algos, scenarios=scenarios, seeds=seeds, episodes=episodes,
                      heuristics=heuristics,
                      hyperparameters=_hyperparameters(data.get("hyperparameters", {}), algos),
-                     run=dict(run), evaluate=evaluate)
+                     run=dict(run), evaluate=evaluate,
+                     robustness=(_robustness(data["robustness"], scenarios)
+                                 if "robustness" in data else None))
     _check_configs(spec)
     return spec
+
+
+def _robustness(table: Any, scenarios: tuple[str, ...]) -> RobustnessSpec:
+    from .robustness import (
+        DEFAULT_BODIES,
+        DEFAULT_EPISODES,
+        check_bodies,
+        check_levels,
+        check_perturbations,
+    )
+
+    if not isinstance(table, dict):
+        raise ConfigError(f"[robustness] must be a table, got {table!r}")
+    check_names("[robustness] key(s)", list(table), ROBUSTNESS_KEYS)
+    scenario = check_choice("[robustness] scenario", table.get("scenario", scenarios[0]),
+                            tuple(sorted(PRESETS)))
+    lists = {}
+    for key in ("perturbations", "bodies"):
+        value = table.get(key)
+        if value is not None and (not isinstance(value, list) or not value
+                                  or not all(isinstance(v, str) for v in value)):
+            raise ConfigError(f"[robustness] {key} must be a non-empty list of names, "
+                              f"got {value!r}")
+        lists[key] = value
+    try:
+        perturbations = check_perturbations(lists["perturbations"])
+        bodies = check_bodies(lists["bodies"] or list(DEFAULT_BODIES))
+        levels = check_levels(table.get("levels"))
+    except ConfigError as err:
+        raise ConfigError(f"[robustness] {err}") from None
+    episodes = check_int("[robustness] episodes", table.get("episodes", DEFAULT_EPISODES), 1)
+    return RobustnessSpec(scenario, perturbations, levels, episodes, bodies)
 
 
 def run_configs(algo: str, scenario: str, seed: int, episodes: int, run: dict[str, Any],

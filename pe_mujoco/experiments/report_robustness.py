@@ -1,0 +1,162 @@
+"""The report's robustness section (SPECs with ``[robustness]``): curves, table, figure.
+
+For each learner the curves are the mean over seeds, with a Student-t 95 % band across
+seeds, and its best seed: the one with the highest success on the ideal arena (the first
+point of every curve), the lowest seed on a tie. Heuristics are one policy each, shown
+with the Wilson 95 % interval of their episodes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .report_data import Study
+from .report_figures import COLOURS, NAMES
+from .report_stats import clip_unit, seed_summary
+from .robustness import PROFILE, curves
+
+
+def _single(data: dict[str, Any], body: str) -> dict[str, dict[str, list]]:
+    """``{perturbation: curve}`` of a robustness file that holds one policy."""
+    return {name: next(iter(per_policy.values()))
+            for name, per_policy in curves(data, body).items()}
+
+
+def _ideal(curve_set: dict[str, dict[str, list]]) -> float:
+    profiles = curve_set.get(PROFILE)
+    if profiles and "ideal" in profiles["level"]:
+        return profiles["success"][profiles["level"].index("ideal")]
+    return next(iter(curve_set.values()))["success"][0]
+
+
+def _trained(runs: list[dict[str, Any]], body: str) -> dict[str, dict[str, Any]]:
+    """Per perturbation: the mean over seeds, its band, and the best seed's curve."""
+    per_seed = {d["meta"]["seed"]: _single(d, body) for d in runs}
+    per_seed = {s: c for s, c in per_seed.items() if c}
+    if not per_seed:
+        return {}
+    best = min(per_seed, key=lambda s: (-_ideal(per_seed[s]), s))
+    out = {}
+    for name, best_curve in per_seed[best].items():
+        seeds = [s for s in sorted(per_seed) if name in per_seed[s]]
+        levels = [v for v in best_curve["level"]
+                  if all(v in per_seed[s][name]["level"] for s in seeds)]
+        stack = np.array([[per_seed[s][name]["success"][per_seed[s][name]["level"].index(v)]
+                           for v in levels] for s in seeds], np.float64)
+        stats = [seed_summary(stack[:, i]) for i in range(len(levels))]
+        bands = [clip_unit(st["ci95"]) for st in stats]
+        out[name] = {"kind": "trained", "level": levels, "n": len(seeds),
+                     "mean": [st["mean"] for st in stats], "std": [st["std"] for st in stats],
+                     "lo": [b[0] for b in bands], "hi": [b[1] for b in bands],
+                     "best_seed": best,
+                     "best": [best_curve["success"][best_curve["level"].index(v)]
+                              for v in levels]}
+    return out
+
+
+def robustness_summary(study: Study, scenario: str) -> dict[str, Any] | None:
+    """The robustness numbers of the policies trained on ``scenario`` and the heuristics,
+    or None when the SPEC has no ``[robustness]`` section."""
+    spec = study.spec.get("robustness")
+    if spec is None:
+        return None
+    bodies: dict[str, Any] = {}
+    for body in spec["bodies"]:
+        panels: dict[str, dict[str, Any]] = {}
+        for algo in study.algos():
+            runs = [d for d in study.robustness.values() if d["meta"]["kind"] == "trained"
+                    and d["meta"]["algo"] == algo
+                    and d["meta"]["train_scenario"] == scenario]
+            for name, c in _trained(runs, body).items():
+                panels.setdefault(name, {})[algo] = c
+        for heuristic in study.heuristics():
+            data = study.robustness.get(heuristic)
+            if data is None:
+                continue
+            for name, c in _single(data, body).items():
+                panels.setdefault(name, {})[heuristic] = {"kind": "heuristic", **c}
+        labels = {}
+        for data in study.robustness.values():
+            labels.update({k: v["label"] for k, v in data["perturbations"].items()})
+        order = [*spec["perturbations"], PROFILE]
+        bodies[body] = {name: {"label": labels[name], "policies": panels[name]}
+                        for name in order if name in panels}
+    return {"scenario": spec["scenario"], "episodes": spec["episodes"], "bodies": bodies}
+
+
+def _cell(c: dict[str, Any] | None, i: int) -> str:
+    if c is None:
+        return "–"
+    if c["kind"] == "heuristic":
+        return f"{100 * c['success'][i]:.1f}"
+    return (f"{100 * c['mean'][i]:.1f} ± {100 * c['std'][i]:.1f} "
+            f"(seed {c['best_seed']}: {100 * c['best'][i]:.1f})")
+
+
+def robustness_markdown(summary: dict[str, Any], policies: list[str],
+                        figures: dict[str, str]) -> list[str]:
+    """The section's lines: what was run, then per body a table of success at the
+    strongest level of each perturbation and the figure (``figures``: body -> file)."""
+    rb = summary
+    lines = ["### Robustness on the MuJoCo arena (collisions decide)", "",
+             f"`pe-mujoco robustness` on `{rb['scenario']}`: each perturbation of the arena "
+             f"alone, from the ideal arena (level 0) to its strongest level, and the physics "
+             f"profiles; {rb['episodes']} episodes per point on the evaluation seeds 10000+i. "
+             f"Learners: mean ± std over seeds, and in parentheses the best seed (the highest "
+             f"success on the ideal arena). In the figures the mean has a Student-t 95 % band "
+             f"across seeds, the best seed is dashed, and each heuristic has the Wilson 95 % "
+             f"interval of its episodes.", ""]
+    for body, panels in rb["bodies"].items():
+        shown = [p for p in policies if any(p in v["policies"] for v in panels.values())]
+        lines += [f"#### Body `{body}`: success % at the strongest level", "",
+                  "| perturbation | " + " | ".join(NAMES.get(p, p) for p in shown) + " |",
+                  "|---|" + "---|" * len(shown)]
+        first = next(iter(panels.values()), None)
+        if first is not None:
+            lines.append("| ideal arena | " + " | ".join(
+                _cell(first["policies"].get(p), 0) for p in shown) + " |")
+        for name, panel in panels.items():
+            any_curve = next(iter(panel["policies"].values()))
+            level = any_curve["level"][-1]
+            label = f"profile `{level}`" if name == PROFILE else f"`{name}` = {level}"
+            lines.append(f"| {label} | " + " | ".join(
+                _cell(panel["policies"].get(p), -1) for p in shown) + " |")
+        if body in figures:
+            caption = f"Robustness curves, {body}"
+            lines += ["", f"![{caption}](figures/{figures[body]})"]
+        lines.append("")
+    return lines
+
+
+def robustness_figures(summary: dict[str, Any], scenario: str, folder: Path
+                       ) -> dict[str, str]:
+    """One figure per body; returns body -> file name."""
+    from .robustness_figures import Curve, draw
+
+    out = {}
+    for body, panels in summary["bodies"].items():
+        drawn = {}
+        for name, panel in panels.items():
+            lines = []
+            for p, c in panel["policies"].items():
+                colour = COLOURS.get(p, "0.5")
+                if c["kind"] == "trained":
+                    lines += [Curve(f"{NAMES.get(p, p)}, mean of {c['n']} seeds", colour,
+                                    c["level"], c["mean"], c["lo"], c["hi"]),
+                              Curve(f"{NAMES.get(p, p)}, seed {c['best_seed']} (best)",
+                                    colour, c["level"], c["best"], dashed=True)]
+                else:
+                    lines.append(Curve(p, colour, c["level"], c["success"], c["lo"], c["hi"]))
+            drawn["profiles" if name == PROFILE else name] = (panel["label"], lines)
+        if not drawn:
+            continue
+        file = f"robustness-{scenario}-{body}.png"
+        draw(drawn, f"success on the MuJoCo arena (collisions decide), {summary['scenario']}, "
+                    f"{body}\n{summary['episodes']} episodes per point; learners: mean over "
+                    f"seeds (band: t 95 % across seeds) and best seed (dashed)", folder / file)
+        out[body] = file
+    return out
+
