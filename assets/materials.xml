@@ -15,6 +15,9 @@
     <material name="wall" rgba="0.45 0.45 0.50 1"/>
     <material name="pursuer" rgba="0.16 0.35 0.80 1" specular="0.3"/>
     <material name="evader" rgba="0.85 0.20 0.16 1" specular="0.3"/>
+    <!-- Wheeled robots (body="diffdrive"): tyres and the heading marker on the deck. -->
+    <material name="wheel" rgba="0.12 0.12 0.13 1"/>
+    <material name="heading" rgba="0.97 0.96 0.90 1"/>
     <material name="static_obstacle" rgba="0.35 0.35 0.38 1"/>
     <material name="dynamic_obstacle" rgba="0.60 0.43 0.22 1"/>
   </asset>
