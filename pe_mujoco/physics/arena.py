@@ -4,7 +4,9 @@ Like dm_control, the geometry, colours and actuators live in the MJCF files; thi
 places pieces and names them: ``pursuer_<i>/agent``, ``evader_<e>/agent``,
 ``static_<s>/box``, ``dynamic_<d>/block``, ``floor``, ``wall_*``, cameras ``top`` and
 ``perspective`` (DESIGN §5). Each agent's slide joints have ``ref`` = its initial cell, so a
-joint's ``qpos`` is the body's world coordinate and a position target is a cell centre.
+joint's ``qpos`` is the body's world coordinate and a position target is a cell centre. With
+``body="diffdrive"`` each agent is a wheeled robot on a free joint instead
+(``assets/diffdrive_*.xml``): its chassis xy is the free joint's first two coordinates.
 """
 
 from __future__ import annotations
@@ -42,18 +44,33 @@ def shipped_asset_dir() -> Path:
 
 
 ASSET_DIR = shipped_asset_dir()
-PIECES = ("arena", "materials", "pursuer", "evader", "static_obstacle", "dynamic_obstacle")
+PIECES = ("arena", "materials", "pursuer", "evader", "diffdrive_pursuer", "diffdrive_evader",
+          "static_obstacle", "dynamic_obstacle")
+# The piece of each agent kind, per body (PhysicsConfig.body).
+AGENT_PIECES = {"holonomic": {"pursuer": "pursuer", "evader": "evader"},
+                "diffdrive": {"pursuer": "diffdrive_pursuer", "evader": "diffdrive_evader"}}
 _AGENT = {"body": ("agent",), "joint": ("x", "y"), "geom": ("collider", "visual"),
           "actuator": ("x", "y")}
+_ROBOT = {"body": ("agent", "wheel_left", "wheel_right"),
+          "joint": ("root", "wheel_left", "wheel_right"),
+          "geom": ("collider", "visual", "nose", "tyre_left", "tyre_right"),
+          "actuator": ("wheel_left", "wheel_right")}
+# Contact bits: agent colliders, walls and obstacles share bit 1; a robot's tyres and skids
+# touch only the floor, on bit 2 (the floor has no contacts with holonomic bodies).
+AGENT_BIT, FLOOR_BIT = 1, 2
+# Coordinates of one agent in qpos: two slides, or a free joint (7) and two wheel hinges.
+QPOS_PER_AGENT = {"holonomic": 2, "diffdrive": 9}
 # What the Python side refers to by name in each piece (materials.xml is checked through
 # the arena that includes it).
 REQUIRED_NAMES: dict[str, dict[str, tuple[str, ...]]] = {
     "arena": {"geom": ("floor", "wall_north", "wall_south", "wall_east", "wall_west"),
               "camera": ("top", "perspective"),
               "material": ("floor", "floor_plain", "grid_line", "wall", "pursuer", "evader",
-                           "static_obstacle", "dynamic_obstacle")},
+                           "static_obstacle", "dynamic_obstacle", "wheel", "heading")},
     "pursuer": _AGENT,
     "evader": _AGENT,
+    "diffdrive_pursuer": _ROBOT,
+    "diffdrive_evader": _ROBOT,
     "static_obstacle": {"geom": ("box",)},
     "dynamic_obstacle": {"body": ("block",), "geom": ("box",)},
 }
@@ -169,7 +186,8 @@ def build_arena(sc: Scenario, cfg: PhysicsConfig, layout: Layout | None = None,
     spec.option.timestep = cfg.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     _size_world(spec, sc)
-    pieces = {name: load_piece(name, asset_dir)
+    agents = AGENT_PIECES[cfg.body]
+    pieces = {name: load_piece(agents.get(name, name), asset_dir)
               for name in ("pursuer", "evader", "static_obstacle", "dynamic_obstacle")}
     for kind, cells in (("pursuer", layout.pursuers), ("evader", layout.evaders)):
         for i, cell in enumerate(cells):
@@ -179,16 +197,20 @@ def build_arena(sc: Scenario, cfg: PhysicsConfig, layout: Layout | None = None,
     for i, cell in enumerate(layout.dynamic_obstacles):
         _attach(spec, pieces["dynamic_obstacle"], f"dynamic_{i}/", cell)
     _share_materials(spec)
-    if cfg.walls_collide:
+    robots = cfg.body == "diffdrive"
+    if cfg.walls_collide or robots:  # a robot on a free joint has no joint limits
         for side in ("north", "south", "east", "west"):
             wall = spec.geom(f"wall_{side}")
-            wall.contype = wall.conaffinity = 1
+            wall.contype = wall.conaffinity = AGENT_BIT
     for geom in spec.geoms:
-        if geom.contype or geom.conaffinity:
+        if (geom.contype | geom.conaffinity) & AGENT_BIT:
             geom.solref = list(cfg.solref)
             geom.margin = cfg.contact_margin / 2  # MuJoCo adds the margins of a pair
     if cfg.agent_friction or cfg.wall_friction:
         _frictional_contacts(spec, cfg)
+    if robots:
+        _place_robots(spec, sc, cfg, layout)
+        return spec
     for kind, cells, speed in (("pursuer", layout.pursuers, 1),
                                ("evader", layout.evaders, sc.evader_speed)):
         for i, cell in enumerate(cells):
@@ -218,13 +240,27 @@ def _frictional_contacts(spec: mujoco.MjSpec, cfg: PhysicsConfig) -> None:
     friction and a body-body contact the bodies'; the coefficients are drawn per episode.
     """
     for geom in spec.geoms:
-        if not (geom.contype or geom.conaffinity):
+        if not (geom.contype | geom.conaffinity) & AGENT_BIT:  # not a robot's tyres
             continue
         if geom.name.endswith("/collider"):
             geom.condim = 3 if cfg.agent_friction else 1
         else:
             geom.priority = 1
             geom.condim = 3 if cfg.wall_friction else 1
+
+
+def _place_robots(spec: mujoco.MjSpec, sc: Scenario, cfg: PhysicsConfig,
+                  layout: Layout) -> None:
+    """Robots stand on the floor (gravity on) and touch it with their tyres and skids only;
+    the free joints start on the layout's cells, facing +x."""
+    floor = spec.geom("floor")
+    floor.contype, floor.conaffinity = FLOOR_BIT, 0
+    # Tyre friction in elliptic cones: three rows per contact instead of the pyramid's four,
+    # a fifth less time per step on `paper` (measured with MuJoCo 4.0.1).
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    for kind, cells in (("pursuer", layout.pursuers), ("evader", layout.evaders)):
+        for i in range(len(cells)):
+            spec.geom(f"{kind}_{i}/collider").size = [cfg.collider_radius, 0.0, 0.0]
 
 
 def compile_arena(spec: mujoco.MjSpec) -> mujoco.MjModel:
@@ -240,26 +276,42 @@ class ArenaIndex:
     """Where each named thing sits in the compiled model's arrays."""
 
     n_agents: int
-    evader_geoms: np.ndarray  # (E, k) geom ids of each evader (collider and visual)
+    evader_geoms: np.ndarray  # (E, k) geom ids of each evader (all of its bodies' geoms)
     static_geoms: np.ndarray  # (S,)
     dynamic_mocap: np.ndarray  # (D,)
-    agent_bodies: np.ndarray  # (N,) body ids, pursuers then evaders
+    agent_bodies: np.ndarray  # (N,) body ids (a robot's chassis), pursuers then evaders
     colliders: np.ndarray  # (N,) collider geom ids
-    world_colliders: np.ndarray  # geoms that collide and do not belong to an agent
+    world_colliders: np.ndarray  # geoms that collide with agents and do not belong to one
+    body: str = "holonomic"  # PhysicsConfig.body of the arena
+    names: tuple[str, ...] = ()  # pursuer_<i>, then evader_<e>
+
+    @property
+    def qpos_per_agent(self) -> int:
+        return QPOS_PER_AGENT[self.body]
 
     @staticmethod
-    def of(model: mujoco.MjModel, sc: Scenario) -> ArenaIndex:
+    def of(model: mujoco.MjModel, sc: Scenario, body: str = "holonomic") -> ArenaIndex:
         names = ([f"pursuer_{i}" for i in range(sc.n_pursuers)]
                  + [f"evader_{e}" for e in range(sc.n_evaders)])
-        # The backend reads qpos/ctrl as (N, 2) views: check the attach order gave that.
+        # The backend reads qpos/ctrl as (N, 2) views (strided over a robot's free joint and
+        # wheels): check the attach order gave that.
+        stride = QPOS_PER_AGENT[body]
+        holonomic = body == "holonomic"
         for n, name in enumerate(names):
-            for k, axis in enumerate("xy"):
-                joint, act = model.joint(f"{name}/{axis}"), model.actuator(f"{name}/{axis}")
-                if joint.qposadr[0] != 2 * n + k or act.id != 2 * n + k:
-                    raise AssetError(f"{name}/{axis}: agent joints and actuators must come "
-                                     f"first, two per agent, in {ASSET_DIR}")
-        body_of = model.geom_bodyid
-        evader_geoms = np.array([np.flatnonzero(body_of == model.body(f"evader_{e}/agent").id)
+            joints = ((f"{name}/x", 2 * n), (f"{name}/y", 2 * n + 1)) if holonomic else \
+                ((f"{name}/root", stride * n),)
+            acts = ("x", "y") if holonomic else ("wheel_left", "wheel_right")
+            for joint, qposadr in joints:
+                if model.joint(joint).qposadr[0] != qposadr:
+                    raise AssetError(f"{joint}: agent joints must come first, {stride} "
+                                     f"coordinates per agent, in {ASSET_DIR}")
+            for k, act in enumerate(acts):
+                if model.actuator(f"{name}/{act}").id != 2 * n + k:
+                    raise AssetError(f"{name}/{act}: agent actuators must come first, two "
+                                     f"per agent, in {ASSET_DIR}")
+        # Every geom of an agent's bodies: a robot's wheels are bodies of their own.
+        root_of = model.body_rootid[model.geom_bodyid]
+        evader_geoms = np.array([np.flatnonzero(root_of == model.body(f"evader_{e}/agent").id)
                                  for e in range(sc.n_evaders)], dtype=np.int64)
         static = np.array([model.geom(f"static_{s}/box").id
                            for s in range(sc.n_static_obstacles)], dtype=np.int64)
@@ -267,7 +319,7 @@ class ArenaIndex:
                           for d in range(sc.n_dynamic_obstacles)], dtype=np.int64)
         bodies = np.array([model.body(f"{name}/agent").id for name in names], np.int64)
         colliders = np.array([model.geom(f"{name}/collider").id for name in names], np.int64)
-        colliding = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
-        world = np.flatnonzero(colliding & ~np.isin(model.geom_bodyid, bodies))
+        colliding = ((model.geom_contype | model.geom_conaffinity) & AGENT_BIT) != 0
+        world = np.flatnonzero(colliding & ~np.isin(root_of, bodies))
         return ArenaIndex(len(names), evader_geoms, static, mocap, bodies, colliders,
-                          world.astype(np.int64))
+                          world.astype(np.int64), body, tuple(names))

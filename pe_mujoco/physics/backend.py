@@ -22,6 +22,7 @@ from ..grid.game import GridGame, StepOutcome
 from .arena import ArenaIndex, build_arena, compile_arena
 from .config import PHYSICS_FIELDS, PhysicsConfig
 from .controller import ArenaControl
+from .diffdrive import drive_timing
 from .discretise import fill_occupancy, settle_agents
 from .physics_mode import PhysicsMode
 from .realism import EpisodeStreams, SensorHistory
@@ -39,9 +40,12 @@ class MujocoBackend:
     def __init__(self, scenario: Scenario, num_envs: int = 1, **options: Any):
         self.config = cfg = PhysicsConfig.from_options(**options)
         self.scenario = sc = scenario
+        # Robots: the turn and drive windows of a move (an error when they do not fit).
+        self.timing = None if cfg.body == "holonomic" else drive_timing(
+            sc, cfg.substeps, cfg.timestep, cfg.conflicts)
         # w * timestep = settle * cells_per_step / substeps.
         least = math.ceil(cfg.settle * sc.evader_speed / MAX_OMEGA_DT)
-        if cfg.substeps < least:
+        if cfg.body == "holonomic" and cfg.substeps < least:
             raise ConfigError(f"substeps must be >= {least} for settle={cfg.settle} and "
                               f"evader_speed={sc.evader_speed} (controller stability: "
                               f"settle * evader_speed / substeps <= {MAX_OMEGA_DT}), "
@@ -50,11 +54,11 @@ class MujocoBackend:
         self.num_envs = B = num_envs
         self.spec = build_arena(sc, cfg)
         base = compile_arena(self.spec)
-        self.index = ArenaIndex.of(base, sc)
+        self.index = ArenaIndex.of(base, sc, cfg.body)
         # Discretisation reads per grid step: one per evader sub-move slice in physics mode.
         reads = sc.evader_speed if cfg.conflicts == "physics" else 1
         self.arenas = [ArenaControl(base if b == 0 else copy.deepcopy(base), self.index, cfg,
-                                    (sc.width, sc.height), sc.max_steps, reads)
+                                    (sc.width, sc.height), sc.max_steps, reads, self.timing)
                        for b in range(B)]
         # The fronts read the referee's arrays; they always equal the physics cells.
         self.pursuers, self.evaders, self.alive = game.pursuers, game.evaders, game.alive

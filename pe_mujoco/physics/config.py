@@ -7,9 +7,8 @@ is checked with an error naming the field and the allowed values.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 from ..config import SCENARIO_FIELDS
@@ -24,6 +23,11 @@ from ..validate import (
 from .profiles import PHYSICS_PROFILES, PROFILES, REALISM_FIELDS
 
 CONFLICT_MODES = ("reserve", "physics")
+# Agent bodies: point masses on slide joints, or wheeled robots (physics/diffdrive.py).
+BODIES = ("holonomic", "diffdrive")
+# Substeps per grid step when ``substeps`` is not given; DESIGN §5 has the measurement behind
+# the diffdrive value (a wheeled robot's turn and drive within the grid step).
+DEFAULT_SUBSTEPS = {"holonomic": 40, "diffdrive": 300}
 FLOOR_FRICTION_MODELS = ("coulomb", "viscous")
 QUALITIES = ("fast", "high")
 # Camera names of assets/arena.xml.
@@ -37,8 +41,13 @@ class PhysicsConfig:
 
     timestep: float = 0.005
     """MuJoCo timestep in seconds (integrator ``implicitfast``)."""
-    substeps: int = 40
-    """Physics steps per grid step; the grid-step duration is T = timestep * substeps."""
+    substeps: int | None = None
+    """Physics steps per grid step; the grid-step duration is T = timestep * substeps.
+    Not given: the body's default (``DEFAULT_SUBSTEPS``: 40 holonomic, 300 diffdrive)."""
+    body: str = "holonomic"
+    """``"holonomic"``: each agent a body on slide-x/slide-y joints held by position
+    actuators; ``"diffdrive"``: a two-wheeled differential-drive robot on the floor
+    (``assets/diffdrive_*.xml``, controller ``physics/diffdrive.py``)."""
     settle: float = 5.8
     """kp = m (settle / T)^2: a critically damped move of one cell ends within ~2 % at T."""
     dampratio: float = 1.0
@@ -127,7 +136,14 @@ class PhysicsConfig:
     """p in [0, 1]: per episode, each pursuer's actuators are dead (no force) with
     probability p; weak and dead together at most 1."""
 
+    substeps_given: bool = field(default=False, init=False, repr=False, compare=False)
+    """Whether ``substeps`` was given (else it follows ``body`` through ``replace``)."""
+
     def __post_init__(self) -> None:
+        body = check_choice("body", self.body, BODIES)
+        object.__setattr__(self, "substeps_given", self.substeps is not None)
+        if self.substeps is None:
+            object.__setattr__(self, "substeps", DEFAULT_SUBSTEPS[body])
         self._check_realism()
         timestep = check_number("timestep", self.timestep, 0.0, 0.05, low_open=True)
         check_int("substeps", self.substeps, 1)
@@ -217,7 +233,9 @@ class PhysicsConfig:
     def replace(self, **changes: Any) -> PhysicsConfig:
         """A copy with ``changes``; a new ``physics_profile`` also brings its own values of
         the realism fields not named in ``changes``."""
-        base = dataclasses.asdict(self)
+        base = {f.name: getattr(self, f.name) for f in fields(self) if f.init}
+        if not self.substeps_given:
+            base["substeps"] = None  # still the body's default, whichever body
         if "physics_profile" in changes:
             for name in REALISM_FIELDS:
                 base.pop(name)
@@ -243,4 +261,4 @@ def check_camera(camera: Any) -> str:
     return camera
 
 
-PHYSICS_FIELDS = tuple(f.name for f in fields(PhysicsConfig))
+PHYSICS_FIELDS = tuple(f.name for f in fields(PhysicsConfig) if f.init)

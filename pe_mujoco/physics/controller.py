@@ -2,8 +2,9 @@
 
 Every agent's two position actuators aim at a cell centre (``qpos`` is the world coordinate,
 see ``arena``); a move is a jump of the target by one cell, executed by the critically
-damped actuator within the grid step. Dynamic obstacles are mocap bodies whose position is
-interpolated every substep.
+damped actuator within the grid step. Wheeled robots (``body="diffdrive"``) get their wheel
+speeds from ``diffdrive.DiffDrive`` before every substep, from the same target cells.
+Dynamic obstacles are mocap bodies whose position is interpolated every substep.
 
 With realism on (DESIGN §5.1) the arena keeps a substep clock and a queue of timed events:
 targets that reach the actuators ``command_latency`` substeps after they were set, and
@@ -18,8 +19,9 @@ import mujoco
 import numpy as np
 
 from ..config import ConfigError
-from .arena import ArenaIndex
+from .arena import AGENT_BIT, ArenaIndex
 from .config import PhysicsConfig
+from .diffdrive import DiffDrive, DriveTiming, Robots, chassis_views, yaw_of
 from .realism import (
     BodyDraws,
     EpisodeStreams,
@@ -28,6 +30,9 @@ from .realism import (
     SensorDraws,
     apply_bodies,
 )
+from .robot_realism import NominalRobots, apply_robots
+
+QVEL_PER_ROBOT = 8  # a free joint (6) and two wheel hinges
 
 
 def phase_starts(n_phases: int, cfg: PhysicsConfig) -> np.ndarray:
@@ -49,18 +54,30 @@ class ArenaControl:
     """One environment's ``MjModel``/``MjData`` with (N, 2) views of agents and obstacles."""
 
     def __init__(self, model: mujoco.MjModel, index: ArenaIndex, cfg: PhysicsConfig,
-                 grid_size: tuple[int, int], max_steps: int = 100, reads_per_step: int = 1):
+                 grid_size: tuple[int, int], max_steps: int = 100, reads_per_step: int = 1,
+                 timing: DriveTiming | None = None):
         self.model = model
         self.grid_size = grid_size  # (W, H) cells
         self.data = mujoco.MjData(model)
         self.index = index
         self.monitor = cfg.monitor_substeps
         n = index.n_agents
-        self.positions = self.data.qpos[: 2 * n].reshape(n, 2)  # world x, y of each agent
-        self.velocities = self.data.qvel[: 2 * n].reshape(n, 2)
         # ``applied``: the targets the actuators track; ``targets``: those the modes set.
         # They are one array unless commands arrive late.
-        self.applied = self.data.ctrl[: 2 * n].reshape(n, 2)
+        self.drive: DiffDrive | None = None
+        if index.body == "holonomic":
+            self.positions = self.data.qpos[: 2 * n].reshape(n, 2)  # world x, y of each agent
+            self.velocities = self.data.qvel[: 2 * n].reshape(n, 2)
+            self.applied = self.data.ctrl[: 2 * n].reshape(n, 2)
+        else:  # robots: chassis x, y in qpos, wheel speeds in ctrl, target cells apart
+            if timing is None:
+                raise ValueError("a diffdrive arena needs its DriveTiming")
+            self.positions, self.headings = chassis_views(self.data.qpos, n,
+                                                          index.qpos_per_agent)
+            self.velocities = chassis_views(self.data.qvel, n, QVEL_PER_ROBOT)[0]
+            self.applied = np.zeros((n, 2))
+            self.wheels = self.data.ctrl[: 2 * n].reshape(n, 2)
+            self.drive = DiffDrive(Robots.of(model, index.names), timing, cfg.timestep)
         self.latency = cfg.command_latency
         self.targets = self.applied if not self.latency else np.zeros((n, 2))
         self._sent = np.zeros((n, 2))  # the last targets queued for the actuators
@@ -69,8 +86,10 @@ class ArenaControl:
         self.randomised = cfg.realism_on
         self.pushes = cfg.push_rate > 0 and cfg.push_impulse > 0
         self.timed = bool(self.latency) or self.pushes
-        self.nominal = NominalBodies(model, index.agent_bodies, index.colliders,
-                                     index.world_colliders)
+        self.nominal = (NominalBodies(model, index.agent_bodies, index.colliders,
+                                      index.world_colliders) if self.drive is None else
+                        NominalRobots(model, index.agent_bodies, index.colliders,
+                                      index.world_colliders, index.names))
         self.draws: BodyDraws | None = None
         self.sensor_draws: SensorDraws | None = None
         self.kicks: KickSchedule | None = None
@@ -97,7 +116,8 @@ class ArenaControl:
             cfg, n = self.config, self.index.n_agents
             n_pursuers = n - len(self.index.evader_geoms)
             self.draws = BodyDraws.draw(cfg, n, n_pursuers, streams)
-            apply_bodies(m, d, self.nominal, cfg, self.draws)
+            apply = apply_bodies if self.drive is None else apply_robots
+            apply(m, d, self.nominal, cfg, self.draws)
             self.sensor_draws = SensorDraws(cfg, n, n_pursuers,
                                             self.reads_per_step * self.max_steps + 1,
                                             self.max_steps + 1, streams)
@@ -110,6 +130,8 @@ class ArenaControl:
         self.targets[:] = agents
         self.applied[:] = agents
         self._sent[:] = agents
+        if self.drive is not None:
+            self.drive.reset(self.positions, yaw_of(self.headings))
         if len(obstacles):
             m.geom_pos[self.index.static_geoms, :2] = obstacles
         if len(dynamic):
@@ -120,11 +142,14 @@ class ArenaControl:
         self.max_penetration = 0.0
 
     def show_evader(self, e: int, visible: bool) -> None:
-        """A captured evader leaves the grid: its geoms stop colliding and turn invisible."""
+        """A captured evader leaves the grid: its geoms stop colliding with the agents, walls
+        and obstacles and turn invisible (a robot keeps standing on the floor)."""
         m = self.model
         for g in self.index.evader_geoms[e]:
             g = int(g)
-            contype, conaff = self._collide[g] if visible else (0, 0)
+            contype, conaff = self._collide[g]
+            if not visible:
+                contype, conaff = contype & ~AGENT_BIT, conaff & ~AGENT_BIT
             m.geom_contype[g] = contype
             m.geom_conaffinity[g] = conaff
             m.geom_rgba[g, 3] = self._alpha[g] if visible else 0.0
@@ -138,11 +163,23 @@ class ArenaControl:
             self._run(self.clock + nstep)
         else:
             self._step(nstep)
+            self.clock += nstep
 
     def _step(self, nstep: int) -> None:
-        """``nstep`` MuJoCo steps, tracking penetration after each (monitor) or after all."""
+        """``nstep`` MuJoCo steps, tracking penetration after each (monitor) or after all;
+        robots get their wheel speeds before each (the caller moves ``clock`` on)."""
         m, d = self.model, self.data
-        if self.monitor:
+        if self.drive is not None:
+            drive, clock = self.drive, self.clock
+            for k in range(nstep):
+                drive.command(clock + k, self.applied, self.positions, self.headings,
+                              self.wheels)
+                mujoco.mj_step(m, d)
+                if self.monitor:
+                    self._track_penetration()
+            if not self.monitor:
+                self._track_penetration()
+        elif self.monitor:
             for _ in range(nstep):
                 mujoco.mj_step(m, d)
                 self._track_penetration()
@@ -164,6 +201,10 @@ class ArenaControl:
             self.mocap[rows, :2] = old + delta * (s * s * (3.0 - 2.0 * s))
             if self.timed:
                 self._run(self.clock + 1)
+                continue
+            if self.drive is not None:
+                self._step(1)
+                self.clock += 1
                 continue
             mujoco.mj_step(m, d)
             if self.monitor:

@@ -32,11 +32,6 @@ from numba import njit
 
 from ..config import ConfigError, Scenario
 
-BODIES = ("holonomic", "diffdrive")
-DEFAULT_SUBSTEPS = {"holonomic": 40, "diffdrive": 300}
-"""Substeps per grid step of each body when ``substeps`` is not given (DESIGN §5 gives the
-measurement behind the diffdrive value)."""
-
 MOTION_SHARE = 0.85
 """Share of a sub-move window given to the motion (turn + drive); the rest lets the feedback
 settle before the discretisation layer reads the cells."""
@@ -61,6 +56,14 @@ GAIN_ALONG, GAIN_HEADING, GAIN_ACROSS = 8.0, 10.0, 4.0
 MAX_SPEED, MAX_TURN_RATE = 2.5, 8.0
 
 
+BOX_LAG = 0.6
+"""Share of the robots' drive window that passes before a dynamic obstacle starts gliding
+into a cell a robot leaves. A box is 0.9 cell wide: for a robot leaving the cell at right
+angles to the box's move, the box must stay within 0.15 of its cell until the robot is 0.85
+out; the minimum-jerk drive is there at 71 % of its window, the box's smoothstep glide is at
+0.15 after a quarter of its own."""
+
+
 @dataclass(frozen=True)
 class DriveTiming:
     """Substep schedule of one move: ``turn`` then ``drive`` substeps, from a window of
@@ -74,10 +77,12 @@ class DriveTiming:
     def motion(self) -> int:
         return self.turn + self.drive
 
-
-def resolve_substeps(body: str, substeps: int | None) -> int:
-    """``substeps`` as given, or the body's default (``DEFAULT_SUBSTEPS``)."""
-    return DEFAULT_SUBSTEPS[body] if substeps is None else substeps
+    def box_glide(self, room: int) -> tuple[int, int]:
+        """(wait, glide) substeps of dynamic obstacles whose phase starts ``room`` substeps
+        before the end of the window: boxes follow the robots of the phases before (see
+        ``BOX_LAG``) and arrive at the end."""
+        wait = self.turn + math.ceil(BOX_LAG * self.drive)
+        return wait, room - wait
 
 
 def windows_per_step(sc: Scenario, conflicts: str) -> int:
@@ -109,6 +114,31 @@ def drive_timing(sc: Scenario, substeps: int, timestep: float, conflicts: str
             f"window(s) per grid step), got {substeps}")
     turn = int(round(TURN_SHARE * motion))
     return DriveTiming(turn, motion - turn, window)
+
+
+def reserve_starts(sc: Scenario, gap: int, timing: DriveTiming, substeps: int) -> list[int]:
+    """Substep at which each referee phase of reserve mode gets its targets: the pursuers,
+    each evader sub-move slot, the dynamic obstacles (if any).
+
+    A phase starts ``gap`` substeps after the one before, so a robot entering a cell always
+    starts driving after the robot leaving it; an evader's next sub-move starts once its last
+    one has ended. An error naming ``substeps`` and ``body`` when the last phase would not
+    end within the grid step.
+    """
+    starts = [0]
+    for _ in range(sc.n_evaders):
+        for j in range(sc.evader_speed):
+            starts.append(starts[-1] + (timing.motion if j else gap))
+    if sc.n_dynamic_obstacles:
+        starts.append(starts[-1] + gap)
+    # The boxes' glide ends with the step; it is shorter than a drive when it starts later.
+    if starts[-1] + timing.motion > substeps:
+        raise ConfigError(
+            f"substeps must be >= {starts[-1] + timing.motion} for body='diffdrive' in "
+            f"reserve mode with {sc.n_evaders} evaders at evader_speed={sc.evader_speed} "
+            f"(each referee phase starts {gap} substeps after the last and moves for "
+            f"{timing.motion}), got {substeps}")
+    return starts
 
 
 @njit(cache=True, inline="always")

@@ -98,6 +98,7 @@ class PhysicsMode:
                               f"physics mode (one slice per sub-move), got {cfg.substeps}")
         self.sc = sc
         self.substeps = cfg.substeps
+        self.timing = backend.timing  # robots: boxes glide late in the first slice
         self.bounds = [j * cfg.substeps // sc.evader_speed for j in range(sc.evader_speed + 1)]
         self.r_s2 = sc.r_s * sc.r_s
         self.rewards64 = np.zeros((B, P), np.float64)
@@ -159,8 +160,12 @@ class PhysicsMode:
                              new_dyn if self.has_dynamic else self._no_cells,
                              self._occ, self._evaders, arena.targets, P)
             n = self.bounds[j + 1] - self.bounds[j]
-            if self.has_dynamic:
+            if self.has_dynamic and self.timing is None:
                 arena.glide(old_dyn, new_dyn, n, done=self.bounds[j], total=self.substeps)
+            elif self.has_dynamic and j == 0:
+                wait, glide = self.timing.box_glide(n)
+                arena.advance(wait)
+                arena.glide(old_dyn, new_dyn, glide)
             else:
                 arena.advance(n)
         if self.has_dynamic:

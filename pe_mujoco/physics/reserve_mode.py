@@ -16,6 +16,7 @@ import numpy as np
 from ..grid.game import StepOutcome
 from ..grid.rules import CAPTURED_AFTER_EVADERS, CAPTURED_AFTER_PURSUERS
 from .controller import phase_starts
+from .diffdrive import reserve_starts
 
 
 class ReserveMode:
@@ -26,11 +27,19 @@ class ReserveMode:
         self.n_pursuers, self.n_evaders = sc.n_pursuers, sc.n_evaders
         self.n_slots = sc.n_evaders * sc.evader_speed
         self.has_dynamic = sc.n_dynamic_obstacles > 0
-        starts = phase_starts(1 + self.n_slots + int(self.has_dynamic), cfg).tolist()
+        timing = backend.timing
+        if timing is None:
+            starts = phase_starts(1 + self.n_slots + int(self.has_dynamic), cfg).tolist()
+        else:
+            starts = reserve_starts(sc, cfg.phase_gap, timing, cfg.substeps)
         self.starts = starts
         self.lengths = [b - a for a, b in zip(starts, [*starts[1:], cfg.substeps], strict=True)]
         self.glide_from = starts[-1]
         self.substeps = cfg.substeps
+        # Boxes glide over the rest of the step; beside robots, once the robots leaving
+        # their cells are far enough out (diffdrive.BOX_LAG).
+        rest = cfg.substeps - self.glide_from
+        self.glide = (0, rest) if timing is None else timing.box_glide(rest)
 
     def step(self, backend, actions: np.ndarray, active: np.ndarray | None) -> StepOutcome:
         game = backend.game
@@ -60,8 +69,9 @@ class ReserveMode:
             targets[P:] = trace[s]
             arena.advance(lengths[1 + s])
         if self.has_dynamic:
-            arena.glide(old_dynamic[b], game.dynamic_obstacles[b],
-                        self.substeps - self.glide_from)
+            wait, glide = self.glide
+            arena.advance(wait)
+            arena.glide(old_dynamic[b], game.dynamic_obstacles[b], glide)
         if captured:
             for e in np.flatnonzero(phase == CAPTURED_AFTER_EVADERS):
                 arena.show_evader(int(e), False)
