@@ -24,6 +24,7 @@ from .output import format_table
 
 # name -> (module, one-line help)
 BENCHMARKS: dict[str, tuple[str, str]] = {
+    "bodies": ("pe_mujoco.experiments.bench_bodies", "holonomic bodies vs wheeled robots"),
     "env": ("pe_mujoco.experiments.bench_env",
             "grid env steps/s (single, batched), 1,000 evaluation episodes, vs PettingZoo "
             "pursuit"),

@@ -1,0 +1,218 @@
+"""``pe-mujoco bench bodies``: the holonomic bodies against the wheeled robots.
+
+Speed: grid steps/s of one arena of each body on ``paper`` (random moves, resets included),
+in both conflict modes, in chunks that alternate between the bodies so both see the same
+machine load; the best chunk of each is kept, and their ratio is judged against nothing (a
+wheeled robot needs more substeps per grid step, DESIGN §5).
+
+Reach: the share of commanded moves after which the agent's cell (what the discretisation
+layer reads) is the commanded one, per body, conflict mode and physics profile. A commanded
+move is, in reserve mode, every move the referee accepted (pursuers and each evader's final
+cell); in physics mode, every move into a cell that was free at the start of the step and
+that no other agent asked for (moves into walls, obstacles, held or contested cells are
+decided by collisions, not by the body's ability to move). ``--budget`` repeats it for the
+robots at other numbers of substeps: the grid-step time budget.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from ..config import ConfigError, make_scenario
+from ..grid.rules import FREE
+from ..physics.backend import MujocoBackend
+from ..physics.config import BODIES, CONFLICT_MODES, DEFAULT_SUBSTEPS
+from ..physics.profiles import PHYSICS_PROFILES
+from .bench_cmd import machine_header, machine_now
+from .bench_realism import shared_cells
+from .output import format_table, write_json
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--steps", type=int, default=40, help="grid steps per timing chunk")
+    parser.add_argument("--rounds", type=int, default=3, help="alternating chunks per body")
+    parser.add_argument("--reach-steps", type=int, default=300,
+                        help="grid steps per reach measurement (0: skip it)")
+    parser.add_argument("--profiles", default=",".join(PHYSICS_PROFILES),
+                        help="comma-separated physics profiles of the reach table "
+                             f"(default: {','.join(PHYSICS_PROFILES)})")
+    parser.add_argument("--budget", default="",
+                        help="comma-separated substeps at which to measure the robots' reach "
+                             "(ideal profile), e.g. 150,200,250,300")
+    parser.add_argument("--scenarios", default="paper,dense-15",
+                        help="presets of the reach and budget tables (default: paper,dense-15)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", default=None, help="also write the report as JSON ('-': stdout)")
+
+
+def _chunk(backend: MujocoBackend, actions: np.ndarray) -> float:
+    start = time.perf_counter()
+    for a in actions:
+        out = backend.step(a)
+        if out.terminated[0] or out.truncated[0]:
+            backend.reset()
+    return time.perf_counter() - start
+
+
+def bench_speed(conflicts: str, steps: int, rounds: int, seed: int) -> dict[str, Any]:
+    """Best-chunk grid steps/s of each body on ``paper`` and the holonomic / diffdrive ratio."""
+    sc = make_scenario("paper")
+    backends = {body: MujocoBackend(sc, 1, conflicts=conflicts, body=body) for body in BODIES}
+    rng = np.random.default_rng(seed)
+    for backend in backends.values():
+        backend.reset(seeds=[seed])
+        _chunk(backend, rng.integers(0, 5, size=(3, 1, sc.n_pursuers)))  # warm-up, JIT
+    best = {body: float("inf") for body in BODIES}
+    for r in range(rounds):
+        acts = rng.integers(0, 5, size=(steps, 1, sc.n_pursuers))
+        # Alternate which body goes first, so a burst of load does not favour one.
+        for body in (BODIES if r % 2 == 0 else BODIES[::-1]):
+            best[body] = min(best[body], _chunk(backends[body], acts) / steps)
+    for backend in backends.values():
+        backend.close()
+    row: dict[str, Any] = {"scenario": "paper", "conflicts": conflicts}
+    for body in BODIES:
+        row[body] = {"substeps": backends[body].config.substeps,
+                     "steps_per_s": 1.0 / best[body]}
+    row["ratio"] = best["diffdrive"] / best["holonomic"]
+    return row
+
+
+def commanded_moves(backend: MujocoBackend, cells_before: np.ndarray, occ_before: np.ndarray,
+                    alive_before: np.ndarray, b: int = 0) -> tuple[int, int]:
+    """(commanded moves, reached) of env ``b``'s last step (see the module docstring)."""
+    P = backend.scenario.n_pursuers
+    targets = np.rint(backend.arenas[b].targets).astype(np.int64)
+    cells = backend.cells[b]
+    live = np.concatenate([np.ones(P, np.bool_), alive_before[b] & backend.alive[b]])
+    moved = live & (targets != cells_before[b]).any(axis=1)
+    if backend.config.conflicts == "physics":
+        W, H = backend.scenario.width, backend.scenario.height
+        inside = ((targets >= 0) & (targets < (W, H))).all(axis=1)
+        free = np.zeros(len(targets), np.bool_)
+        free[inside] = occ_before[b][targets[inside, 0], targets[inside, 1]] == FREE
+        _, which, counts = np.unique(targets, axis=0, return_inverse=True, return_counts=True)
+        moved &= free & (counts[which.ravel()] == 1)
+    reached = moved & (cells == targets).all(axis=1)
+    return int(moved.sum()), int(reached.sum())
+
+
+def bench_reach(scenario: str, body: str, conflicts: str, steps: int, seed: int,
+                **options: Any) -> dict[str, Any]:
+    """Reach share of random moves over ``steps`` grid steps (resets included), with the
+    MuJoCo warnings, shared cells and deepest penetration seen on the way."""
+    sc = make_scenario(scenario)
+    backend = MujocoBackend(sc, 1, conflicts=conflicts, body=body, **options)
+    backend.reset(seeds=[seed])
+    rng = np.random.default_rng(seed)
+    moves = reached = shared = warnings = 0
+    deepest = 0.0
+    for _ in range(steps):
+        before = backend.cells.copy(), backend.occ.copy(), backend.alive.copy()
+        out = backend.step(rng.integers(0, 5, size=(1, sc.n_pursuers)))
+        n, k = commanded_moves(backend, *before)
+        moves, reached = moves + n, reached + k
+        diag = backend.diagnostics()
+        deepest = max(deepest, float(diag["max_penetration"][0]))
+        shared += shared_cells(backend) > 0
+        if out.terminated[0] or out.truncated[0]:
+            warnings += int(diag["mujoco_warnings"][0])
+            backend.reset()
+    warnings += int(backend.diagnostics()["mujoco_warnings"][0])
+    substeps = backend.config.substeps
+    backend.close()
+    return {"scenario": scenario, "body": body, "conflicts": conflicts, "substeps": substeps,
+            **options, "steps": steps, "moves": moves, "reached": reached,
+            "reach": reached / moves if moves else None,
+            "mujoco_warnings": warnings, "shared_cell_steps": shared,
+            "max_penetration": deepest}
+
+
+def _names(text: str, allowed: tuple[str, ...], flag: str) -> list[str]:
+    names = [s.strip() for s in text.split(",") if s.strip()]
+    for name in names:
+        if name not in allowed:
+            raise ValueError(f"{flag}: {name!r} is not one of {allowed}")
+    return names
+
+
+def _budget(text: str) -> list[int]:
+    try:
+        values = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError as err:
+        raise ValueError(f"--budget must be comma-separated integers, got {text!r}") from err
+    if any(v < 1 for v in values):
+        raise ValueError(f"--budget values must be >= 1, got {text!r}")
+    return values
+
+
+def _share(reach: float | None) -> str:
+    return "-" if reach is None else f"{100 * reach:.1f} %"
+
+
+def _reach_rows(rows: list[dict[str, Any]], key: str) -> list[list[str]]:
+    return [[r["scenario"], r[key], r["conflicts"], str(r["substeps"])]
+            + (["refused", "", "", "", ""] if "refused" in r else
+               [str(r["moves"]), _share(r["reach"]), str(r["mujoco_warnings"]),
+                str(r["shared_cell_steps"]), f"{r['max_penetration']:.3f}"]) for r in rows]
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.steps < 1 or args.rounds < 1 or args.reach_steps < 0:
+        raise ValueError("--steps and --rounds must be >= 1, --reach-steps >= 0")
+    profiles = _names(args.profiles, PHYSICS_PROFILES, "--profiles")
+    budget = _budget(args.budget)
+    scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    for name in scenarios:
+        make_scenario(name)  # unknown presets fail before any timing
+    out = sys.stderr if args.json == "-" else sys.stdout  # '-': stdout holds only the JSON
+    machine = machine_now()
+    print(machine_header("bodies", machine) + "\n", file=out, flush=True)
+    report: dict[str, Any] = {"machine": machine, "default_substeps": DEFAULT_SUBSTEPS,
+                              "speed": [], "reach": [], "budget": []}
+    for mode in CONFLICT_MODES:
+        report["speed"].append(bench_speed(mode, args.steps, args.rounds, args.seed))
+    print(format_table(
+        ["paper", "holonomic substeps", "holonomic steps/s", "diffdrive substeps",
+         "diffdrive steps/s", "diffdrive / holonomic time"],
+        [[r["conflicts"], str(r["holonomic"]["substeps"]),
+          f"{r['holonomic']['steps_per_s']:.0f}", str(r["diffdrive"]["substeps"]),
+          f"{r['diffdrive']['steps_per_s']:.1f}", f"{r['ratio']:.1f}x"]
+         for r in report["speed"]]), file=out, flush=True)
+    header = ["scenario", "", "conflicts", "substeps", "moves", "reached", "warnings",
+              "shared-cell steps", "max penetration"]
+    if args.reach_steps:
+        for name in scenarios:
+            for profile in profiles:
+                for body in BODIES:
+                    for mode in CONFLICT_MODES:
+                        row = bench_reach(name, body, mode, args.reach_steps, args.seed,
+                                          physics_profile=profile)
+                        row["label"] = f"{body} {profile}"
+                        report["reach"].append(row)
+        print("\n" + format_table(["scenario", "body, profile", *header[2:]],
+                                  _reach_rows(report["reach"], "label")), file=out, flush=True)
+    if budget and args.reach_steps:
+        for name in scenarios:
+            for mode in CONFLICT_MODES:
+                for substeps in budget:
+                    try:
+                        row = bench_reach(name, "diffdrive", mode, args.reach_steps,
+                                          args.seed, substeps=substeps)
+                    except ConfigError as err:  # too few substeps for a robot's move
+                        row = {"scenario": name, "conflicts": mode, "substeps": substeps,
+                               "refused": str(err)}
+                    row["label"] = "diffdrive ideal"
+                    report["budget"].append(row)
+                    print(f"  budget {name} {mode} substeps={substeps}: "
+                          f"{_share(row.get('reach'))}", file=out, flush=True)
+        print("\n" + format_table(["scenario", "body, profile", *header[2:]],
+                                  _reach_rows(report["budget"], "label")), file=out)
+    if args.json:
+        write_json(args.json, report)
+    return 0
