@@ -284,7 +284,7 @@ def test_bench_bodies_reports_both_bodies(tmp_path, capsys):
     out = tmp_path / "bodies.json"
     assert main(["bench", "bodies", "--steps", "2", "--rounds", "1", "--reach-steps", "3",
                  "--profiles", "ideal", "--scenarios", "paper", "--budget", "40",
-                 "--json", str(out)]) == 0
+                 "--crowd-steps", "2", "--json", str(out)]) == 0
     text = capsys.readouterr().out
     assert text.startswith("pe-mujoco bench bodies on this machine, now: ")
     report = json.loads(out.read_text())
@@ -299,3 +299,8 @@ def test_bench_bodies_reports_both_bodies(tmp_path, capsys):
     assert all(r["moves"] > 0 for r in report["reach"])
     assert all("refused" in r and "substeps must be >=" in r["refused"]
                for r in report["budget"])  # 40 substeps are too few for a robot
+    assert [(r["conflicts"], r["body"], r["steps"]) for r in report["crowd"]] == [
+        ("reserve", "diffdrive", 2), ("physics", "diffdrive", 2)]
+    reach_goal = next(g for g in report["goals"] if "moves short of their cell" in g["goal"])
+    assert reach_goal["met"] and reach_goal["value"] == 0
+    assert "robots' harsh crowd" in text

@@ -12,6 +12,11 @@ cell); in physics mode, every move into a cell that was free at the start of the
 that no other agent asked for (moves into walls, obstacles, held or contested cells are
 decided by collisions, not by the body's ability to move). ``--budget`` repeats it for the
 robots at other numbers of substeps: the grid-step time budget.
+
+Crowd: the robots under the ``harsh`` profile on ``dense-15`` with 20 static obstacles
+(``bench_realism.bench_crowd``). Goals (counts, judged): every commanded move of the robots
+reaches its cell in reserve mode under the ideal profile; in the crowd no MuJoCo warning, no
+shared cell, penetration < 0.1 cell.
 """
 
 from __future__ import annotations
@@ -28,8 +33,8 @@ from ..grid.rules import FREE
 from ..physics.backend import MujocoBackend
 from ..physics.config import BODIES, CONFLICT_MODES, DEFAULT_SUBSTEPS
 from ..physics.profiles import PHYSICS_PROFILES
-from .bench_cmd import machine_header, machine_now
-from .bench_realism import shared_cells
+from .bench_cmd import goal, goal_table, machine_header, machine_now
+from .bench_realism import GOAL_PENETRATION, bench_crowd, shared_cells
 from .output import format_table, write_json
 
 
@@ -46,6 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(ideal profile), e.g. 150,200,250,300")
     parser.add_argument("--scenarios", default="paper,dense-15",
                         help="presets of the reach and budget tables (default: paper,dense-15)")
+    parser.add_argument("--crowd-steps", type=int, default=2000,
+                        help="steps of the robots' harsh crowd check per mode (0: skip it)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default=None, help="also write the report as JSON ('-': stdout)")
 
@@ -162,9 +169,28 @@ def _reach_rows(rows: list[dict[str, Any]], key: str) -> list[list[str]]:
                 str(r["shared_cell_steps"]), f"{r['max_penetration']:.3f}"]) for r in rows]
 
 
+def goals(report: dict[str, Any]) -> list[dict[str, Any]]:
+    rows = []
+    for r in report["reach"]:
+        if (r["body"], r["conflicts"], r["physics_profile"]) == ("diffdrive", "reserve",
+                                                                  "ideal"):
+            rows.append(goal(f"{r['scenario']} robots, reserve, ideal: moves short of their "
+                             f"cell", r["moves"] - r["reached"], 0, "", "count", at_most=True))
+    for r in report["crowd"]:
+        where = f"robots' harsh crowd {r['conflicts']}"
+        rows.append(goal(f"{where}: MuJoCo warnings", r["mujoco_warnings"], 0, "", "count",
+                         at_most=True))
+        rows.append(goal(f"{where}: steps with a shared cell", r["shared_cell_steps"], 0, "",
+                         "count", at_most=True))
+        rows.append(goal(f"{where}: max penetration", r["max_penetration"], GOAL_PENETRATION,
+                         "cell", "count", at_most=True))
+    return rows
+
+
 def run(args: argparse.Namespace) -> int:
-    if args.steps < 1 or args.rounds < 1 or args.reach_steps < 0:
-        raise ValueError("--steps and --rounds must be >= 1, --reach-steps >= 0")
+    if args.steps < 1 or args.rounds < 1 or args.reach_steps < 0 or args.crowd_steps < 0:
+        raise ValueError("--steps and --rounds must be >= 1, --reach-steps and "
+                         "--crowd-steps >= 0")
     profiles = _names(args.profiles, PHYSICS_PROFILES, "--profiles")
     budget = _budget(args.budget)
     scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
@@ -174,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
     machine = machine_now()
     print(machine_header("bodies", machine) + "\n", file=out, flush=True)
     report: dict[str, Any] = {"machine": machine, "default_substeps": DEFAULT_SUBSTEPS,
-                              "speed": [], "reach": [], "budget": []}
+                              "speed": [], "reach": [], "budget": [], "crowd": []}
     for mode in CONFLICT_MODES:
         report["speed"].append(bench_speed(mode, args.steps, args.rounds, args.seed))
     print(format_table(
@@ -213,6 +239,19 @@ def run(args: argparse.Namespace) -> int:
                           f"{_share(row.get('reach'))}", file=out, flush=True)
         print("\n" + format_table(["scenario", "body, profile", *header[2:]],
                                   _reach_rows(report["budget"], "label")), file=out)
+    if args.crowd_steps:
+        for mode in CONFLICT_MODES:
+            report["crowd"].append(bench_crowd(mode, args.crowd_steps, args.seed,
+                                               body="diffdrive"))
+        print("\n" + format_table(
+            ["robots' harsh crowd", "steps", "episodes", "warnings", "shared-cell steps",
+             "max penetration"],
+            [[r["conflicts"], str(r["steps"]), str(r["episodes"]), str(r["mujoco_warnings"]),
+              str(r["shared_cell_steps"]), f"{r['max_penetration']:.3f}"]
+             for r in report["crowd"]]), file=out)
+    report["goals"] = goals(report)
+    if report["goals"]:
+        print("\n" + goal_table(report["goals"]), file=out)
     if args.json:
         write_json(args.json, report)
     return 0

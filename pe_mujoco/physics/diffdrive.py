@@ -14,8 +14,9 @@ slot) start driving at the same moment and move along the same time profile, so 
 line 1 cell, at right angles at least 0.707 at the midpoint. Feedback on the pose (along the
 path, across it and the heading) turns the reference into the two wheels' speeds, which the
 wheels' velocity servos follow. After the drive window the robot holds the target: the same
-feedback brakes it there; a robot off its target by more than ``SEEK_DISTANCE`` (knocked
-aside, held up, slower than its reference) heads straight for it, turning as it drives.
+feedback brakes it where it is. A robot held off its target by more than ``RETRY_DISTANCE``
+(blocked, pushed) a whole sub-move window after its plan started plans again from where it
+stands; a robot that only lags its reference keeps closing in on the target meanwhile.
 
 The wheel commands of all robots of an arena are computed at once, every substep, by one
 compiled function.
@@ -42,13 +43,8 @@ MIN_MOVE_TIME = 0.75
 """Seconds of motion (turn + drive) below which a robot of ``assets/diffdrive_*.xml`` no longer
 reaches its cell on every move: the minimum-jerk profile's peak acceleration exceeds the tyres'
 grip. Fewer substeps than that are refused."""
-SEEK_DISTANCE = 0.03
-"""After its move, a robot further than this (cells) from its target (knocked aside, held up
-by a robot in its way, or slower than its reference) heads straight for the target, turning
-as it drives, until it is within half of it; nearer, it brakes along its heading."""
-SEEK_HYSTERESIS = 0.35
-"""Radians past 90 degrees at which a seeking robot switches between driving forwards and
-backwards (so it does not flip at a target square to its side)."""
+RETRY_DISTANCE = 0.1
+"""A robot holding further than this (cells) from its target plans the move again."""
 SMALL_MOVE = 0.05
 """A move shorter than this (cells) is made along the robot's heading, without a turn."""
 
@@ -172,38 +168,13 @@ def _stoppable(command, to_go, decel, cap):
     return max(min(command, cap), -limit)
 
 
-@njit(cache=True, inline="always")
-def _plan(i, clock, x, y, yaw, tx, ty, plan_target, plan_start, origin, direction, length,
-          heading0, turn_by, reverse):
-    """Robot ``i``'s move from its pose now to the target (tx, ty)."""
-    plan_target[i, 0], plan_target[i, 1] = tx, ty
-    plan_start[i] = clock
-    origin[i, 0], origin[i, 1] = x, y
-    gx, gy = tx - x, ty - y
-    dist = math.sqrt(gx * gx + gy * gy)
-    if dist < SMALL_MOVE:  # along the heading as it is: no turn to a noisy bearing
-        ux, uy = math.cos(yaw), math.sin(yaw)
-        direction[i, 0], direction[i, 1] = ux, uy
-        length[i] = gx * ux + gy * uy
-        reverse[i] = False
-        heading0[i] = yaw
-        turn_by[i] = 0.0
-    else:
-        direction[i, 0], direction[i, 1] = gx / dist, gy / dist
-        length[i] = dist
-        bearing = math.atan2(gy, gx)
-        reverse[i] = abs(_wrap(bearing - yaw)) > 0.5 * math.pi
-        heading0[i] = _wrap(yaw + math.pi) if reverse[i] else yaw
-        turn_by[i] = _wrap(bearing - heading0[i])
-
-
 @njit(cache=True, nogil=True)
 def steer(clock, applied, pos, quat, plan_target, plan_start, origin, direction, length,
-          heading0, turn_by, reverse, seeking, turn, drive, dt, wheel_radius, half_track,
+          heading0, turn_by, reverse, turn, drive, window, dt, wheel_radius, half_track,
           brake, brake_turn, ctrl):
     """Wheel-speed commands ``ctrl`` (N, 2: left, right, rad/s) of every robot for the
     substep starting at ``clock``; (re)plans robots whose ``applied`` target changed or who
-    The plan arrays (N, ...) are updated in place."""
+    hold too far from it. The plan arrays (N, ...) are updated in place."""
     n = pos.shape[0]
     motion = turn + drive
     for i in range(n):
@@ -211,64 +182,52 @@ def steer(clock, applied, pos, quat, plan_target, plan_start, origin, direction,
         w, qx, qy, qz = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
         yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         tx, ty = applied[i, 0], applied[i, 1]
-        if tx != plan_target[i, 0] or ty != plan_target[i, 1]:
-            _plan(i, clock, x, y, yaw, tx, ty, plan_target, plan_start, origin, direction,
-                  length, heading0, turn_by, reverse)
-        # The robot's effective heading: the rear faces forward when it drives backwards.
-        facing = _wrap(yaw + math.pi) if reverse[i] else yaw
-        tau = clock + 1 - plan_start[i]
-        if tau > motion:  # the move is over: hold the target
-            gx, gy = tx - x, ty - y
+        gx, gy = tx - x, ty - y
+        far = gx * gx + gy * gy > RETRY_DISTANCE * RETRY_DISTANCE
+        if (tx != plan_target[i, 0] or ty != plan_target[i, 1]
+                or (far and clock - plan_start[i] >= window)):
+            plan_target[i, 0], plan_target[i, 1] = tx, ty
+            plan_start[i] = clock
+            origin[i, 0], origin[i, 1] = x, y
             dist = math.sqrt(gx * gx + gy * gy)
-            if seeking[i] and dist < SEEK_DISTANCE / 2 or dist > SEEK_DISTANCE:
-                seeking[i] = dist > SEEK_DISTANCE
-            if seeking[i]:  # knocked or lagging off the target: head for it
+            if dist < SMALL_MOVE:  # along the heading as it is: no turn to a noisy bearing
+                ux, uy = math.cos(yaw), math.sin(yaw)
+                direction[i, 0], direction[i, 1] = ux, uy
+                length[i] = gx * ux + gy * uy
+                reverse[i] = False
+                heading0[i] = yaw
+                turn_by[i] = 0.0
+            else:
+                direction[i, 0], direction[i, 1] = gx / dist, gy / dist
+                length[i] = dist
                 bearing = math.atan2(gy, gx)
-                miss = _wrap(bearing - facing)
-                if abs(miss) > 0.5 * math.pi + SEEK_HYSTERESIS:  # it is behind: back up
-                    reverse[i] = not reverse[i]
-                    facing = _wrap(facing + math.pi)
-                    heading0[i] = _wrap(heading0[i] + math.pi)  # the same final heading
-                    miss = _wrap(bearing - facing)
-                speed = _stoppable(GAIN_ALONG * dist * max(math.cos(miss), 0.0), dist,
-                                   brake[i], MAX_SPEED)
-                rate = _stoppable(GAIN_HEADING * miss, miss, brake_turn[i], MAX_TURN_RATE)
-            else:  # on it: brake along the heading, turn back to the move's heading
-                ahead = gx * math.cos(facing) + gy * math.sin(facing)
-                speed = _stoppable(GAIN_ALONG * ahead, ahead, brake[i], MAX_SPEED)
-                settle = _wrap(heading0[i] + turn_by[i] - facing)
-                rate = _stoppable(GAIN_HEADING * settle, settle, brake_turn[i],
-                                  MAX_TURN_RATE)
-            _wheels(i, speed, rate, reverse[i], wheel_radius, half_track, ctrl)
-            continue
-        seeking[i] = False
-        ux, uy = direction[i, 0], direction[i, 1]
-        dx, dy = x - origin[i, 0], y - origin[i, 1]
-        along = dx * ux + dy * uy
-        across = dy * ux - dx * uy  # left of the path is positive
+                reverse[i] = abs(_wrap(bearing - yaw)) > 0.5 * math.pi
+                heading0[i] = _wrap(yaw + math.pi) if reverse[i] else yaw
+                turn_by[i] = _wrap(bearing - heading0[i])
         # The reference at the end of this substep, and its rate.
+        tau = clock + 1 - plan_start[i]
         q_turn, r_turn = _min_jerk(tau / turn) if turn > 0 else (1.0, 0.0)
         q_drive, r_drive = _min_jerk((tau - turn) / drive)
         heading_ref = heading0[i] + turn_by[i] * q_turn
         rate_ref = turn_by[i] * r_turn / (turn * dt) if turn > 0 else 0.0
         along_ref = length[i] * q_drive
         speed_ref = length[i] * r_drive / (drive * dt)
+        ux, uy = direction[i, 0], direction[i, 1]
+        dx, dy = x - origin[i, 0], y - origin[i, 1]
+        along = dx * ux + dy * uy
+        across = dy * ux - dx * uy  # left of the path is positive
+        # The robot's effective heading: the rear faces forward when it drives backwards.
+        facing = _wrap(yaw + math.pi) if reverse[i] else yaw
         speed = _stoppable(speed_ref + GAIN_ALONG * (along_ref - along),
                            length[i] - along, brake[i], MAX_SPEED)
         rate = _stoppable(rate_ref + GAIN_HEADING * _wrap(heading_ref - facing),
                           _wrap(heading0[i] + turn_by[i] - facing), brake_turn[i],
                           MAX_TURN_RATE) - GAIN_ACROSS * speed_ref * across
-        _wheels(i, speed, rate, reverse[i], wheel_radius, half_track, ctrl)
+        if reverse[i]:
+            speed = -speed
+        ctrl[i, 0] = (speed - rate * half_track[i]) / wheel_radius[i]
+        ctrl[i, 1] = (speed + rate * half_track[i]) / wheel_radius[i]
     return motion
-
-
-@njit(cache=True, inline="always")
-def _wheels(i, speed, rate, reverse, wheel_radius, half_track, ctrl):
-    """Robot ``i``'s wheel speeds from its speed along its effective heading and turn rate."""
-    if reverse:
-        speed = -speed
-    ctrl[i, 0] = (speed - rate * half_track[i]) / wheel_radius[i]
-    ctrl[i, 1] = (speed + rate * half_track[i]) / wheel_radius[i]
 
 
 def chassis_views(qpos: np.ndarray, n: int, stride: int) -> tuple[np.ndarray, np.ndarray]:
@@ -339,7 +298,6 @@ class DiffDrive:
         self.heading0 = np.zeros(n)
         self.turn_by = np.zeros(n)
         self.reverse = np.zeros(n, np.bool_)
-        self.seeking = np.zeros(n, np.bool_)
 
     def reset(self, positions: np.ndarray, yaw: np.ndarray, clock: int = 0) -> None:
         """Robots at rest where they stand, holding: plans that ended long ago."""
@@ -351,7 +309,6 @@ class DiffDrive:
         self.heading0[:] = yaw
         self.turn_by[:] = 0.0
         self.reverse[:] = False
-        self.seeking[:] = False
 
     def command(self, clock: int, applied: np.ndarray, positions: np.ndarray,
                 quats: np.ndarray, ctrl: np.ndarray) -> None:
@@ -359,7 +316,7 @@ class DiffDrive:
         t, r = self.timing, self.robots
         steer(clock, applied, positions, quats, self.plan_target, self.plan_start,
               self.origin, self.direction, self.length, self.heading0, self.turn_by,
-              self.reverse, self.seeking, t.turn, t.drive, self.timestep, r.wheel_radius,
+              self.reverse, t.turn, t.drive, t.window, self.timestep, r.wheel_radius,
               r.half_track, r.brake, r.brake_turn, ctrl)
 
 
