@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -18,6 +19,7 @@ import pytest
 from pe_mujoco.algos import make_policy
 from pe_mujoco.config import ConfigError, make_scenario
 from pe_mujoco.envs.core import GameFront
+from pe_mujoco.experiments.bench_bodies import block_pattern, doc_blocks, write_doc
 from pe_mujoco.experiments.cli import main
 from pe_mujoco.experiments.export_xml_cmd import export_arena
 from pe_mujoco.grid.rules import is_obstacle
@@ -73,9 +75,10 @@ def _lockstep(scenario: str, driver: str, seed: int, **options) -> int:
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["paper", "dense-15", "dynamic-obstacles"])
 def test_reserve_mode_robots_play_the_grid_game_step_for_step(scenario):
-    compared = sum(_lockstep(scenario, driver, seed)
-                   for driver, seed in (("random", 11), ("heuristic", 12)))
-    assert compared > 100  # the random episode runs to truncation
+    compared = _lockstep(scenario, "heuristic", 12)
+    seeds = iter(range(11, 100, 2))
+    while compared < 200:  # random moves: chain moves, blocked moves, captures by chance
+        compared += _lockstep(scenario, "random", next(seeds))
 
 
 def test_chain_moves_keep_parity_on_a_short_episode():
@@ -304,3 +307,31 @@ def test_bench_bodies_reports_both_bodies(tmp_path, capsys):
     reach_goal = next(g for g in report["goals"] if "moves short of their cell" in g["goal"])
     assert reach_goal["met"] and reach_goal["value"] == 0
     assert "robots' harsh crowd" in text
+
+
+def test_design_tables_are_the_bench_report():
+    """DESIGN §5.2's budget, reach and crowd tables are what ``bench bodies --doc`` writes
+    from the committed report."""
+    root = Path(__file__).resolve().parents[1]
+    report = json.loads((root / "docs/results/bench-bodies.json").read_text())
+    design = (root / "docs/DESIGN.md").read_text()
+    blocks = doc_blocks(report)
+    assert set(blocks) == {"budget", "reach", "crowd"}
+    for name, table in blocks.items():
+        found = block_pattern(name).search(design)
+        assert found, name
+        assert found.group(2) == table + "\n", name
+    # The chosen default is measured: every robot move reached its cell in reserve mode.
+    default = [r for r in report["budget"] if r["substeps"] == DEFAULT_SUBSTEPS["diffdrive"]]
+    assert default and all(r["reach"] == 1.0 for r in default if r["conflicts"] == "reserve")
+
+
+def test_doc_blocks_are_replaced_in_place(tmp_path):
+    doc = tmp_path / "doc.md"
+    doc.write_text("a\n<!-- bench-bodies:crowd:start -->\nold\n"
+                   "<!-- bench-bodies:crowd:end -->\nb\n")
+    write_doc(doc, {"crowd": "| new |"})
+    assert doc.read_text() == ("a\n<!-- bench-bodies:crowd:start -->\n| new |\n"
+                               "<!-- bench-bodies:crowd:end -->\nb\n")
+    with pytest.raises(ValueError, match="has no bench-bodies:reach block"):
+        write_doc(doc, {"reach": "x"})

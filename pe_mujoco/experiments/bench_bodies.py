@@ -17,25 +17,34 @@ Crowd: the robots under the ``harsh`` profile on ``dense-15`` with 20 static obs
 (``bench_realism.bench_crowd``). Goals (counts, judged): every commanded move of the robots
 reaches its cell in reserve mode under the ideal profile; in the crowd no MuJoCo warning, no
 shared cell, penetration < 0.1 cell.
+
+``--doc FILE`` writes the budget, reach and crowd tables into the blocks of a Markdown file
+marked ``<!-- bench-bodies:NAME:start -->`` ... ``<!-- bench-bodies:NAME:end -->``
+(``docs/DESIGN.md`` §5.2 holds them); ``doc_blocks`` makes them from a report's JSON.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..config import ConfigError, make_scenario
+from ..files import atomic_write_text
 from ..grid.rules import FREE
 from ..physics.backend import MujocoBackend
-from ..physics.config import BODIES, CONFLICT_MODES, DEFAULT_SUBSTEPS
+from ..physics.config import BODIES, CONFLICT_MODES, DEFAULT_SUBSTEPS, PhysicsConfig
 from ..physics.profiles import PHYSICS_PROFILES
 from .bench_cmd import goal, goal_table, machine_header, machine_now
 from .bench_realism import GOAL_PENETRATION, bench_crowd, shared_cells
 from .output import format_table, write_json
+
+DOC_BLOCKS = ("budget", "reach", "crowd")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,6 +62,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="presets of the reach and budget tables (default: paper,dense-15)")
     parser.add_argument("--crowd-steps", type=int, default=2000,
                         help="steps of the robots' harsh crowd check per mode (0: skip it)")
+    parser.add_argument("--doc", default=None,
+                        help="also write the tables into this Markdown file's bench-bodies "
+                             "blocks (e.g. docs/DESIGN.md)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default=None, help="also write the report as JSON ('-': stdout)")
 
@@ -187,6 +199,64 @@ def goals(report: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
+def _cells(rows: list[dict[str, Any]], key: Any) -> dict[Any, str]:
+    return {key(r): ("refused" if "refused" in r else _share(r["reach"])) for r in rows}
+
+
+def doc_blocks(report: dict[str, Any]) -> dict[str, str]:
+    """Markdown tables of a report: reach against substeps (robots, ideal), reach per body
+    and profile at the default substeps, the robots' harsh crowd."""
+    blocks = {}
+    columns = list(dict.fromkeys((r["scenario"], r["conflicts"]) for r in report["budget"]))
+    if columns:
+        cells = _cells(report["budget"], lambda r: (r["substeps"], r["scenario"],
+                                                     r["conflicts"]))
+        timestep = PhysicsConfig().timestep
+        lines = ["| substeps (T) | " + " | ".join(f"{s} {m}" for s, m in columns) + " |",
+                 "|---" * (len(columns) + 1) + "|"]
+        for substeps in sorted({r["substeps"] for r in report["budget"]}):
+            lines.append(f"| {substeps} ({substeps * timestep:g} s) | " + " | ".join(
+                cells[(substeps, s, m)] for s, m in columns) + " |")
+        blocks["budget"] = "\n".join(lines)
+    if report["reach"]:
+        columns = list(dict.fromkeys((r["scenario"], r["conflicts"]) for r in report["reach"]))
+        cells = _cells(report["reach"], lambda r: (r["body"], r["physics_profile"],
+                                                    r["scenario"], r["conflicts"]))
+        lines = ["| body, profile | " + " | ".join(f"{s} {m}" for s, m in columns) + " |",
+                 "|---" * (len(columns) + 1) + "|"]
+        for body, profile in dict.fromkeys((r["body"], r["physics_profile"])
+                                           for r in report["reach"]):
+            lines.append(f"| {body} {profile} | " + " | ".join(
+                cells[(body, profile, s, m)] for s, m in columns) + " |")
+        blocks["reach"] = "\n".join(lines)
+    if report["crowd"]:
+        lines = ["| robots' harsh crowd | steps | MuJoCo warnings | shared-cell steps | "
+                 "max penetration (cell) |", "|---|---|---|---|---|"]
+        lines += [f"| {r['conflicts']} | {r['steps']:,} | {r['mujoco_warnings']} | "
+                  f"{r['shared_cell_steps']} | {r['max_penetration']:.3f} |"
+                  for r in report["crowd"]]
+        blocks["crowd"] = "\n".join(lines)
+    return blocks
+
+
+def block_pattern(name: str) -> re.Pattern:
+    return re.compile(rf"(<!-- bench-bodies:{name}:start -->\n)(.*?)(<!-- "
+                      rf"bench-bodies:{name}:end -->)", re.S)
+
+
+def write_doc(path: str | Path, blocks: dict[str, str]) -> None:
+    """Replace each block of ``path`` that ``blocks`` holds (an error if its markers are
+    missing)."""
+    target = Path(path)
+    text = target.read_text(encoding="utf-8")
+    for name, body in blocks.items():
+        pattern = block_pattern(name)
+        if not pattern.search(text):
+            raise ValueError(f"--doc {str(path)!r} has no bench-bodies:{name} block")
+        text = pattern.sub(lambda m, body=body: m.group(1) + body + "\n" + m.group(3), text)
+    atomic_write_text(target, text)
+
+
 def run(args: argparse.Namespace) -> int:
     if args.steps < 1 or args.rounds < 1 or args.reach_steps < 0 or args.crowd_steps < 0:
         raise ValueError("--steps and --rounds must be >= 1, --reach-steps and "
@@ -254,4 +324,6 @@ def run(args: argparse.Namespace) -> int:
         print("\n" + goal_table(report["goals"]), file=out)
     if args.json:
         write_json(args.json, report)
+    if args.doc:
+        write_doc(args.doc, doc_blocks(report))
     return 0

@@ -4,8 +4,10 @@ The arena is assembled exactly as the ``mujoco`` backend assembles it (DESIGN §
 bodies on the cells of the episode that ``--seed`` starts, so ``python -m mujoco.viewer
 --mjcf=arena.xml`` shows that first state. In the file a position actuator's ``ctrl`` is the
 offset from the agent's start cell (the backend's ``ctrl`` is the target cell itself), so
-with ``ctrl = 0`` every agent rests on its cell. The file is reloaded with
-``mujoco.MjModel.from_xml_path`` before it replaces ``--out``.
+with ``ctrl = 0`` every agent rests on its cell. With ``--backend-option body=diffdrive``
+the agents are wheeled robots, whose ``ctrl`` are wheel speeds: at 0 they brake where they
+stand. The file is reloaded with ``mujoco.MjModel.from_xml_path`` before it replaces
+``--out``.
 """
 
 from __future__ import annotations
