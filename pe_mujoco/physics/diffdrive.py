@@ -37,20 +37,23 @@ MOTION_SHARE = 0.85
 settle before the discretisation layer reads the cells."""
 TURN_SHARE = 1.0 / 3.0
 """Share of the motion given to the turn: a 90-degree turn on the spot and a 1-cell drive ask
-about the same traction at these shares (wheel track 0.4 m, chassis inertia of
-``assets/diffdrive_*.xml``)."""
+about the same share of the motors' torque at these shares (wheel track 0.4 m, chassis
+inertia of ``assets/diffdrive_*.xml``)."""
 MIN_MOVE_TIME = 0.75
-"""Seconds of motion (turn + drive) below which a robot of ``assets/diffdrive_*.xml`` no longer
-reaches its cell on every move: the minimum-jerk profile's peak acceleration exceeds the tyres'
-grip. Fewer substeps than that are refused."""
+"""Seconds of motion (turn + drive) below which no move of a robot of
+``assets/diffdrive_*.xml`` can end within ``snap_margin`` of its cell: from rest, even at the
+motors' full torque, 0.75 cell takes 0.7 s, more than the drive window and the settling time
+together. Fewer substeps are refused; between this and the default, a share of the moves
+falls short (DESIGN §5.2 has the measurement)."""
 RETRY_DISTANCE = 0.1
 """A robot holding further than this (cells) from its target plans the move again."""
 SMALL_MOVE = 0.05
 """A move shorter than this (cells) is made along the robot's heading, without a turn."""
 
-# Feedback gains on the pose error (chosen so that the error of a 1-cell move is < 1 % of a
-# cell at its end; tests/test_diffdrive.py checks it): along the path (1/s), heading (1/s),
-# across the path (1/m^2, scaled by the reference speed as in Kanayama's tracking law).
+# Feedback gains on the pose error (a 1-cell move of a lone robot ends within 2 cm of the
+# centre at the default substeps; the parity tests check every robot ends its grid steps
+# within 0.1 cell of its target): along the path (1/s), heading (1/s), across the path
+# (1/m^2, scaled by the reference speed as in Kanayama's tracking law).
 GAIN_ALONG, GAIN_HEADING, GAIN_ACROSS = 8.0, 10.0, 4.0
 # Feedback commands are capped (m/s, rad/s), so a blocked robot pushes with a bounded effort.
 MAX_SPEED, MAX_TURN_RATE = 2.5, 8.0
