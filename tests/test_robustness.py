@@ -30,7 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 POLICIES = ["pursuit-only", "equal-weights"]
 EPISODES = 6
 ARGS = ["--scenario", "paper", "--episodes", str(EPISODES), "--levels", "3",
-        "--perturbations", "obs_delay,push_impulse", "--num-envs", "6", "--no-progress"]
+        "--perturbations", "obs_delay,push_impulse", "--num-envs", "6", "--no-progress",
+        "--bodies", "holonomic"]
 
 
 def command(out: Path, *extra: str, policies: list[str] = POLICIES) -> list[str]:
@@ -202,6 +203,7 @@ def test_other_settings_in_the_output_folder_are_an_error(straight, tmp_path, ca
 ROBUSTNESS_SECTION = """
 [robustness]
 scenario = "paper"
+bodies = ["holonomic"]
 perturbations = ["obs_delay"]
 levels = 2
 episodes = 3

@@ -29,7 +29,7 @@ from ..validate import ConfigError, check_int, check_names
 
 ROBUSTNESS_JSON = "robustness.json"
 DEFAULT_EPISODES = 100
-DEFAULT_BODIES = ("holonomic",)
+DEFAULT_BODIES = ("holonomic", "diffdrive")
 HOLONOMIC = "holonomic"  # the arena's own bodies: no ``body`` option is passed for it
 PROFILE = "profile"  # the pseudo-perturbation whose levels are the physics profiles
 CONFLICTS = "physics"
