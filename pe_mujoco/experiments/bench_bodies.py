@@ -41,7 +41,7 @@ from ..physics.backend import MujocoBackend
 from ..physics.config import BODIES, CONFLICT_MODES, DEFAULT_SUBSTEPS, PhysicsConfig
 from ..physics.profiles import PHYSICS_PROFILES
 from .bench_cmd import goal, goal_table, machine_header, machine_now
-from .bench_realism import GOAL_PENETRATION, bench_crowd, shared_cells
+from .bench_realism import bench_crowd, crowd_goals, shared_cells
 from .output import format_table, write_json
 
 DOC_BLOCKS = ("budget", "reach", "crowd")
@@ -188,15 +188,7 @@ def goals(report: dict[str, Any]) -> list[dict[str, Any]]:
                                                                   "ideal"):
             rows.append(goal(f"{r['scenario']} robots, reserve, ideal: moves short of their "
                              f"cell", r["moves"] - r["reached"], 0, "", "count", at_most=True))
-    for r in report["crowd"]:
-        where = f"robots' harsh crowd {r['conflicts']}"
-        rows.append(goal(f"{where}: MuJoCo warnings", r["mujoco_warnings"], 0, "", "count",
-                         at_most=True))
-        rows.append(goal(f"{where}: steps with a shared cell", r["shared_cell_steps"], 0, "",
-                         "count", at_most=True))
-        rows.append(goal(f"{where}: max penetration", r["max_penetration"], GOAL_PENETRATION,
-                         "cell", "count", at_most=True))
-    return rows
+    return rows + crowd_goals(report["crowd"], "robots' harsh crowd")
 
 
 def _cells(rows: list[dict[str, Any]], key: Any) -> dict[Any, str]:

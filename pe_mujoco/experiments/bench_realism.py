@@ -131,8 +131,14 @@ def goals(report: dict[str, Any]) -> list[dict[str, Any]]:
         if r["fields"] == "all (harsh)":
             rows.append(goal(f"{r['conflicts']}: every feature on ({r['floor']} floor) / "
                              f"ideal", r["ratio"], GOAL_ALL_ON, "x", "ratio", at_most=True))
-    for r in report["crowd"]:
-        where = f"crowd {r['conflicts']}"
+    return rows + crowd_goals(report["crowd"], "crowd")
+
+
+def crowd_goals(crowds: list[dict[str, Any]], what: str) -> list[dict[str, Any]]:
+    """The goals of ``bench_crowd`` results: no warning, no shared cell, shallow contacts."""
+    rows = []
+    for r in crowds:
+        where = f"{what} {r['conflicts']}"
         rows.append(goal(f"{where}: MuJoCo warnings", r["mujoco_warnings"], 0, "", "count",
                          at_most=True))
         rows.append(goal(f"{where}: steps with a shared cell", r["shared_cell_steps"], 0, "",
