@@ -23,6 +23,7 @@ from .arena import ArenaIndex, build_arena, compile_arena
 from .config import PHYSICS_FIELDS, PhysicsConfig
 from .controller import ArenaControl
 from .discretise import fill_occupancy, settle_agents
+from .parallel import EnvPool, thread_count
 from .physics_mode import PhysicsMode
 from .reserve_mode import ReserveMode
 
@@ -57,11 +58,13 @@ class MujocoBackend:
         self.occ, self.t = game.occ, game.t
         P, N = sc.n_pursuers, sc.n_agents
         self.cells = np.zeros((B, N, 2), np.int64)
-        self._snaps = np.ones(N, np.bool_)  # scratch of the discretisation layer
-        self._holds = np.ones(N, np.bool_)
+        # Scratch of the discretisation layer, one row per env (envs may run on any thread).
+        self._snaps = np.ones((B, N), np.bool_)
+        self._holds = np.ones((B, N), np.bool_)
         self._diag = {"max_snap_error": np.zeros(B, np.float64),
                       "cell_mismatch": np.zeros(B, np.int64)}
         self._n_pursuers = P
+        self._pool = EnvPool(thread_count(cfg.threads, B))
         self._mode = ReserveMode(self) if cfg.conflicts == "reserve" else PhysicsMode(self)
         self._renderers: dict[int, Any] = {}
 
@@ -77,6 +80,11 @@ class MujocoBackend:
         """The live simulation state (one per env when num_envs > 1)."""
         datas = tuple(a.data for a in self.arenas)
         return datas[0] if self.num_envs == 1 else datas
+
+    @property
+    def threads(self) -> int:
+        """Threads that step the arenas (``threads`` option resolved, at most ``num_envs``)."""
+        return self._pool.n_threads
 
     # ----------------------------------------------------------------- reset
     def reset(self, seeds: Sequence[int | None] | None = None,
@@ -105,6 +113,14 @@ class MujocoBackend:
             arena.max_penetration = 0.0
         return self._mode.step(self, actions, active)
 
+    def run_envs(self, step_env, envs) -> None:
+        """``step_env(b)`` for every env of ``envs``, spread over the backend's threads.
+
+        ``step_env`` may touch only env ``b``: its arena, its rows of the arrays and its
+        scratch rows, so that the split over threads cannot change a result.
+        """
+        self._pool.run(step_env, envs)
+
     def settle_cells(self, envs, alive_before: np.ndarray, referee: bool = True) -> None:
         """Discretise every body of ``envs`` and keep the referee's cells equal to them.
 
@@ -119,7 +135,8 @@ class MujocoBackend:
             cells = self.cells[b]
             snap_error[b], differ = settle_agents(
                 self.arenas[b].positions, cells, alive_before[b], game.alive[b],
-                game.pursuers[b], game.evaders[b], margin, W, H, self._snaps, self._holds)
+                game.pursuers[b], game.evaders[b], margin, W, H, self._snaps[b],
+                self._holds[b])
             if differ:
                 mismatch[b] += referee
                 game.pursuers[b] = cells[:P]
@@ -162,6 +179,7 @@ class MujocoBackend:
         return renderer.render(overlay=overlay, pursuer_xy=pursuers, **kwargs)
 
     def close(self) -> None:
+        self._pool.close()
         for renderer in self._renderers.values():
             renderer.close()
         self._renderers.clear()

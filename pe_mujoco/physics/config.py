@@ -60,6 +60,9 @@ class PhysicsConfig:
     """Reserve mode: substeps between the starts of successive referee phases."""
     monitor_substeps: bool = False
     """Track penetration after every substep (slower) instead of after every phase."""
+    threads: int = 0
+    """Threads stepping the arenas of a batch: 0 = one per available core, 1 = all in the
+    calling thread, n = n (never more than the envs). Results do not depend on it."""
     frame_width: int = 480
     """Rendered frame width in pixels (multiple of 16; ``width`` is the grid's)."""
     frame_height: int = 480
@@ -90,6 +93,7 @@ class PhysicsConfig:
         check_int("phase_gap", self.phase_gap, 1)
         check_bool("wall_colliders", self.wall_colliders)
         check_bool("monitor_substeps", self.monitor_substeps)
+        check_int("threads", self.threads, 0)
         for name in ("frame_width", "frame_height"):
             side = check_int(name, getattr(self, name), 16, MAX_FRAME_SIDE)
             if side % 16:

@@ -70,7 +70,7 @@ def cells_differ(cells: np.ndarray, pursuers: np.ndarray, evaders: np.ndarray) -
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def fill_occupancy(occ: np.ndarray, static: np.ndarray, dynamic: np.ndarray,
                    pursuers: np.ndarray, evaders: np.ndarray, alive: np.ndarray) -> None:
     """Write one env's occupancy grid (W, H) from its cells (codes of ``grid.rules``)."""
@@ -86,7 +86,7 @@ def fill_occupancy(occ: np.ndarray, static: np.ndarray, dynamic: np.ndarray,
             occ[evaders[i, 0], evaders[i, 1]] = EVADER
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def settle_agents(pos: np.ndarray, cells: np.ndarray, alive_before: np.ndarray,
                   alive_now: np.ndarray, pursuers: np.ndarray, evaders: np.ndarray,
                   margin: float, width: int, height: int, snaps: np.ndarray,

@@ -24,7 +24,7 @@ from ..grid.game import GameStateError, StepOutcome, end_of_step, validate_actio
 from ..grid.rules import CAPTURED_AFTER_EVADERS, DYNAMIC, MOVES, PURSUER, STAY
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def aim_pursuers(pursuers_b, acts_b, target_p, targets):
     """Every pursuer's requested cell (``target_p``) and its controller target."""
     for p in range(acts_b.shape[0]):
@@ -33,7 +33,7 @@ def aim_pursuers(pursuers_b, acts_b, target_p, targets):
             targets[p, k] = target_p[p, k]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def plan_evaders(b, occ, pursuers, evaders, alive, rng, r_s2, blocked, plan_occ, plan,
                  targets, first):
     """One sub-move of each live evader of env ``b`` by ``rules.evader_submove`` (live
@@ -52,7 +52,7 @@ def plan_evaders(b, occ, pursuers, evaders, alive, rng, r_s2, blocked, plan_occ,
         targets[first + e, 1] = plan[0, e, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def plan_obstacles(b, occ, dynamic, headings, rng, target_p, target_e, plan_occ, plan):
     """``plan[0]``: env ``b``'s dynamic obstacles after ``rules.move_dynamic_obstacles`` on
     a copy of the board where every agent's target cell also counts as occupied."""
@@ -67,7 +67,7 @@ def plan_obstacles(b, occ, dynamic, headings, rng, target_p, target_e, plan_occ,
     rules.move_dynamic_obstacles(0, plan_occ, plan, headings[b:b + 1], rng[b:b + 1])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def judge(b, acts, target_p, occ, pursuers, evaders, alive, surround, k, walls_count,
           capture_reward, penalty, rewards64, invalid, captured_phase, trace) -> bool:
     """After the collisions: invalid moves (-r_m, Eq. 6) and the referee's capture check
@@ -101,11 +101,12 @@ class PhysicsMode:
         self.bounds = [j * cfg.substeps // sc.evader_speed for j in range(sc.evader_speed + 1)]
         self.r_s2 = sc.r_s * sc.r_s
         self.rewards64 = np.zeros((B, P), np.float64)
-        self._occ = np.zeros((1, sc.width, sc.height), np.int8)
-        self._evaders = np.zeros((1, E, 2), np.int64)
-        self._dynamic = np.zeros((1, sc.n_dynamic_obstacles, 2), np.int64)
+        # Planning scratch, one slot per env (envs may run on any thread).
+        self._occ = np.zeros((B, 1, sc.width, sc.height), np.int8)
+        self._evaders = np.zeros((B, 1, E, 2), np.int64)
+        self._dynamic = np.zeros((B, 1, sc.n_dynamic_obstacles, 2), np.int64)
         self._no_cells = np.zeros((0, 2), np.int64)
-        self._target_p = np.zeros((P, 2), np.int64)
+        self._target_p = np.zeros((B, P, 2), np.int64)
         self.has_dynamic = sc.n_dynamic_obstacles > 0
         self.surround = sc.capture == "surround"
         slots = E * sc.evader_speed
@@ -134,8 +135,8 @@ class PhysicsMode:
         if not active.all():
             out.evader_trace[~active] = game.evaders[~active][:, None]
         alive_before = game.alive.copy()
-        for b in np.flatnonzero(active):
-            self._execute(backend, int(b), acts, alive_before)
+        backend.run_envs(lambda b: self._execute(backend, b, acts, alive_before),
+                         np.flatnonzero(active))
         end_of_step(game.alive, game.t, active, sc.max_steps, self.rewards64, out.rewards,
                      out.terminated, out.truncated, game.ended)
         return out
@@ -143,21 +144,23 @@ class PhysicsMode:
     def _execute(self, backend, b: int, acts: np.ndarray, alive_before: np.ndarray) -> None:
         game, sc, out = backend.game, self.sc, self.out
         arena, P = backend.arenas[b], sc.n_pursuers
-        aim_pursuers(game.pursuers[b], acts[b], self._target_p, arena.targets)
+        target_p, plan_occ, plan_e = self._target_p[b], self._occ[b], self._evaders[b]
+        aim_pursuers(game.pursuers[b], acts[b], target_p, arena.targets)
         plan_evaders(b, game.occ, game.pursuers, game.evaders, game.alive, game.rng_state,
-                     self.r_s2, self._no_cells, self._occ, self._evaders, arena.targets, P)
+                     self.r_s2, self._no_cells, plan_occ, plan_e, arena.targets, P)
         if self.has_dynamic:
             old_dyn = game.dynamic_obstacles[b].copy()
+            plan_d = self._dynamic[b]
             plan_obstacles(b, game.occ, game.dynamic_obstacles, game.headings, game.rng_state,
-                           self._target_p, self._evaders[0], self._occ, self._dynamic)
-            new_dyn = self._dynamic[0].copy()
+                           target_p, plan_e[0], plan_occ, plan_d)
+            new_dyn = plan_d[0].copy()
         for j in range(sc.evader_speed):
             if j > 0:  # the next sub-move is chosen from the cells the bodies hold now
                 backend.settle_cells((b,), alive_before, referee=False)
                 plan_evaders(b, game.occ, game.pursuers, game.evaders, game.alive,
                              game.rng_state, self.r_s2,
                              new_dyn if self.has_dynamic else self._no_cells,
-                             self._occ, self._evaders, arena.targets, P)
+                             plan_occ, plan_e, arena.targets, P)
             n = self.bounds[j + 1] - self.bounds[j]
             if self.has_dynamic:
                 arena.glide(old_dyn, new_dyn, n, done=self.bounds[j], total=self.substeps)
@@ -166,7 +169,7 @@ class PhysicsMode:
         if self.has_dynamic:
             game.dynamic_obstacles[b] = new_dyn
         backend.settle_cells((b,), alive_before, referee=False)
-        if judge(b, acts, self._target_p, game.occ, game.pursuers, game.evaders, game.alive,
+        if judge(b, acts, target_p, game.occ, game.pursuers, game.evaders, game.alive,
                  self.surround, sc.k, sc.walls_count, sc.capture_reward,
                  sc.invalid_move_penalty, self.rewards64, out.invalid, out.captured_phase,
                  out.evader_trace):

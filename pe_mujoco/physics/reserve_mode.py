@@ -38,9 +38,12 @@ class ReserveMode:
         alive_before = game.alive.copy()
         out = game.step(actions, active)
         envs = range(backend.num_envs) if active is None else np.flatnonzero(active)
-        for b in envs:
-            self._execute(backend.arenas[b], game, out, int(b), old_dynamic)
-        backend.settle_cells(envs, alive_before)
+
+        def step_env(b: int) -> None:
+            self._execute(backend.arenas[b], game, out, b, old_dynamic)
+            backend.settle_cells((b,), alive_before)
+
+        backend.run_envs(step_env, envs)
         return out
 
     def _execute(self, arena, game, out: StepOutcome, b: int, old_dynamic) -> None:
