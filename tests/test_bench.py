@@ -18,6 +18,7 @@ from pe_mujoco.experiments.bench_cmd import (
 )
 from pe_mujoco.experiments.bench_env import PURSUIT_MODULES, pursuit_module
 from pe_mujoco.experiments.cli import main
+from pe_mujoco.physics.parallel import available_cores
 
 LOAD_LINE = re.compile(r"load average (\d+\.\d\d), (\d+\.\d\d), (\d+\.\d\d) \(1, 5, 15 min\) "
                        r"on (\d+) cores")
@@ -96,7 +97,7 @@ def test_pursuit_v6_is_picked_where_pettingzoo_has_it():
 def test_bench_physics_header_and_goal_kinds(tmp_path, capsys):
     out = tmp_path / "physics.json"
     assert main(["bench", "physics", "--scenarios", "paper", "--steps", "3", "--rounds", "1",
-                 "--no-render", "--json", str(out)]) == 0
+                 "--batch-steps", "2", "--no-render", "--json", str(out)]) == 0
     text = capsys.readouterr().out
     _check_header(text, "physics")
     assert "(this machine, now)" in text
@@ -104,6 +105,15 @@ def test_bench_physics_header_and_goal_kinds(tmp_path, capsys):
     kinds = {g["goal"]: g["kind"] for g in report["goals"]}
     assert kinds["paper reserve: backend / bare mj_step time"] == "ratio"
     assert kinds["paper reserve grid steps/s"] == "absolute"
+    for mode in ("reserve", "physics"):
+        assert kinds[f"paper {mode}: batch of 16 / bare mj_step grid steps/s"] == "ratio"
+    batched = {r["conflicts"]: r for r in report["batched"]}
+    assert set(batched) == {"reserve", "physics"}
+    for r in batched.values():
+        assert (r["batch"], r["threads"]) == (16, min(16, available_cores()))
+        assert r["ratio"] == pytest.approx(r["batched_steps_per_s"] / r["bare_steps_per_s"])
+        assert r["thread_speedup"] == pytest.approx(
+            r["batched_steps_per_s"] / r["serial_batched_steps_per_s"])
     assert report["machine"]["cores"] == os.cpu_count()
 
 

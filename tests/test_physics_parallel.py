@@ -98,7 +98,7 @@ def test_bad_threads_names_the_field(value):
         gymnasium.make(ENV_ID, backend="mujoco", threads=value)
 
 
-def test_pool_runs_every_env_once_on_its_threads():
+def test_pool_runs_every_env_once_on_threads_at_the_same_time():
     pool = EnvPool(3)
     seen: list[tuple[int, int]] = []
     lock = threading.Lock()
@@ -106,17 +106,24 @@ def test_pool_runs_every_env_once_on_its_threads():
     def step_env(b: int) -> None:
         with lock:
             seen.append((b, threading.get_ident()))
+        if not getattr(first, "done", False):
+            first.done = True
+            # Passes only once three threads each hold an env at the same time.
+            meeting.wait(timeout=60)
 
     for _ in range(2):  # the workers persist from one call to the next
         seen.clear()
+        meeting = threading.Barrier(3)
+        first = threading.local()
         pool.run(step_env, np.array([4, 0, 9, 2, 7, 5, 1]))
+        assert not meeting.broken
         assert sorted(b for b, _ in seen) == [0, 1, 2, 4, 5, 7, 9]
         assert len({ident for _, ident in seen}) == 3
         assert threading.get_ident() in {ident for _, ident in seen}
     pool.close()
 
 
-def test_pool_raises_a_worker_error_once_every_thread_has_stopped():
+def test_pool_raises_an_error_once_every_thread_has_stopped():
     pool = EnvPool(2)
     done = []
 
@@ -125,10 +132,10 @@ def test_pool_raises_a_worker_error_once_every_thread_has_stopped():
             raise RuntimeError("env 5 failed")
         done.append(b)
 
-    # Shares 0-3 (the caller) and 4-7 (the worker, which stops at the failing env).
+    # The thread that fails stops; the other takes the remaining envs.
     with pytest.raises(RuntimeError, match="env 5 failed"):
         pool.run(step_env, range(8))
-    assert sorted(done) == [0, 1, 2, 3, 4]
+    assert sorted(done) == [0, 1, 2, 3, 4, 6, 7]
     done.clear()
     pool.run(step_env, [0, 1, 2, 3])  # the pool still works
     assert sorted(done) == [0, 1, 2, 3]

@@ -3,10 +3,14 @@
 For each scenario and conflict mode, chunks of backend grid steps (random actions, resets
 included) alternate with chunks of a bare ``mujoco.mj_step(model, data, nstep=substeps)``
 loop on the backend's own compiled model and data (state saved and restored around it), so
-both see the same machine load; the best chunk of each is kept. Then frames/s of the
-renderer at the configured size, fast and high quality. Goals: backend <= 1.3x the bare
-loop per grid step (a ratio, judged), >= 1,500 grid steps/s on ``paper`` and >= 100
-frames/s at 480x480 fast (absolute: this machine's, now).
+both see the same machine load; the best chunk of each is kept. The same is done for a batch
+of ``--batch`` arenas stepped on all cores (option ``threads``) and on one thread, against
+the single-thread bare loop: env grid steps summed over the batch per second. Then frames/s
+of the renderer at the configured size, fast and high quality. Goals: backend <= 1.3x the
+bare loop per grid step and a batch of 16 on ``paper`` >= 1.5x its grid steps/s (ratios,
+judged), >= 1,500 grid steps/s on ``paper`` and >= 100 frames/s at 480x480 fast (absolute:
+this machine's, now). The batch's ratio needs free cores: other processes on them lower it,
+which the header's load average shows.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from .bench_cmd import goal, goal_table, machine_header, machine_now
 from .output import format_table, write_json
 
 GOAL_RATIO, GOAL_PAPER_SPS, GOAL_FPS = 1.3, 1500.0, 100.0
+GOAL_BATCH_RATIO, GOAL_BATCH = 1.5, 16
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,6 +38,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="comma-separated presets (default: paper,dense-15)")
     parser.add_argument("--steps", type=int, default=200, help="grid steps per chunk")
     parser.add_argument("--rounds", type=int, default=5, help="alternating chunks per side")
+    parser.add_argument("--batch", type=int, default=GOAL_BATCH,
+                        help=f"arenas of the batched timing (default {GOAL_BATCH}; 0: skip it)")
+    parser.add_argument("--threads", type=int, default=0,
+                        help="threads of the batched backend (default 0: one per core)")
+    parser.add_argument("--batch-steps", type=int, default=40,
+                        help="grid steps of the whole batch per batched chunk")
     parser.add_argument("--frames", type=int, default=30, help="frames per render timing")
     parser.add_argument("--width", type=int, default=480)
     parser.add_argument("--height", type=int, default=480)
@@ -42,11 +53,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _backend_chunk(backend: MujocoBackend, actions: np.ndarray) -> float:
+    """Time the grid steps of ``actions`` (steps, B, P); finished envs start again."""
     start = time.perf_counter()
     for a in actions:
         out = backend.step(a)
-        if out.terminated[0] or out.truncated[0]:
-            backend.reset()
+        done = out.terminated | out.truncated
+        if done.any():
+            backend.reset(envs=np.flatnonzero(done))
     return time.perf_counter() - start
 
 
@@ -92,6 +105,47 @@ def bench_stepping(scenario: str, conflicts: str, steps: int, rounds: int, seed:
             "ratio": best_backend / best_bare}
 
 
+def bench_batched(scenario: str, conflicts: str, batch: int, threads: int, steps: int,
+                  rounds: int, seed: int) -> dict[str, Any]:
+    """Best-chunk env grid steps/s (summed over ``batch`` arenas) of the backend on
+    ``threads`` threads and on one, and grid steps/s of the single-thread bare loop."""
+    sc = make_scenario(scenario)
+    seeds = [seed + b for b in range(batch)]
+    threaded = MujocoBackend(sc, batch, conflicts=conflicts, threads=threads)
+    serial = MujocoBackend(sc, batch, conflicts=conflicts, threads=1)
+    rng = np.random.default_rng(seed)
+    warm_up = rng.integers(0, 5, size=(10, batch, sc.n_pursuers))
+    for backend in (threaded, serial):
+        backend.reset(seeds=seeds)
+        _backend_chunk(backend, warm_up)
+    model, data = threaded.arenas[0].model, threaded.arenas[0].data
+    substeps = threaded.config.substeps
+    best = {"threaded": float("inf"), "serial": float("inf"), "bare": float("inf")}
+    sides = list(best)
+    for r in range(rounds):
+        acts = rng.integers(0, 5, size=(steps, batch, sc.n_pursuers))
+        # Rotate which side goes first, so a burst of load does not favour one.
+        for side in sides[r % 3:] + sides[:r % 3]:
+            if side == "bare":
+                # As many grid steps as the whole batch makes in a chunk, so that both
+                # chunks last about as long and meet the same bursts of load.
+                elapsed = _bare_chunk(model, data, steps * batch, substeps) / (steps * batch)
+            else:
+                backend = threaded if side == "threaded" else serial
+                elapsed = _backend_chunk(backend, acts) / (steps * batch)
+            best[side] = min(best[side], elapsed)
+    n_threads = threaded.threads
+    threaded.close()
+    serial.close()
+    return {"scenario": scenario, "conflicts": conflicts, "batch": batch,
+            "threads": n_threads, "substeps": substeps,
+            "batched_steps_per_s": 1.0 / best["threaded"],
+            "serial_batched_steps_per_s": 1.0 / best["serial"],
+            "bare_steps_per_s": 1.0 / best["bare"],
+            "ratio": best["bare"] / best["threaded"],
+            "thread_speedup": best["serial"] / best["threaded"]}
+
+
 def bench_render(quality: str, frames: int, width: int, height: int, seed: int
                  ) -> dict[str, Any]:
     """Frames/s of ``backend.render`` (top camera) on ``paper`` at one quality."""
@@ -119,6 +173,10 @@ def goals(report: dict[str, Any]) -> list[dict[str, Any]]:
         if r["scenario"] == "paper":
             rows.append(goal(f"paper {r['conflicts']} grid steps/s", r["backend_steps_per_s"],
                              GOAL_PAPER_SPS, "steps/s", "absolute"))
+    for r in report.get("batched", []):
+        if r["scenario"] == "paper" and r["batch"] == GOAL_BATCH:
+            rows.append(goal(f"paper {r['conflicts']}: batch of {r['batch']} / bare mj_step "
+                             f"grid steps/s", r["ratio"], GOAL_BATCH_RATIO, "x", "ratio"))
     for r in report.get("render", []):
         if r["quality"] == "fast":
             rows.append(goal(f"render fast {r['width']}x{r['height']}", r["frames_per_s"],
@@ -127,19 +185,27 @@ def goals(report: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.steps < 1 or args.rounds < 1 or args.frames < 1:
-        raise ValueError("--steps, --rounds and --frames must be >= 1")
+    if min(args.steps, args.rounds, args.frames, args.batch_steps) < 1:
+        raise ValueError("--steps, --rounds, --batch-steps and --frames must be >= 1")
+    if args.batch < 0 or args.threads < 0:
+        raise ValueError(f"--batch and --threads must be >= 0, got {args.batch} and "
+                         f"{args.threads}")
     scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
     for name in scenarios:
         make_scenario(name)  # unknown presets fail before any timing
     out = sys.stderr if args.json == "-" else sys.stdout  # '-': stdout holds only the JSON
     machine = machine_now()
     print(machine_header("physics", machine) + "\n", file=out, flush=True)
-    report: dict[str, Any] = {"machine": machine, "stepping": [], "render": []}
+    report: dict[str, Any] = {"machine": machine, "stepping": [], "batched": [],
+                              "render": []}
     for name in scenarios:
         for mode in CONFLICT_MODES:
             report["stepping"].append(bench_stepping(name, mode, args.steps, args.rounds,
                                                      args.seed))
+            if args.batch:
+                report["batched"].append(bench_batched(
+                    name, mode, args.batch, args.threads, args.batch_steps, args.rounds,
+                    args.seed))
     if not args.no_render:
         for quality in ("fast", "high"):
             report["render"].append(bench_render(quality, args.frames, args.width,
@@ -150,6 +216,14 @@ def run(args: argparse.Namespace) -> int:
         [[r["scenario"], r["conflicts"], f"{r['backend_steps_per_s']:.0f}",
           f"{r['bare_steps_per_s']:.0f}", f"{r['bare_physics_steps_per_s']:.0f}",
           f"{r['ratio']:.2f}"] for r in report["stepping"]]), file=out)
+    if report["batched"]:
+        print("\n" + format_table(
+            ["scenario", "conflicts", "batch", "threads", "batched steps/s",
+             "1 thread steps/s", "bare steps/s", "batched / bare", "thread speed-up"],
+            [[r["scenario"], r["conflicts"], str(r["batch"]), str(r["threads"]),
+              f"{r['batched_steps_per_s']:.0f}", f"{r['serial_batched_steps_per_s']:.0f}",
+              f"{r['bare_steps_per_s']:.0f}", f"{r['ratio']:.2f}",
+              f"{r['thread_speedup']:.2f}"] for r in report["batched"]]), file=out)
     if report["render"]:
         print("\n" + format_table(["render", "size", "frames/s"],
                                   [[r["quality"], f"{r['width']}x{r['height']}",

@@ -12,7 +12,7 @@ import os
 import queue
 import threading
 import weakref
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 
 
 def available_cores() -> int:
@@ -33,9 +33,12 @@ class EnvPool:
     """Runs a per-env function over a set of envs on ``n_threads`` threads.
 
     The calling thread is one of them; the others are persistent workers (started on first
-    use, stopped by ``close`` or when the pool is collected). Each thread takes one
-    contiguous share of the envs, so a grid step costs one hand-over per worker, not one
-    per env.
+    use, stopped by ``close`` or when the pool is collected). A call hands each worker the
+    same iterator over the envs, and every thread takes the next env from it as soon as it
+    is done with the last: one hand-over per worker per call rather than a task per env, and
+    a thread that starts late or shares its core with another process takes fewer envs
+    instead of holding the others up. (Taking an item from a list iterator is atomic under
+    the GIL.)
     """
 
     def __init__(self, n_threads: int):
@@ -47,8 +50,9 @@ class EnvPool:
     def run(self, step_env: Callable[[int], None], envs: Iterable[int]) -> None:
         """``step_env(b)`` for every ``b`` of ``envs``; returns once all threads are done.
 
-        An error stops the share of the thread that raised it; it is raised here once
-        every thread has stopped, so no arena is still moving when the caller reads them.
+        A thread that raises stops taking envs, the others go on; the first error is
+        raised here once every thread has stopped, so no arena is still moving when the
+        caller reads them.
         """
         envs = [int(b) for b in envs]
         n = min(self.n_threads, len(envs))
@@ -58,15 +62,16 @@ class EnvPool:
             return
         if not self._inboxes:
             self._start_workers()
-        # Shares as even as integer division allows; the caller takes the first.
-        bounds = [i * len(envs) // n for i in range(n + 1)]
-        for w in range(1, n):
-            self._inboxes[w - 1].put((step_env, envs[bounds[w]:bounds[w + 1]]))
+        shared = iter(envs)
+        for w in range(n - 1):
+            self._inboxes[w].put((step_env, shared))
         errors = []
         try:
-            _run_share(step_env, envs[:bounds[1]])
+            _take_envs(step_env, shared)
+        except BaseException as error:
+            errors.append(error)
         finally:
-            for _ in range(1, n):
+            for _ in range(n - 1):
                 error = self._results.get()
                 if error is not None:
                     errors.append(error)
@@ -90,9 +95,9 @@ class EnvPool:
 
 def _work(inbox: queue.SimpleQueue, results: queue.SimpleQueue) -> None:
     while (task := inbox.get()) is not None:
-        step_env, share = task
+        step_env, envs = task
         try:
-            _run_share(step_env, share)
+            _take_envs(step_env, envs)
         except BaseException as error:  # handed to the caller, which raises it
             results.put(error)
         else:
@@ -105,6 +110,6 @@ def _stop_workers(inboxes: list[queue.SimpleQueue]) -> None:
         inbox.put(None)
 
 
-def _run_share(step_env: Callable[[int], None], share: list[int]) -> None:
-    for b in share:
+def _take_envs(step_env: Callable[[int], None], envs: Iterator[int]) -> None:
+    for b in envs:
         step_env(b)
