@@ -1,0 +1,96 @@
+"""The weights panel: α β γ of every pursuer (or of one) over the episode, drawn up to the
+current frame, the paper's Figures 7 and 10 as one moving picture.
+
+A weight holds for the whole grid step it chose the move of, so each series is a step
+function of time. The lines are drawn once onto a persistent canvas as time advances (a
+frame costs a few segments, not a new plot); the cursor is drawn on each frame's copy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from .hud import BACKGROUND, INK, MUTED, font, font_size
+from .palette import ROLE_COLOURS, role_names
+
+AXIS = (200, 200, 196)
+CURSOR = (120, 120, 120)
+
+
+class WeightsPanel:
+    """A ``width`` x ``height`` panel of ``n_heads`` weight series of the pursuers in
+    ``agents`` over ``steps`` grid steps."""
+
+    def __init__(self, width: int, height: int, agents: list[int], steps: int,
+                 n_heads: int = 3):
+        if not agents:
+            raise ValueError("the weights panel needs at least one pursuer")
+        self.width, self.height, self.steps = width, height, max(1, steps)
+        self.agents = list(agents)
+        self.colours = [ROLE_COLOURS[n][1] for n in role_names(n_heads)]
+        size = font_size(2 * width)
+        self.font = font(max(9, size - 2))
+        title_h = size + 10
+        self.canvas = Image.new("RGB", (width, height), BACKGROUND)
+        draw = ImageDraw.Draw(self.canvas)
+        one = len(self.agents) == 1
+        title = (f"α β γ of pursuer {self.agents[0]}" if one
+                 else "α β γ per pursuer")
+        draw.text((6, 4), title, font=font(size), fill=INK)
+        label_w = int(self.font.getlength("p00")) + 8
+        self.left, self.right = label_w, width - 8
+        rows = len(self.agents)
+        row_h = (height - title_h - 6) / rows
+        gap = min(6.0, row_h * 0.2)
+        # (top, bottom) pixel rows of each plot: y = 1 at the top, 0 at the bottom.
+        self.bands = [(title_h + r * row_h + gap / 2, title_h + (r + 1) * row_h - gap / 2)
+                      for r in range(rows)]
+        for agent, (top, bottom) in zip(self.agents, self.bands, strict=True):
+            draw.rectangle((self.left, top, self.right, bottom), outline=AXIS)
+            mid = (top + bottom) / 2
+            draw.line((self.left, mid, self.right, mid), fill=AXIS)
+            draw.text((4, mid - self.font.size / 2 - 1), f"p{agent}", font=self.font,
+                      fill=MUTED)
+        self._draw = draw
+        self.width_line = 2 if row_h > 30 else 1
+        self._last: tuple[float, np.ndarray] | None = None  # time and weights drawn to
+
+    def x_of(self, time_steps: float) -> float:
+        """Pixel column of a time in grid steps."""
+        frac = min(1.0, max(0.0, time_steps / self.steps))
+        return self.left + frac * (self.right - self.left)
+
+    def _y(self, band: tuple[float, float], w: np.ndarray) -> np.ndarray:
+        top, bottom = band
+        inner = 1.5
+        return bottom - inner - np.clip(w, 0.0, 1.0) * (bottom - top - 2 * inner)
+
+    def advance(self, time_steps: float, weights: np.ndarray) -> None:
+        """Extend every series to ``time_steps`` at the weights held since the last call,
+        then switch to ``weights`` (P, K), which hold from now on (a vertical jump)."""
+        weights = np.asarray(weights, np.float64)[self.agents]
+        if self._last is None:
+            self._last = (time_steps, weights)
+            return
+        t0, before = self._last
+        x0, x1 = self.x_of(t0), self.x_of(time_steps)
+        for band, old, new in zip(self.bands, before, weights, strict=True):
+            y_old, y_new = self._y(band, old), self._y(band, new)
+            for k, colour in enumerate(self.colours):
+                if x1 > x0:
+                    self._draw.line((x0, y_old[k], x1, y_old[k]), fill=colour,
+                                    width=self.width_line)
+                if y_old[k] != y_new[k]:
+                    self._draw.line((x1, y_old[k], x1, y_new[k]), fill=colour,
+                                    width=self.width_line)
+        self._last = (time_steps, weights)
+
+    def frame(self) -> np.ndarray:
+        """(height, width, 3) uint8: the series so far and a cursor at the current time."""
+        out = np.array(self.canvas)
+        if self._last is not None:
+            x = int(round(self.x_of(self._last[0])))
+            for top, bottom in self.bands:
+                out[int(top) + 1: int(bottom), x] = CURSOR
+        return out
