@@ -121,10 +121,10 @@ def test_written_video_decodes_to_the_frame_count(tmp_path, capsys, backend_name
                               "--out", str(out), "--width", "160", "--height", "160"])
     assert render_cmd.run(args) == 0
     frames = iio.imread(out, index=None)
-    expected = 7  # a frame before each of the 6 steps and one after (random never ends)
+    expected = 6 * 5 + 1  # 5 frames per step (the default) and one after (random never ends)
     assert frames.shape[0] == expected
     if backend_name == "mujoco":
-        assert frames.shape[1:3] == (160, 160)
+        assert frames.shape[2] == 160  # the arena's width; the HUD strips add height
     assert f"{expected} frames" in capsys.readouterr().out
     with pytest.raises(ValueError, match="--out"):
         render_cmd.run(parser.parse_args(["--policy", "random", "--out", "x.avi"]))

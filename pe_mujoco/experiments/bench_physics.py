@@ -6,7 +6,9 @@ loop on the backend's own compiled model and data (state saved and restored arou
 both see the same machine load; the best chunk of each is kept. Then frames/s of the
 renderer at the configured size, fast and high quality. Goals: backend <= 1.3x the bare
 loop per grid step (a ratio, judged), >= 1,500 grid steps/s on ``paper`` and >= 100
-frames/s at 480x480 fast (absolute: this machine's, now).
+frames/s at 480x480 fast (absolute: this machine's, now). Last, what the video HUD and
+weights panel cost a 100-step episode video (``bench_video``): at most 1.5x the time of the
+same frames without them (a ratio, judged).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from ..config import make_scenario
 from ..physics.backend import MujocoBackend
 from ..physics.config import CONFLICT_MODES
 from .bench_cmd import goal, goal_table, machine_header, machine_now
+from .bench_video import GOAL_OVERLAY_RATIO, bench_video
 from .output import format_table, write_json
 
 GOAL_RATIO, GOAL_PAPER_SPS, GOAL_FPS = 1.3, 1500.0, 100.0
@@ -36,7 +39,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=30, help="frames per render timing")
     parser.add_argument("--width", type=int, default=480)
     parser.add_argument("--height", type=int, default=480)
-    parser.add_argument("--no-render", action="store_true", help="skip the render timing")
+    parser.add_argument("--no-render", action="store_true",
+                        help="skip the render and video timings")
+    parser.add_argument("--video-steps", type=int, default=100,
+                        help="grid steps of the HUD and panel timing (default 100)")
+    parser.add_argument("--no-video", action="store_true",
+                        help="skip the HUD and panel timing")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default=None, help="also write the report as JSON ('-': stdout)")
 
@@ -123,19 +131,23 @@ def goals(report: dict[str, Any]) -> list[dict[str, Any]]:
         if r["quality"] == "fast":
             rows.append(goal(f"render fast {r['width']}x{r['height']}", r["frames_per_s"],
                              GOAL_FPS, "frames/s", "absolute"))
+    for r in report.get("video", []):
+        rows.append(goal(f"paper video {r['steps']} steps x {r['frames_per_step']} frames "
+                         f"{r['width']}x{r['height']}: HUD + panel / plain time", r["ratio"],
+                         GOAL_OVERLAY_RATIO, "x", "ratio", at_most=True))
     return rows
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.steps < 1 or args.rounds < 1 or args.frames < 1:
-        raise ValueError("--steps, --rounds and --frames must be >= 1")
+    if args.steps < 1 or args.rounds < 1 or args.frames < 1 or args.video_steps < 1:
+        raise ValueError("--steps, --rounds, --frames and --video-steps must be >= 1")
     scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
     for name in scenarios:
         make_scenario(name)  # unknown presets fail before any timing
     out = sys.stderr if args.json == "-" else sys.stdout  # '-': stdout holds only the JSON
     machine = machine_now()
     print(machine_header("physics", machine) + "\n", file=out, flush=True)
-    report: dict[str, Any] = {"machine": machine, "stepping": [], "render": []}
+    report: dict[str, Any] = {"machine": machine, "stepping": [], "render": [], "video": []}
     for name in scenarios:
         for mode in CONFLICT_MODES:
             report["stepping"].append(bench_stepping(name, mode, args.steps, args.rounds,
@@ -144,6 +156,9 @@ def run(args: argparse.Namespace) -> int:
         for quality in ("fast", "high"):
             report["render"].append(bench_render(quality, args.frames, args.width,
                                                  args.height, args.seed))
+        if not args.no_video:
+            report["video"].append(bench_video(args.video_steps, 5, args.width, args.height,
+                                               rounds=min(args.rounds, 2)))
     report["goals"] = goals(report)
     print(format_table(
         ["scenario", "conflicts", "backend steps/s", "bare steps/s", "bare mj_step/s", "ratio"],
@@ -155,6 +170,15 @@ def run(args: argparse.Namespace) -> int:
                                   [[r["quality"], f"{r['width']}x{r['height']}",
                                     f"{r['frames_per_s']:.1f}"] for r in report["render"]]),
               file=out)
+    if report["video"]:
+        print("\n" + format_table(
+            ["video", "frames", "frame size", "seconds", "frames/s"],
+            [row for r in report["video"] for row in (
+                ["plain", r["frames"], "x".join(map(str, r["plain_frame"][1::-1])),
+                 f"{r['plain_s']:.2f}", f"{r['frames'] / r['plain_s']:.1f}"],
+                ["HUD + panel", r["frames"], "x".join(map(str, r["hud_panel_frame"][1::-1])),
+                 f"{r['hud_panel_s']:.2f}", f"{r['frames'] / r['hud_panel_s']:.1f}"])]),
+            file=out)
     print("\n" + goal_table(report["goals"]), file=out)
     if args.json:
         write_json(args.json, report)

@@ -1,9 +1,12 @@
 """``pe-mujoco render``: one episode of a policy to an MP4 or GIF (DESIGN §5 rendering).
 
-Frames go to ffmpeg one at a time through imageio-ffmpeg (never the whole episode in
-memory): MP4 with libx264, GIF with a palette per frame. A policy with ``explain()`` (the
-heuristics, trained Multi-Head actors) hands the renderer its weights and forces, drawn as
-arrows per pursuer. The file is written under a temporary name and moved into place.
+``--frames-per-step N`` frames per grid step (default 5): on the MuJoCo arena they are
+taken from inside the physics step, on the grid the bodies slide from cell to cell, and the
+default ``--fps`` (N / T, T the grid-step duration) plays the episode in real time. The HUD
+(default on) adds the step, time, captures, scenario, policy and seed above the arena, role
+colours and a legend below it; ``--panel`` draws the α β γ time series beside it.
+``--compare A B`` and ``--compare-backends`` play the same seed side by side, each with its
+own HUD. Frames stream to ffmpeg (``video.writer``), under a temporary name moved into place.
 
 ``--seed first-success`` renders an episode the policy wins: the first evaluation seed
 (10000 + i) on which it captures every evader, found by evaluating it episode by episode.
@@ -12,26 +15,31 @@ arrows per pursuer. The file is written under a temporary name and moved into pl
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-import imageio_ffmpeg
-import numpy as np
 from tqdm import tqdm
 
 from ..config import Scenario, make_scenario
 from ..envs.backends import BACKENDS
-from ..envs.gym_env import PursuitEvasionEnv
 from ..files import atomic_path
-from ..physics.config import CAMERAS, QUALITIES
+from ..physics.config import CAMERAS, MAX_FRAME_SIDE, QUALITIES, PhysicsConfig
+from ..physics.profiles import PHYSICS_PROFILES
 from .arguments import parse_backend_options, parse_set_overrides, positive_int
+from .video.compose import side_by_side
+from .video.player import EpisodePlayer, VideoStyle
+from .video.writer import VIDEO_SUFFIXES, VideoWriter
 
 if TYPE_CHECKING:
     from ..policies import Policy
 
-VIDEO_SUFFIXES = (".mp4", ".gif")
+__all__ = ["VideoWriter", "add_arguments", "run"]
+
 FIRST_SUCCESS = "first-success"
 DEFAULT_SEARCH = 100
+VIEWS = (*CAMERAS, "follow")
+DEFAULT_SIDES = ("grid", "mujoco")
 
 
 def episode_seed(text: str) -> int | str:
@@ -45,65 +53,83 @@ def episode_seed(text: str) -> int | str:
                                          ) from None
 
 
+def non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an int >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an int >= 0, got {value}")
+    return value
+
+
+def positive_number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {value}")
+    return value
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run_dir", nargs="?", metavar="RUN_DIR",
                         help="a trained run directory (same as --policy RUN_DIR)")
     parser.add_argument("--policy",
                         help="pursuit-only, equal-weights, random, or a trained RUN_DIR")
+    parser.add_argument("--compare", nargs="+", metavar="POLICY",
+                        help="two policies side by side on the same seed, e.g. "
+                             "--compare pursuit-only runs/mh-s0")
+    parser.add_argument("--compare-backends", nargs="*", metavar="SIDE",
+                        help="the policy on several backends side by side, same seed; each "
+                             "SIDE is grid, mujoco or mujoco:PROFILE (PROFILE one of "
+                             f"{', '.join(PHYSICS_PROFILES)}); no SIDE: grid mujoco. "
+                             "E.g. --compare-backends grid mujoco mujoco:harsh")
     parser.add_argument("--scenario", default="paper", help="scenario preset (default paper)")
     parser.add_argument("--set", action="append", metavar="FIELD=VALUE",
                         help="override a scenario field (repeatable)")
     parser.add_argument("--backend", choices=list(BACKENDS), default="mujoco")
     parser.add_argument("--backend-option", action="append", metavar="KEY=VALUE",
-                        help="backend option, e.g. conflicts=physics (repeatable)")
-    parser.add_argument("--camera", choices=list(CAMERAS), default="top",
-                        help="MuJoCo camera (the grid raster is always top-down)")
+                        help="MuJoCo backend option, e.g. conflicts=physics (repeatable)")
+    parser.add_argument("--camera", choices=list(VIEWS), default="top",
+                        help="MuJoCo view: top, perspective (both fit the whole arena) or "
+                             "follow (tracks the evader nearest the pursuers); the grid "
+                             "raster is always top-down")
     parser.add_argument("--out", required=True, help="videos/NAME.mp4 or videos/NAME.gif")
     parser.add_argument("--seed", type=episode_seed, default=0,
                         help=f"episode seed (default 0), or {FIRST_SUCCESS}: the first "
-                             "evaluation seed 10000+i on which the policy captures every "
-                             "evader (printed)")
+                             "evaluation seed 10000+i on which the policy (the first of "
+                             "--compare) captures every evader (printed)")
     parser.add_argument("--search", type=positive_int, default=DEFAULT_SEARCH, metavar="N",
                         help=f"with --seed {FIRST_SUCCESS}: try at most the first N "
                              f"evaluation seeds (default {DEFAULT_SEARCH})")
     parser.add_argument("--steps", type=positive_int, default=None,
                         help="at most this many grid steps (default: the scenario's max_steps)")
-    parser.add_argument("--fps", type=positive_int, default=5,
-                        help="frames per second (default 5: one grid step lasts 0.2 s)")
-    parser.add_argument("--width", type=positive_int, default=480)
-    parser.add_argument("--height", type=positive_int, default=480)
+    parser.add_argument("--frames-per-step", type=positive_int, default=5, metavar="N",
+                        help="frames per grid step (default 5), taken inside the step")
+    parser.add_argument("--fps", type=positive_number, default=None,
+                        help="frames per second (default: frames-per-step / T, real time; "
+                             "25 for T = 0.2 s)")
+    parser.add_argument("--width", type=positive_int, default=480,
+                        help="arena frame width in pixels, a multiple of 16 (default 480)")
+    parser.add_argument("--height", type=positive_int, default=480,
+                        help="arena frame height in pixels, a multiple of 16 (default 480)")
     parser.add_argument("--quality", choices=list(QUALITIES), default="fast")
+    parser.add_argument("--hud", action=argparse.BooleanOptionalAction, default=True,
+                        help="step, time, captures, policy and seed, role colours, the "
+                             "holding ring and a legend (default on)")
+    parser.add_argument("--panel", action="store_true",
+                        help="α β γ of every pursuer (or of --agent) over time beside the "
+                             "arena")
+    parser.add_argument("--agent", type=non_negative_int, default=None, metavar="I",
+                        help="with --panel: plot only pursuer I")
+    parser.add_argument("--show-sensing", action="store_true",
+                        help="a disc of radius r_s around every pursuer")
+    parser.add_argument("--trails", type=non_negative_int, default=0, metavar="K",
+                        help="draw each pursuer's last K cells (default 0)")
     parser.add_argument("--no-overlay", action="store_true",
                         help="do not draw the policy's weighted forces")
-
-
-class VideoWriter:
-    """Streams RGB frames to ffmpeg through imageio-ffmpeg: libx264 MP4 or a GIF.
-
-    The GIF gets a palette per frame (``palettegen stats_mode=single``), so frames are
-    encoded as they come instead of after a whole-episode palette pass.
-    """
-
-    def __init__(self, path: Path, fps: int, width: int, height: int):
-        if path.suffix.lower() == ".mp4":
-            kwargs = {"codec": "libx264", "pix_fmt_out": "yuv420p", "quality": 7}
-        else:
-            kwargs = {"codec": "gif", "pix_fmt_out": "pal8", "output_params": [
-                "-filter_complex", "split[a][b];[a]palettegen=stats_mode=single:"
-                "max_colors=64[p];[b][p]paletteuse=new=1:dither=none", "-loop", "0"]}
-        self.size = (width, height)
-        self._gen = imageio_ffmpeg.write_frames(str(path), self.size, fps=fps,
-                                                macro_block_size=16, **kwargs)
-        self._gen.send(None)
-
-    def append_data(self, frame: np.ndarray) -> None:
-        if frame.shape != (self.size[1], self.size[0], 3) or frame.dtype != np.uint8:
-            raise ValueError(f"frames must be ({self.size[1]}, {self.size[0]}, 3) uint8, "
-                             f"got {frame.shape} {frame.dtype}")
-        self._gen.send(np.ascontiguousarray(frame))
-
-    def close(self) -> None:
-        self._gen.close()
 
 
 def check_out_path(out: str) -> Path:
@@ -115,35 +141,84 @@ def check_out_path(out: str) -> Path:
     return path
 
 
-def make_env(args: argparse.Namespace) -> PursuitEvasionEnv:
-    overrides = parse_set_overrides(args.set)
+@dataclass(frozen=True)
+class Side:
+    """One video of a render: a policy on a backend with its options."""
+
+    policy: str
+    backend: str
+    options: dict[str, Any]
+    label: str
+
+
+def parse_side(text: str, options: dict[str, Any]) -> tuple[str, dict[str, Any], str]:
+    """``grid``, ``mujoco`` or ``mujoco:PROFILE`` -> backend, its options and a label."""
+    backend, _, profile = text.partition(":")
+    allowed = (f"grid, mujoco or mujoco:PROFILE with PROFILE one of "
+               f"{list(PHYSICS_PROFILES)}")
+    if backend not in BACKENDS or (profile and backend != "mujoco"):
+        raise ValueError(f"--compare-backends: unknown side {text!r}; allowed: {allowed}")
+    if backend == "grid":
+        return "grid", {}, "grid"
+    if profile:
+        if profile not in PHYSICS_PROFILES:
+            raise ValueError(f"--compare-backends: unknown physics profile {profile!r} in "
+                             f"{text!r}; allowed: {allowed}")
+        options = {**options, "physics_profile": profile}
+    mode = options.get("conflicts", "reserve")
+    label = "mujoco" + (f" {profile}" if profile else "") + f" ({mode})"
+    return "mujoco", options, label
+
+
+def plan_sides(args: argparse.Namespace) -> list[Side]:
+    """The videos to play side by side (one without a comparison), from the flags."""
     options = parse_backend_options(args.backend_option)
-    sc = make_scenario(args.scenario, **overrides)
-    if args.backend == "mujoco":
-        options = {"camera": args.camera, "frame_width": args.width,
-                   "frame_height": args.height, "quality": args.quality, **options}
-    return PursuitEvasionEnv(scenario=sc, backend=args.backend, render_mode="rgb_array",
-                             **options)
+    single = [p for p in (args.run_dir, args.policy) if p is not None]
+    if args.compare is not None:
+        if single:
+            raise ValueError("--compare names both policies; give no RUN_DIR or --policy")
+        if args.compare_backends is not None:
+            raise ValueError("give one of --compare and --compare-backends, not both")
+        if len(args.compare) != 2:
+            raise ValueError(f"--compare needs exactly two policies (POLICY_A POLICY_B), got "
+                             f"{len(args.compare)}: {args.compare}")
+        backend_options = options if args.backend == "mujoco" else {}
+        label = args.backend if args.backend == "grid" else parse_side("mujoco", options)[2]
+        return [Side(p, args.backend, backend_options, label) for p in args.compare]
+    if len(single) != 1:
+        raise ValueError("give exactly one of RUN_DIR or --policy "
+                         "(pursuit-only, equal-weights, random, or a run directory)")
+    if args.compare_backends is None:
+        label = args.backend if args.backend == "grid" else parse_side("mujoco", options)[2]
+        return [Side(single[0], args.backend, options if args.backend == "mujoco" else {},
+                     label)]
+    texts = args.compare_backends or list(DEFAULT_SIDES)
+    if len(texts) < 2:
+        raise ValueError(f"--compare-backends needs at least two sides, got {texts}")
+    return [Side(single[0], *parse_side(t, options)) for t in texts]
 
 
-def record(env: PursuitEvasionEnv, policy, writer, seed: int, steps: int,
-           overlay: bool = True, progress: bool = True) -> int:
-    """Play one episode, appending a frame before every step and after the last one."""
-    obs, _ = env.reset(seed=seed)
-    frames = 0
-    with tqdm(total=steps, unit="step", desc="render", disable=not progress) as bar:
-        for _ in range(steps):
-            moves = policy.act(obs)
-            env.set_overlay(policy.explain(obs) if overlay else None)
-            writer.append_data(env.render())
-            frames += 1
-            obs, _, terminated, truncated, _ = env.step(np.asarray(moves, np.int64))
-            bar.update(1)
-            if terminated or truncated:
-                break
-    env.set_overlay(None)
-    writer.append_data(env.render())
-    return frames + 1
+def check_style(args: argparse.Namespace, scenario: Scenario, sides: list[Side]) -> VideoStyle:
+    for flag, value in (("--width", args.width), ("--height", args.height)):
+        if value % 16 or value > MAX_FRAME_SIDE:
+            raise ValueError(f"{flag} must be a multiple of 16 up to {MAX_FRAME_SIDE}, "
+                             f"got {value}")
+    if args.agent is not None:
+        if not args.panel:
+            raise ValueError("--agent picks the pursuer of --panel; add --panel")
+        if args.agent >= scenario.n_pursuers:
+            raise ValueError(f"--agent must be in [0, {scenario.n_pursuers}) (the scenario's "
+                             f"pursuers), got {args.agent}")
+    for side in sides:
+        if side.backend == "mujoco":
+            substeps = PhysicsConfig.from_options(**side.options).substeps
+            if args.frames_per_step > substeps:
+                raise ValueError(f"--frames-per-step must be at most the arena's substeps "
+                                 f"per grid step ({substeps}), got {args.frames_per_step}")
+    return VideoStyle(frames_per_step=args.frames_per_step, hud=args.hud,
+                      arrows=not args.no_overlay, panel=args.panel, agent=args.agent,
+                      sensing=args.show_sensing, trails=args.trails, camera=args.camera,
+                      width=args.width, height=args.height, quality=args.quality)
 
 
 def first_success_seed(policy: Policy, scenario: Scenario, backend: str,
@@ -165,7 +240,7 @@ def first_success_seed(policy: Policy, scenario: Scenario, backend: str,
         n = min(n, limit)
         result = evaluate(policy, scenario, episodes=n, backend=backend, num_envs=1,
                           **backend_options)
-        won = np.flatnonzero(result.episode_success)
+        won = result.episode_success.nonzero()[0]
         if len(won):
             return SEED_SETS["evaluation"] + int(won[0])
         if n == limit:
@@ -176,40 +251,73 @@ def first_success_seed(policy: Policy, scenario: Scenario, backend: str,
         n *= 2
 
 
+def open_players(sides: list[Side], scenario: Scenario, scenario_name: str, seed: int,
+                 steps: int, style: VideoStyle, policies: list[Any]) -> list[EpisodePlayer]:
+    players = []
+    try:
+        for side, policy in zip(sides, policies, strict=True):
+            title = f"{scenario_name} · {side.label} · {policy.name} · seed {seed}"
+            players.append(EpisodePlayer(scenario, side.backend, side.options, policy, seed,
+                                         steps, style, title))
+    except Exception:
+        for player in players:
+            player.close()
+        raise
+    return players
+
+
+def record(players: list[EpisodePlayer], path: Path, fps: float | None,
+           progress: bool = True) -> int:
+    """Play the episodes step by step into one video (side by side when several); return
+    the number of frames written."""
+    firsts = [p.start() for p in players]
+    frame = side_by_side(firsts)
+    if fps is None:
+        fps = players[0].fps_step / players[0].step_seconds
+    writer = VideoWriter(path, fps, frame.shape[1], frame.shape[0])
+    try:
+        writer.append_data(frame)
+        with tqdm(total=players[0].steps, unit="step", desc="render",
+                  disable=not progress) as bar:
+            while not all(p.done for p in players):
+                for frames in zip(*(p.step() for p in players), strict=True):
+                    writer.append_data(side_by_side(frames))
+                bar.update(1)
+    finally:
+        writer.close()
+    return writer.frames
+
+
 def run(args: argparse.Namespace) -> int:
     from ..algos import make_policy
 
-    if (args.policy is None) == (args.run_dir is None):
-        raise ValueError("give exactly one of RUN_DIR or --policy "
-                         "(pursuit-only, equal-weights, random, or a run directory)")
-    args.policy = args.policy or args.run_dir
     path = check_out_path(args.out)
+    sides = plan_sides(args)
+    scenario = make_scenario(args.scenario, **parse_set_overrides(args.set))
+    style = check_style(args, scenario, sides)
     search = args.seed == FIRST_SUCCESS
-    if search and args.policy == "random":
+    if search and sides[0].policy == "random":
         raise ValueError(f"--seed {FIRST_SUCCESS} needs a deterministic policy: 'random' "
                          "plays other moves every time; give --seed N")
-    env = make_env(args)
-    policy = make_policy(args.policy, env.scenario, seed=0 if search else args.seed)
-    steps = args.steps or env.scenario.max_steps
+    seed = 0 if search else args.seed
+    policies = [make_policy(s.policy, scenario, seed=seed) for s in sides]
+    steps = args.steps or scenario.max_steps
     if search:
         # Searched within the rendered steps, so the video shows the last capture.
-        scenario = make_scenario(env.scenario, max_steps=min(steps, env.scenario.max_steps))
-        args.seed = first_success_seed(policy, scenario, args.backend,
-                                       parse_backend_options(args.backend_option), args.search)
-        print(f"{FIRST_SUCCESS}: seed {args.seed}, the first evaluation seed on which "
-              f"{policy.name} captures every evader", flush=True)
+        limited = make_scenario(scenario, max_steps=min(steps, scenario.max_steps))
+        seed = first_success_seed(policies[0], limited, sides[0].backend, sides[0].options,
+                                  args.search)
+        print(f"{FIRST_SUCCESS}: seed {seed}, the first evaluation seed on which "
+              f"{policies[0].name} captures every evader", flush=True)
+    players = open_players(sides, scenario, args.scenario, seed, steps, style, policies)
     try:
         with atomic_path(path) as tmp:
-            first = env.reset(seed=args.seed) and env.render()
-            writer = VideoWriter(tmp, args.fps, first.shape[1], first.shape[0])
-            try:
-                frames = record(env, policy, writer, args.seed, steps,
-                                overlay=not args.no_overlay)
-            finally:
-                writer.close()
+            frames = record(players, tmp, args.fps)
     finally:
-        env.close()
+        for player in players:
+            player.close()
     size = path.stat().st_size
-    print(f"wrote {path} ({frames} frames, {size / 1e6:.2f} MB, {args.backend} backend, "
-          f"policy {policy.name})")
+    what = ", ".join(f"{p.policy.name} on {side.label}" for p, side in
+                     zip(players, sides, strict=True))
+    print(f"wrote {path} ({frames} frames, {size / 1e6:.2f} MB, {what})")
     return 0

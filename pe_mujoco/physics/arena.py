@@ -20,6 +20,7 @@ import numpy as np
 
 from ..config import Scenario
 from .config import PhysicsConfig
+from .framing import arena_corners, fit_perspective, quat_of, south_view, top_extent
 
 
 def shipped_asset_dir() -> Path:
@@ -137,17 +138,6 @@ def _share_materials(spec: mujoco.MjSpec) -> None:
             geom.material = geom.material.rsplit("/", 1)[1]
 
 
-def _look_at(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Camera quaternion looking from ``pos`` at ``target`` with image x along world +x."""
-    z_cam = pos - target
-    z_cam /= np.linalg.norm(z_cam)
-    x_cam = np.array([1.0, 0.0, 0.0])
-    y_cam = np.cross(z_cam, x_cam)
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.column_stack([x_cam, y_cam, z_cam]).ravel())
-    return quat
-
-
 def _size_world(spec: mujoco.MjSpec, sc: Scenario) -> None:
     W, H = sc.width, sc.height
     cx, cy = (W - 1) / 2, (H - 1) / 2
@@ -165,16 +155,19 @@ def _size_world(spec: mujoco.MjSpec, sc: Scenario) -> None:
         wall = spec.geom(name)
         wall.pos = [pos[0], pos[1], wall.size[2]]
         wall.size = [size[0], size[1], wall.size[2]]
-    centre = np.array([cx, cy, 0.0])
+    # Both cameras show the whole arena with a margin (framing.py), fitted for a square
+    # frame; the renderer refits the field for frames of other shapes.
+    corners = arena_corners(W, H, t, 2 * spec.geom("wall_north").size[2])
     top = spec.camera("top")
-    top.fovy = max(W, H) + 4 * t + 0.4
+    top.fovy = top_extent(corners, 1.0)
     top.pos = [cx, cy, 2.0 * max(W, H)]
     top.quat = [1.0, 0.0, 0.0, 0.0]
     persp = spec.camera("perspective")
-    span = max(W, H)
-    eye = np.array([cx, cy - 1.05 * span, 0.95 * span])
-    persp.pos = eye
-    persp.quat = _look_at(eye, centre + np.array([0.0, 0.08 * span, 0.0]))
+    axes = south_view()
+    persp.pos = fit_perspective(corners, axes, persp.fovy, 1.0)
+    persp.quat = quat_of(axes)
+    for camera in (top, persp):  # the asset's xyaxes would otherwise win over the quat
+        camera.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
 
 
 def build_arena(sc: Scenario, cfg: PhysicsConfig, layout: Layout | None = None,

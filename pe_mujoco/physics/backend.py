@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import mujoco
@@ -24,6 +24,7 @@ from .config import PHYSICS_FIELDS, PhysicsConfig
 from .controller import ArenaControl
 from .diffdrive import drive_timing
 from .discretise import fill_occupancy, settle_agents
+from .frames import FrameTap
 from .physics_mode import PhysicsMode
 from .realism import EpisodeStreams, SensorHistory
 from .reserve_mode import ReserveMode
@@ -74,6 +75,7 @@ class MujocoBackend:
         imperfect_sensors = cfg.obs_delay or cfg.obs_noise or cfg.obs_dropout
         self.sensors = SensorHistory(cfg, game, B) if imperfect_sensors else None
         self._renderers: dict[int, Any] = {}
+        self._followed: dict[int, int] = {}  # env -> evader of the follow camera
 
     # ------------------------------------------------------------ inspection
     @property
@@ -172,11 +174,22 @@ class MujocoBackend:
         return diag
 
     # ---------------------------------------------------------------- render
+    def set_frame_hook(self, capture: Callable[[], None] | None, frames_per_step: int = 5,
+                       env_index: int = 0) -> None:
+        """Call ``capture()`` from inside every grid step of env ``env_index``, after
+        substeps ``round(j * substeps / frames_per_step)``, j = 1 .. frames_per_step - 1
+        (``physics.frames``); None removes the hook. The physics is unchanged by it."""
+        arena = self.arenas[env_index]
+        arena.frames = (None if capture is None
+                        else FrameTap(self.config.substeps, frames_per_step, capture))
+
     def render(self, env_index: int = 0, overlay: dict | None = None, **kwargs: Any
                ) -> np.ndarray:
         """RGB frame (height, width, 3) uint8 of env ``env_index`` (DESIGN §5 rendering).
 
-        Keywords: ``camera``, ``width``, ``height``, ``quality`` (defaults from the config).
+        Keywords: ``camera``, ``width``, ``height``, ``quality`` (defaults from the config);
+        ``camera="follow"`` tracks the live evader nearest the pursuers' centroid, kept
+        until it is captured.
         """
         from .render import ArenaRenderer
 
@@ -187,7 +200,20 @@ class MujocoBackend:
             renderer = ArenaRenderer(self.arenas[env_index], self.config)
             self._renderers[env_index] = renderer
         pursuers = self.arenas[env_index].positions[: self._n_pursuers]
+        if kwargs.get("camera") == "follow":
+            kwargs["look_at"] = self._followed_evader(env_index)
         return renderer.render(overlay=overlay, pursuer_xy=pursuers, **kwargs)
+
+    def _followed_evader(self, b: int) -> np.ndarray:
+        """Where the evader the follow camera tracks in env ``b`` is now."""
+        P, alive = self._n_pursuers, self.game.alive[b]
+        positions = self.arenas[b].positions
+        held = self._followed.get(b)
+        if held is None or (not alive[held] and alive.any()):
+            gap = np.linalg.norm(positions[P:] - positions[:P].mean(axis=0), axis=1)
+            held = int(np.argmin(np.where(alive, gap, np.inf))) if alive.any() else 0
+            self._followed[b] = held
+        return positions[P + held]
 
     def close(self) -> None:
         for renderer in self._renderers.values():

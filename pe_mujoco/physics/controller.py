@@ -22,6 +22,7 @@ from ..config import ConfigError
 from .arena import AGENT_BIT, ArenaIndex
 from .config import PhysicsConfig
 from .diffdrive import DiffDrive, DriveTiming, Robots, chassis_views, yaw_of
+from .frames import FrameTap
 from .realism import (
     BodyDraws,
     EpisodeStreams,
@@ -102,6 +103,7 @@ class ArenaControl:
                          for g in index.evader_geoms.ravel()}
         self._alpha = {int(g): float(model.geom_rgba[g, 3]) for g in index.evader_geoms.ravel()}
         self.max_penetration = 0.0
+        self.frames: FrameTap | None = None  # a video's hook inside the grid step
 
     # -------------------------------------------------------------- episode
     def place(self, agents: np.ndarray, obstacles: np.ndarray, dynamic: np.ndarray,
@@ -125,6 +127,8 @@ class ArenaControl:
                 self.kicks = KickSchedule(cfg, self.nominal.bodies, self.max_steps,
                                           streams["pushes"])
         self.clock = 0
+        if self.frames is not None:
+            self.frames.position = 0
         self._events.clear()
         self.positions[:] = agents
         self.targets[:] = agents
@@ -169,7 +173,9 @@ class ArenaControl:
         """``nstep`` MuJoCo steps, tracking penetration after each (monitor) or after all;
         robots get their wheel speeds before each (the caller moves ``clock`` on)."""
         m, d = self.model, self.data
-        if self.drive is not None:
+        if self.frames is not None:
+            self._step_filmed(nstep)
+        elif self.drive is not None:
             drive, clock = self.drive, self.clock
             for k in range(nstep):
                 drive.command(clock + k, self.applied, self.positions, self.headings,
@@ -185,6 +191,30 @@ class ArenaControl:
                 self._track_penetration()
         else:
             mujoco.mj_step(m, d, nstep=nstep)
+            self._track_penetration()
+
+    def _step_filmed(self, nstep: int) -> None:
+        """``_step`` cut where the frame tap captures: the same physics calls in order."""
+        m, d, tap = self.model, self.data, self.frames
+        done = 0
+        while done < nstep:
+            k = min(nstep - done, tap.until_next())
+            if self.drive is not None:
+                for i in range(k):
+                    self.drive.command(self.clock + done + i, self.applied, self.positions,
+                                       self.headings, self.wheels)
+                    mujoco.mj_step(m, d)
+                    if self.monitor:
+                        self._track_penetration()
+            elif self.monitor:
+                for _ in range(k):
+                    mujoco.mj_step(m, d)
+                    self._track_penetration()
+            else:
+                mujoco.mj_step(m, d, nstep=k)
+            done += k
+            tap.advance(k)
+        if not self.monitor:
             self._track_penetration()
 
     def glide(self, old: np.ndarray, new: np.ndarray, nstep: int, done: int = 0,
@@ -209,6 +239,8 @@ class ArenaControl:
             mujoco.mj_step(m, d)
             if self.monitor:
                 self._track_penetration()
+            if self.frames is not None:
+                self.frames.advance(1)
         if not self.monitor:
             self._track_penetration()
 

@@ -7,7 +7,10 @@ context, and ``mujoco.rendering.classic.gl_context``, which reads the variable w
 imported, is re-read. Fast settings by default (shadows, reflections, anti-aliasing, the
 floor texture and the skybox off: far faster on software GL); ``quality="high"``
 turns them on. Overlays: per pursuer, arrows ``α F_goal``, ``β F_coh``, ``γ F_sep`` and
-``F_total`` (Eq. 18/20) drawn in the scene.
+``F_total`` (Eq. 18/20) drawn in the scene, and the video marks of ``scene_marks`` (role
+colours, arrows on a given scale, holding rings, sensing discs, trails). Cameras: ``top``
+and ``perspective`` frame the whole arena (``framing``; a frame that is not square gets
+the field that fits it), ``follow`` is a free camera over a point the caller gives.
 """
 
 from __future__ import annotations
@@ -24,7 +27,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from .config import PhysicsConfig, check_camera
+from .config import CAMERAS, PhysicsConfig, check_camera
+from .framing import arena_corners, follow_camera, fovy_to_fit, top_extent
+from .scene_marks import MARK_KEYS, draw_marks
 
 GL_BACKENDS = ("egl", "osmesa")
 DEBIAN_PACKAGES = {"egl": "libegl1 libgl1-mesa-dri", "osmesa": "libosmesa6"}
@@ -38,6 +43,7 @@ GRID_LINE_WIDTH = 0.035  # half-width in cells
 ARROW_HEIGHT = 0.7  # above the agents' visuals
 ARROW_WIDTH = 0.1
 ARROW_SCALE = 1.5  # cells of arrow per unit of force
+FOLLOW = "follow"  # the free camera of ``ArenaRenderer.render(camera="follow", look_at=)``
 _working_gl: str | None = None
 
 
@@ -205,15 +211,48 @@ class ArenaRenderer:
                                  True: model.material("floor").id}
         self._line_rgba = model.mat_rgba[model.material("grid_line").id].copy()
         self._grid = arena.grid_size
+        n_pursuers = arena.index.n_agents - len(arena.index.evader_geoms)
+        self._pursuer_visuals = {int(model.geom(f"pursuer_{p}/visual").id): p
+                                 for p in range(n_pursuers)}
+        self._cameras = {name: model.camera(name).id for name in CAMERAS}
+        self._fovy: dict[tuple[str, float], float] = {}
+        self._follow = mujoco.MjvCamera()
+
+    def _field(self, camera: str, aspect: float) -> float:
+        """The camera's field for a frame of ``aspect`` = w/h: as built for a square frame,
+        refitted for other shapes so that the whole arena shows and fills the frame."""
+        key = (camera, aspect)
+        if key not in self._fovy:
+            model, cam = self.arena.model, self._cameras[camera]
+            base = self._fovy.setdefault((camera, 1.0), float(model.cam_fovy[cam]))
+            if aspect == 1.0:
+                self._fovy[key] = base
+            else:
+                wall = model.geom("wall_north").size
+                corners = arena_corners(*self._grid, float(wall[1]), 2 * float(wall[2]))
+                if camera == "top":
+                    self._fovy[key] = top_extent(corners, aspect)
+                else:
+                    axes = np.empty(9)
+                    mujoco.mju_quat2Mat(axes, model.cam_quat[cam])
+                    self._fovy[key] = fovy_to_fit(model.cam_pos[cam], axes.reshape(3, 3),
+                                                  corners, aspect)
+        return self._fovy[key]
 
     def render(self, overlay: dict | None = None, pursuer_xy: np.ndarray | None = None,
-               **kwargs: Any) -> np.ndarray:
+               look_at: np.ndarray | None = None, **kwargs: Any) -> np.ndarray:
         """(height, width, 3) uint8 frame; keywords ``camera``, ``width``, ``height``,
-        ``quality`` override the config (validated, errors name the field)."""
+        ``quality`` override the config (validated, errors name the field); ``camera=
+        "follow"`` looks down at the point ``look_at`` (x, y)."""
         unknown = sorted(set(kwargs) - {"camera", "width", "height", "quality"})
         if unknown:
             raise ValueError(f"unknown render keyword(s) {unknown}; allowed: camera, width, "
                              f"height, quality")
+        follow = kwargs.get("camera") == FOLLOW
+        if follow:
+            if look_at is None:
+                raise ValueError(f"camera={FOLLOW!r} needs look_at, the (x, y) to follow")
+            del kwargs["camera"]
         renames = {"width": "frame_width", "height": "frame_height"}
         cfg = (self.config.replace(**{renames.get(k, k): v for k, v in kwargs.items()})
                if kwargs else self.config)
@@ -233,7 +272,13 @@ class ArenaRenderer:
             renderer = open_renderer(model, height, width)
             self._renderers[key] = renderer
         model.geom_matid[self._floor] = self._floor_materials[high]
-        renderer.update_scene(self.arena.data, camera=cfg.camera)
+        if follow:
+            follow_camera(self._follow, look_at, float(model.vis.global_.fovy))
+            renderer.update_scene(self.arena.data, camera=self._follow)
+        else:
+            model.cam_fovy[self._cameras[cfg.camera]] = self._field(cfg.camera,
+                                                                    width / height)
+            renderer.update_scene(self.arena.data, camera=cfg.camera)
         scene = renderer.scene
         scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = high
         scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = high
@@ -241,7 +286,11 @@ class ArenaRenderer:
         scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = high
         draw_grid_lines(scene, *self._grid, self._line_rgba)
         if overlay and pursuer_xy is not None:
-            draw_overlay(scene, np.asarray(pursuer_xy), overlay)
+            xy = np.asarray(pursuer_xy)
+            if not set(overlay).isdisjoint(MARK_KEYS):
+                draw_marks(scene, xy, overlay, self._pursuer_visuals)
+            if "arrows" not in overlay:
+                draw_overlay(scene, xy, overlay)
         return renderer.render()
 
     def close(self) -> None:

@@ -10,7 +10,9 @@ Arrow scale (for visibility): an arrow of magnitude m = |w F| is drawn
 ``ARROW_GAIN * sqrt(m)`` cells long, at most ``ARROW_MAX`` cells. The square root keeps a
 small weight visible (w = 0.1 on a unit force draws 0.38 cells instead of 0.12) while larger
 contributions stay longer, and the cap keeps F_sep, which is not normalised (Eq. 13-14),
-inside its neighbourhood.
+inside its neighbourhood. The total (the control vector, whose direction alone picks the
+move, Eq. 19) is drawn at least ``TOTAL_MIN`` cells long whenever the pursuer moves: a
+pursuer with no evader in range moves on a tiny β F_coh, and its arrow still shows where.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ NEUTRAL_COLOUR = (40, 90, 200)  # pursuers of a policy without role weights
 EVADER_COLOUR = (210, 50, 40)
 ARROW_GAIN = 1.2  # cells of arrow at |w F| = 1
 ARROW_MAX = 2.5  # cells
+TOTAL_MIN = 0.6  # cells, the shortest total arrow drawn
 
 
 def role_names(n_heads: int) -> list[str]:
@@ -52,9 +55,12 @@ def role_colours(weights: np.ndarray) -> np.ndarray:
     return table[dominant_roles(weights)]
 
 
-def display_arrows(weights: np.ndarray, forces: np.ndarray) -> np.ndarray:
+def display_arrows(weights: np.ndarray, forces: np.ndarray,
+                   moving: np.ndarray | None = None) -> np.ndarray:
     """(P, K + 1, 2) arrow vectors in cells: each ``w_k F_k`` and their sum, on the
-    documented visibility scale (direction kept, length ``ARROW_GAIN sqrt(m)`` capped)."""
+    documented visibility scale (direction kept, length ``ARROW_GAIN sqrt(m)`` capped).
+    With ``moving`` (P,) bool, the sum is at least ``TOTAL_MIN`` long where the pursuer
+    moves and absent where it stays."""
     weights = np.asarray(weights, np.float64)
     forces = np.asarray(forces, np.float64)
     if forces.ndim != 3 or forces.shape[:2] != weights.shape or forces.shape[2] != 2:
@@ -63,6 +69,10 @@ def display_arrows(weights: np.ndarray, forces: np.ndarray) -> np.ndarray:
     parts = weights[:, :, None] * forces
     vecs = np.concatenate([parts, parts.sum(axis=1, keepdims=True)], axis=1)
     norm = np.linalg.norm(vecs, axis=2, keepdims=True)
-    length = np.minimum(ARROW_MAX, ARROW_GAIN * np.sqrt(norm))
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(norm > 1e-6, vecs * (length / norm), 0.0)
+        unit = np.where(norm > 0, vecs / norm, 0.0)
+    length = np.minimum(ARROW_MAX, ARROW_GAIN * np.sqrt(norm))
+    if moving is not None:
+        moving = np.asarray(moving, bool)[:, None]
+        length[:, -1] = np.where(moving, np.maximum(length[:, -1], TOTAL_MIN), 0.0)
+    return unit * length

@@ -55,6 +55,7 @@ class WeightsPanel:
         self._draw = draw
         self.width_line = 2 if row_h > 30 else 1
         self._last: tuple[float, np.ndarray] | None = None  # time and weights drawn to
+        self._pixels: np.ndarray | None = None  # the canvas as an array, while unchanged
 
     def x_of(self, time_steps: float) -> float:
         """Pixel column of a time in grid steps."""
@@ -75,6 +76,8 @@ class WeightsPanel:
             return
         t0, before = self._last
         x0, x1 = self.x_of(t0), self.x_of(time_steps)
+        if round(x1) != round(x0) or not np.array_equal(before, weights):
+            self._pixels = None  # a frame advances a fraction of a pixel: most change none
         for band, old, new in zip(self.bands, before, weights, strict=True):
             y_old, y_new = self._y(band, old), self._y(band, new)
             for k, colour in enumerate(self.colours):
@@ -88,7 +91,9 @@ class WeightsPanel:
 
     def frame(self) -> np.ndarray:
         """(height, width, 3) uint8: the series so far and a cursor at the current time."""
-        out = np.array(self.canvas)
+        if self._pixels is None:
+            self._pixels = np.asarray(self.canvas)
+        out = self._pixels.copy()
         if self._last is not None:
             x = int(round(self.x_of(self._last[0])))
             for top, bottom in self.bands:

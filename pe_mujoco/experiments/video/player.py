@@ -175,7 +175,8 @@ class EpisodePlayer:
             if style.hud:
                 weights = (self.weights if self.weights is not None
                            else np.ones(self.forces.shape[:2]))
-                overlay["arrows"] = display_arrows(weights, self.forces)
+                overlay["arrows"] = display_arrows(weights, self.forces,
+                                                   self.moves != STAY)
                 overlay["arrow_colours"] = [c for _, c in ROLE_COLOURS.values()][
                     : weights.shape[1]] + [TOTAL_COLOUR]
             else:  # today's look: weights times forces at the renderer's own scale
