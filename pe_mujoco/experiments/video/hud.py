@@ -117,8 +117,16 @@ class Hud:
     # --------------------------------------------------------------- header
     def _draw_title(self) -> np.ndarray:
         img = Image.new("RGB", (self.width, self.header_height), BACKGROUND)
-        ImageDraw.Draw(img).text((self.pad, self.pad + self.line), self.title,
-                                 font=self.font, fill=MUTED)
+        room = self.width - 2 * self.pad
+        size = self.size
+        # A long policy name (a run's checkpoint path) gets a smaller type, then an ellipsis.
+        while size > 8 and font(size).getlength(self.title) > room:
+            size -= 1
+        title = self.title
+        while len(title) > 1 and font(size).getlength(title) > room:
+            title = title[:-2] + "…"
+        ImageDraw.Draw(img).text((self.pad, self.pad + self.line + (self.size - size)),
+                                 title, font=font(size), fill=MUTED)
         return np.asarray(img).copy()
 
     def header(self, text: HudText) -> np.ndarray:

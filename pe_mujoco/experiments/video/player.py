@@ -21,7 +21,7 @@ from ...config import Scenario
 from ...envs.core import RENDER_FPS, GameFront
 from ...grid.rules import STAY
 from .compose import stack_frame
-from .hud import Hud, HudText
+from .hud import BACKGROUND, Hud, HudText
 from .motion import GridMotion
 from .palette import ROLE_COLOURS, TOTAL_COLOUR, display_arrows, role_colours
 from .panel import WeightsPanel
@@ -207,8 +207,13 @@ class EpisodePlayer:
 
     def _arena(self, positions: dict | None) -> np.ndarray:
         if self.backend_name == "mujoco":
-            return self.backend.render(0, overlay=self._overlay or None,
-                                       camera=self.style.camera)
+            frame = self.backend.render(0, overlay=self._overlay or None,
+                                        camera=self.style.camera)
+            if self.style.camera != "top":
+                # Without the skybox (fast quality) the sky is black; the HUD's paper is
+                # calmer beside it. Lit geoms are never exactly black.
+                frame[~frame.any(axis=2)] = BACKGROUND
+            return frame
         return self.backend.render(0, overlay=self._overlay or None, positions=positions,
                                    frame_size=(self.style.width, self.style.height))
 

@@ -1,11 +1,12 @@
 """Frames to an H.264 MP4 or a GIF, streamed to ffmpeg through imageio-ffmpeg.
 
 Frames go one at a time (never the whole episode in memory). MP4: libx264, yuv420p. GIF:
-one palette per frame (``palettegen stats_mode=single``), so frames are encoded as they
-come rather than after a whole-episode palette pass, and only the pixels that change
-between frames are stored (``paletteuse diff_mode=rectangle``, ffmpeg's frame
-differencing); without dithering, the flat colours of the arena and the overlay stay flat.
-ffmpeg speaks only on errors.
+one palette for the whole video, made from its first ``PALETTE_FRAMES`` frames (which hold
+the arena, the legend with every role colour and the first moves), so ffmpeg buffers only
+those before it encodes; with one palette, the GIF stores only the rectangle of pixels
+that changed since the previous frame (``diff_mode=rectangle``), which on these mostly
+still pictures is a tenth of the size of a palette per frame. No dithering: the flat
+colours of the arena and the overlay stay flat. ffmpeg speaks only on errors.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ import imageio_ffmpeg
 import numpy as np
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
-GIF_COLOURS = 64
+GIF_COLOURS = 96
+PALETTE_FRAMES = 25
 
 
 class VideoWriter:
@@ -28,9 +30,9 @@ class VideoWriter:
                       "output_params": ["-preset", "medium", "-movflags", "+faststart"]}
         else:
             kwargs = {"codec": "gif", "pix_fmt_out": "pal8", "output_params": [
-                "-filter_complex", "split[a][b];[a]palettegen=stats_mode=single:"
-                f"max_colors={GIF_COLOURS}[p];[b][p]paletteuse=new=1:dither=none:"
-                "diff_mode=rectangle", "-loop", "0"]}
+                "-filter_complex", f"split[a][b];[a]trim=end_frame={PALETTE_FRAMES},"
+                f"palettegen=max_colors={GIF_COLOURS}:reserve_transparent=1[p];"
+                "[b][p]paletteuse=dither=none:diff_mode=rectangle", "-loop", "0"]}
         self.size = (width, height)
         self.frames = 0
         self._gen = imageio_ffmpeg.write_frames(str(path), self.size, fps=fps,
