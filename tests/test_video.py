@@ -280,6 +280,8 @@ def test_compare_command_writes_a_video_twice_as_wide(tmp_path, capsys):
     (["--policy", "pursuit-only", "--width", "100"], "--width must be a multiple of 16"),
     (["--policy", "random", "--panel"], "--panel: policy 'random' has no role weights"),
     (["--policy", "pursuit-only", "--trails", "-1"], "--trails"),
+    (["--policy", "pursuit-only", "--backend-option", "frame_width=64"],
+     "give the video's --width"),
     (["--compare", "pursuit-only", "equal-weights", "--policy", "random"], "--compare names"),
 ])
 def test_bad_flags_are_errors_naming_the_flag(argv, message, tmp_path, capsys):
@@ -388,4 +390,35 @@ def test_follow_camera_keeps_the_evader_in_the_middle():
         backend.step(np.array([[RIGHT, RIGHT]]))
     top = _red_centroid(backend.render(0, camera="top"))
     assert np.abs(top - 80).max() > 30  # the arena's own view has it far off-centre
+    backend.close()
+
+
+def test_bench_video_times_both_videos_of_one_episode():
+    from pe_mujoco.experiments.bench_video import bench_video
+
+    report = bench_video(steps=3, frames_per_step=2, width=96, height=96, rounds=1)
+    assert report["frames"] == 3 * 2 + 1 and report["steps"] == 3
+    assert report["plain_frame"] == [96, 96, 3]
+    assert report["hud_panel_frame"][0] > 96 and report["hud_panel_frame"][1] > 96
+    assert report["ratio"] == pytest.approx(report["hud_panel_s"] / report["plain_s"])
+
+
+def test_scene_marks_land_where_they_should():
+    sc = scenario_for([[10, 10]], [[2, 2]], width=20, height=20)
+    backend = MujocoBackend(sc, 1)
+    backend.reset(seeds=[0], options=[state_options([[10, 10]], [[2, 2]])])
+    arena = backend.arenas[0]
+
+    def changed(overlay, cells, z=0.01):
+        plain = backend.render(0).astype(int)
+        marked = backend.render(0, overlay=overlay).astype(int)
+        points = np.c_[np.asarray(cells, float), np.full(len(cells), z)]
+        px = np.rint(project_to_pixels(arena.model, arena.data, "top", points, 480, 480))
+        diff = np.abs(marked - plain).sum(axis=2) > 40
+        return [bool(diff[r - 1:r + 2, c - 1:c + 2].any()) for c, r in px.astype(int)]
+
+    assert changed({"sensing": 3.0}, [[13, 10], [10, 7], [11.5, 10]]) == [True, True, False]
+    assert changed({"trails": np.array([[[7.0, 10.0], [8.0, 10.0]]])},
+                   [[7.5, 10], [9, 10], [7.5, 12]]) == [True, True, False]
+    assert changed({"holding": np.array([True])}, [[10.4, 10], [10.8, 10]]) == [True, False]
     backend.close()

@@ -117,7 +117,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="arena frame height in pixels, a multiple of 16 (default 480)")
     parser.add_argument("--quality", choices=list(QUALITIES), default="fast")
     parser.add_argument("--hud", action=argparse.BooleanOptionalAction, default=True,
-                        help="step, time, captures, policy and seed, role colours, the "
+                        help="step, time, captures, policy and seed, role colours, force "
+                             "arrows 1.2 sqrt(|wF|) cells long (the sum at least 0.6), the "
                              "holding ring and a legend (default on)")
     parser.add_argument("--panel", action="store_true",
                         help="α β γ of every pursuer (or of --agent) over time beside the "
@@ -125,7 +126,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--agent", type=non_negative_int, default=None, metavar="I",
                         help="with --panel: plot only pursuer I")
     parser.add_argument("--show-sensing", action="store_true",
-                        help="a disc of radius r_s around every pursuer")
+                        help="a circle of radius r_s around every pursuer")
     parser.add_argument("--trails", type=non_negative_int, default=0, metavar="K",
                         help="draw each pursuer's last K cells (default 0)")
     parser.add_argument("--no-overlay", action="store_true",
@@ -173,6 +174,10 @@ def parse_side(text: str, options: dict[str, Any]) -> tuple[str, dict[str, Any],
 def plan_sides(args: argparse.Namespace) -> list[Side]:
     """The videos to play side by side (one without a comparison), from the flags."""
     options = parse_backend_options(args.backend_option)
+    for key, flag in (("frame_width", "--width"), ("frame_height", "--height"),
+                      ("camera", "--camera"), ("quality", "--quality")):
+        if key in options:
+            raise ValueError(f"--backend-option {key}: give the video's {flag} instead")
     single = [p for p in (args.run_dir, args.policy) if p is not None]
     if args.compare is not None:
         if single:

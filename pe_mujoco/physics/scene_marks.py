@@ -21,7 +21,7 @@ ARROW_Z = 0.7  # above the agents' visuals
 ARROW_WIDTHS = (0.14, 0.08)  # a part, the total
 HOLDING_RGBA = np.array([0.1, 0.1, 0.1, 1.0], np.float32)
 HOLDING_RADIUS = 0.46  # cells: a ring around the 0.3-cell body
-SENSING_WIDTH = 0.03
+SENSING_WIDTH = 2.0  # pixels: lines render far cheaper than capsules (48 per pursuer)
 SENSING_SEGMENTS = 48
 TRAIL_WIDTH = 0.04
 _FLAT = np.eye(3).ravel()
@@ -100,7 +100,7 @@ def draw_marks(scene: mujoco.MjvScene, pursuer_xy: np.ndarray, overlay: dict,
             points = ring + np.array([pursuer_xy[p, 0], pursuer_xy[p, 1], 0.004])
             rgba = _rgba((body[p].astype(float) + 255) / 2, 0.8)
             for k in range(SENSING_SEGMENTS):
-                add_connector(scene, mujoco.mjtGeom.mjGEOM_CAPSULE, points[k],
+                add_connector(scene, mujoco.mjtGeom.mjGEOM_LINE, points[k],
                               points[k + 1], SENSING_WIDTH, rgba)
     trails = overlay.get("trails")
     if trails is not None:

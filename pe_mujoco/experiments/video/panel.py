@@ -76,7 +76,8 @@ class WeightsPanel:
             return
         t0, before = self._last
         x0, x1 = self.x_of(t0), self.x_of(time_steps)
-        if round(x1) != round(x0) or not np.array_equal(before, weights):
+        moved = int(x1) != int(x0) or round(x1) != round(x0)
+        if moved or not np.array_equal(before, weights):
             self._pixels = None  # a frame advances a fraction of a pixel: most change none
         for band, old, new in zip(self.bands, before, weights, strict=True):
             y_old, y_new = self._y(band, old), self._y(band, new)

@@ -79,6 +79,9 @@ class EpisodePlayer:
         self.hud_log: list[HudText] = []
         self.hud = self.panel = None
         self._pending: list[np.ndarray] = []
+        self._hook_index = 0  # in-between frames taken so far in this step
+        self.moves = np.full(scenario.n_pursuers, STAY, np.int64)
+        self.weights = self.forces = None
         self._trail: deque[np.ndarray] = deque(maxlen=style.trails + 1)
         self.t = 0
         self.outcome: str | None = None
