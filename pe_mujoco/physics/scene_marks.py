@@ -33,11 +33,11 @@ def _room(scene: mujoco.MjvScene) -> bool:
 
 
 def add_disc(scene: mujoco.MjvScene, xy, radius: float, z: float, rgba) -> None:
-    """A flat disc on the floor (a cylinder a millimetre high)."""
+    """A flat disc on the floor (a cylinder two millimetres high: size = radius, half-height)."""
     if not _room(scene):
         return
     mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_CYLINDER,
-                        np.array([radius, radius, 0.001]),
+                        np.array([radius, 0.001, 0.0]),
                         np.array([float(xy[0]), float(xy[1]), z]), _FLAT,
                         np.asarray(rgba, np.float32))
     scene.ngeom += 1
