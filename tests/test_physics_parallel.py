@@ -164,3 +164,16 @@ def test_workers_stop_when_the_backend_is_closed_or_dropped():
         for thread in started:
             thread.join(timeout=30)
             assert not thread.is_alive()
+
+
+def test_a_filmed_batch_steps_in_the_calling_thread():
+    """Frames render from the hook, and GL contexts belong to the thread that made them."""
+    backend = MujocoBackend(make_scenario("paper"), 4, threads=2, conflicts="physics")
+    backend.reset(seeds=[0, 1, 2, 3])
+    callers = []
+    backend.set_frame_hook(lambda: callers.append(threading.get_ident()), 5, env_index=2)
+    backend.step(np.zeros((4, 10), np.int64))
+    assert len(callers) == 4 and set(callers) == {threading.get_ident()}
+    backend.set_frame_hook(None, env_index=2)
+    assert not backend._filmed
+    backend.close()
