@@ -52,9 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_examples(
         parser,
         "pe-mujoco robustness pursuit-only equal-weights --scenario paper --episodes 20 "
-        "--levels 3 --perturbations obs_noise,push_impulse",
+        "--levels 3 --perturbations obs_noise,push_impulse --bodies holonomic",
         "pe-mujoco robustness runs/mhddpg-s0 pursuit-only --scenario paper --out robustness/",
-        "pe-mujoco robustness pursuit-only --bodies holonomic --num-envs 32")
+        "pe-mujoco robustness pursuit-only --bodies diffdrive --episodes 10 --levels 3")
     parser.epilog += "\n\n" + _table()
     parser.add_argument("policies", nargs="+", metavar="POLICY",
                         help="a heuristic (pursuit-only, equal-weights, random), a run "
