@@ -21,7 +21,8 @@ from .grid.rules import MOVES, STAY
 
 __all__ = [
     "pursuit_force", "cohesion_force", "separation_force", "behaviour_forces",
-    "mix_forces", "angular_action", "action_vectors", "MOVES",
+    "mix_forces", "angular_action", "action_vectors", "MOVES", "flank_force", "search_force",
+    "hold_force", "separation_pursuers_force", "FLANK_NONE", "FLANK_SIDE", "FLANK_CHASE",
 ]
 
 
@@ -165,3 +166,204 @@ def angular_action(vec: np.ndarray, stay_norm: float = 1e-8) -> np.ndarray:
 def action_vectors(actions: np.ndarray) -> np.ndarray:
     """Unit move vector of each discrete action (stay is the zero vector)."""
     return MOVES[np.asarray(actions)].astype(np.float64)
+
+
+# --- Coordination primitives (DESIGN §3.1): F_flank, F_search, F_hold, F_sep^P -------------
+# ``patch`` is the observation's blocked-cell patch as a (2R+1, 2R+1) array in the same
+# row-major order (row 0 is dy = +R, column 0 is dx = -R; 1 = obstacle or outside the grid).
+# Cells beyond the patch are unknown and treated as free.
+
+FLANK_NONE = 0
+"""``flank_target_one``: no evader is visible (target (0, 0))."""
+FLANK_SIDE = 1
+"""``flank_target_one``: the target is a free side cell of the nearest visible evader."""
+FLANK_CHASE = 2
+"""``flank_target_one``: every free side went to a teammate (or none is free): the evader."""
+
+
+@njit(cache=True)
+def patch_blocked(patch, cx, cy):
+    """Whether the cell at offset (cx, cy) is blocked according to ``patch`` (unknown: free)."""
+    r = patch.shape[0] // 2
+    if abs(cx) > r or abs(cy) > r:
+        return False
+    return patch[r - cy, cx + r] > 0.5
+
+
+@njit(cache=True)
+def _nearest_present(rel, pres):
+    """Index of the nearest present slot (first on ties), -1 if none."""
+    best, best_j = math.inf, -1
+    for j in range(rel.shape[0]):
+        if pres[j]:
+            d2 = rel[j, 0] * rel[j, 0] + rel[j, 1] * rel[j, 1]
+            if d2 < best:
+                best, best_j = d2, j
+    return best_j
+
+
+@njit(cache=True)
+def _before(ax, ay, bx, by):
+    """Pursuer order of the allocation's ties: lower x first, then lower y. Every pursuer
+    ranks two cells the same way, because relative offsets keep the absolute order."""
+    return ax < bx or (ax == bx and ay < by)
+
+
+@njit(cache=True)
+def flank_target_one(rel_p, pres_p, rel_e, pres_e, patch, out):
+    """The ``encircle`` target cell of one pursuer, as an offset (cells) into ``out`` (2,).
+
+    The sides of the nearest visible evader E are its von Neumann cells in Table 1 order
+    (up, down, left, right); a side is free unless the patch marks it blocked. The free sides
+    are allocated greedily, nearest pair first, among this pursuer (at (0, 0)) and its visible
+    teammates, by Manhattan distance: a side a pursuer already holds goes to it at distance 0;
+    equal distances go to the pursuer with the lower x, then lower y, then to the earlier
+    side. This pursuer's target is the side it is allocated. Returns FLANK_SIDE, FLANK_CHASE
+    (no side left for it: the target is E itself) or FLANK_NONE (no evader visible: (0, 0)).
+    """
+    out[0] = 0.0
+    out[1] = 0.0
+    e = _nearest_present(rel_e, pres_e)
+    if e < 0:
+        return FLANK_NONE
+    ex, ey = round(rel_e[e, 0]), round(rel_e[e, 1])
+    n_p = rel_p.shape[0]
+    # pursuer 0 is this one, 1.. the present teammates
+    px = np.zeros(n_p + 1, np.int64)
+    py = np.zeros(n_p + 1, np.int64)
+    n = 1
+    for j in range(n_p):
+        if pres_p[j]:
+            px[n], py[n] = round(rel_p[j, 0]), round(rel_p[j, 1])
+            n += 1
+    side_free = np.zeros(4, np.bool_)
+    for s in range(4):
+        side_free[s] = not patch_blocked(patch, ex + MOVES[s, 0], ey + MOVES[s, 1])
+    assigned = np.zeros(n, np.bool_)
+    while True:
+        best_d, best_i, best_s = 1 << 62, -1, -1
+        for s in range(4):
+            if not side_free[s]:
+                continue
+            cx, cy = ex + MOVES[s, 0], ey + MOVES[s, 1]
+            for i in range(n):
+                if assigned[i]:
+                    continue
+                d = abs(cx - px[i]) + abs(cy - py[i])
+                if d < best_d or (d == best_d and _before(px[i], py[i], px[best_i], py[best_i])):
+                    best_d, best_i, best_s = d, i, s
+        if best_i < 0:
+            out[0], out[1] = float(ex), float(ey)
+            return FLANK_CHASE
+        if best_i == 0:
+            out[0] = float(ex + MOVES[best_s, 0])
+            out[1] = float(ey + MOVES[best_s, 1])
+            return FLANK_SIDE
+        assigned[best_i] = True
+        side_free[best_s] = False
+
+
+@njit(cache=True)
+def _unit_into(x, y, out):
+    d = math.sqrt(x * x + y * y)
+    out[0] = x / d if d > 0 else 0.0
+    out[1] = y / d if d > 0 else 0.0
+
+
+@njit(cache=True)
+def flank_one(rel_p, pres_p, rel_e, pres_e, patch, out):
+    """F_flank: unit vector toward the ``encircle`` target cell; zero when no evader is
+    visible or the pursuer stands on its target."""
+    flank_target_one(rel_p, pres_p, rel_e, pres_e, patch, out)
+    _unit_into(out[0], out[1], out)
+
+
+@njit(cache=True)
+def search_one(memory, heading, out):
+    """F_search: unit vector toward the remembered evader ``memory`` = (dx, dy, present) in
+    cells, else the unit move of the wander ``heading`` (0-3, Table 1), else zero (-1)."""
+    if memory[2] > 0.5 and (memory[0] != 0.0 or memory[1] != 0.0):
+        _unit_into(memory[0], memory[1], out)
+    elif 0 <= heading < 4:
+        out[0] = float(MOVES[heading, 0])
+        out[1] = float(MOVES[heading, 1])
+    else:
+        out[0] = 0.0
+        out[1] = 0.0
+
+
+@njit(cache=True)
+def hold_one(out):
+    """F_hold: the zero vector; Eq. 19 maps any mix dominated by it to ``stay`` once the
+    mixed vector is shorter than ``stay_norm``."""
+    out[0] = 0.0
+    out[1] = 0.0
+
+
+@njit(cache=True)
+def separation_pursuers_one(rel_p, pres_p, r_rep, out):
+    """F_sep^P: Eq. 13-14 over the other pursuers only (evaders do not repel)."""
+    out[0] = 0.0
+    out[1] = 0.0
+    separation_one(rel_p, pres_p, r_rep, out)
+
+
+@njit(cache=True)
+def _flank_flat(rel_p, pres_p, rel_e, pres_e, patch, out):
+    for i in range(out.shape[0]):
+        flank_one(rel_p[i], pres_p[i], rel_e[i], pres_e[i], patch[i], out[i])
+
+
+@njit(cache=True)
+def _search_flat(memory, heading, out):
+    for i in range(out.shape[0]):
+        search_one(memory[i], heading[i], out[i])
+
+
+@njit(cache=True)
+def _sep_p_flat(rel_p, pres_p, r_rep, out):
+    for i in range(out.shape[0]):
+        separation_pursuers_one(rel_p[i], pres_p[i], r_rep, out[i])
+
+
+def flank_force(rel_pursuers: np.ndarray, pursuers_present: np.ndarray,
+                rel_evaders: np.ndarray, evaders_present: np.ndarray,
+                patch: np.ndarray) -> np.ndarray:
+    """F_flank over a batch: neighbours as in ``behaviour_forces``, ``patch`` (..., S, S)
+    -> (..., 2)."""
+    lead, rp, pp = _flat(rel_pursuers, pursuers_present)
+    lead_e, re, pe = _flat(rel_evaders, evaders_present)
+    patch = np.ascontiguousarray(patch, dtype=np.float64)
+    if lead != lead_e or patch.shape[:-2] != lead or patch.shape[-1] != patch.shape[-2]:
+        raise ValueError(f"batch shapes differ or patch is not square: pursuers {lead}, "
+                         f"evaders {lead_e}, patch {patch.shape}")
+    out = np.zeros((rp.shape[0], 2))
+    _flank_flat(rp, pp, re, pe, patch.reshape(rp.shape[0], *patch.shape[-2:]), out)
+    return out.reshape(*lead, 2)
+
+
+def search_force(memory: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """F_search over a batch: ``memory`` (..., 3) = (dx, dy, present) in cells, ``heading``
+    (...) ints in -1..3 -> (..., 2)."""
+    memory = np.ascontiguousarray(memory, dtype=np.float64)
+    heading = np.ascontiguousarray(heading, dtype=np.int64)
+    if memory.shape[-1] != 3 or memory.shape[:-1] != heading.shape:
+        raise ValueError(f"memory must be (..., 3) and heading (...); got {memory.shape} and "
+                         f"{heading.shape}")
+    out = np.zeros((heading.size, 2))
+    _search_flat(memory.reshape(-1, 3), heading.reshape(-1), out)
+    return out.reshape(*heading.shape, 2)
+
+
+def hold_force(lead_shape: tuple[int, ...]) -> np.ndarray:
+    """F_hold over a batch: zeros (*lead_shape, 2)."""
+    return np.zeros((*lead_shape, 2))
+
+
+def separation_pursuers_force(rel_pursuers: np.ndarray, present: np.ndarray,
+                              r_rep: float) -> np.ndarray:
+    """F_sep^P over a batch: (..., K, 2), (..., K) -> (..., 2)."""
+    lead, rp, pp = _flat(rel_pursuers, present)
+    out = np.zeros((rp.shape[0], 2))
+    _sep_p_flat(rp, pp, float(r_rep), out)
+    return out.reshape(*lead, 2)
