@@ -62,6 +62,8 @@ class Scenario:
     """r_m of Eq. 6, paid (negated) for a move into a blocked cell."""
     stay_norm: float = 1e-8
     """Eq. 19: a control vector shorter than this maps to ``stay``."""
+    memory: bool = False
+    """Append each pursuer's last-seen evader to its observation (DESIGN §3; 57 floats)."""
 
     def __post_init__(self) -> None:
         check_int("width", self.width, 3, 1024)
@@ -82,6 +84,7 @@ class Scenario:
         check_number("capture_reward", self.capture_reward, 0.0)
         check_number("invalid_move_penalty", self.invalid_move_penalty, 0.0)
         check_number("stay_norm", self.stay_norm, 0.0, low_open=True)
+        check_bool("memory", self.memory)
         cells = self.width * self.height
         bodies = self.n_agents + self.n_static_obstacles + self.n_dynamic_obstacles
         if bodies > cells:

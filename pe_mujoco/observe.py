@@ -1,7 +1,8 @@
 """Local observation of each pursuer (DESIGN §3) and the global state of centralised critics.
 
 The observation has a fixed size whatever the number of agents (53 floats), so a policy trained
-with 10 pursuers runs with 15. Its named slices are ``OBS_LAYOUT``.
+with 10 pursuers runs with 15. Its named slices are ``OBS_LAYOUT``. The opt-in memory
+(Scenario field ``memory``) appends 4 floats, ``observation_layout(memory=True)``.
 """
 
 from __future__ import annotations
@@ -33,6 +34,25 @@ OBS_LAYOUT: dict[str, slice] = {
     "f_sep": slice(51, 53),
 }
 OBS_DIM = 53
+
+MEMORY_AGE_CAP = 20
+"""Steps a pursuer remembers an evader it no longer sees; older memories are forgotten."""
+MEMORY_LAYOUT: dict[str, slice] = {
+    # Last-seen evader (DESIGN §3): (dx/r_s, dy/r_s) from the pursuer now, age/MEMORY_AGE_CAP,
+    # present.
+    "memory": slice(53, 57),
+}
+OBS_DIM_MEMORY = 57
+
+
+def observation_layout(memory: bool = False) -> dict[str, slice]:
+    """Named slices of the observation: ``OBS_LAYOUT``, plus ``"memory"`` when it is on."""
+    return {**OBS_LAYOUT, **MEMORY_LAYOUT} if memory else dict(OBS_LAYOUT)
+
+
+def observation_dim(memory: bool = False) -> int:
+    """Floats per pursuer observation: 53, or 57 with the memory."""
+    return OBS_DIM_MEMORY if memory else OBS_DIM
 
 
 def state_dim(n_pursuers: int, n_evaders: int) -> int:
@@ -145,13 +165,53 @@ def _fill_local(pursuers, evaders, alive, occ, r_s, r_rep, obs, rel_p, pres_p, r
                 row[48 + 2 * i] = f[i, 1]
 
 
-class Observer:
-    """Builds the (B, P, 53) observations and (B, P, 3, 2) forces into reused buffers."""
+@njit(cache=True)
+def _fill_memory(pursuers, rel_e, pres_e, t, r_s, cap, mem_pos, mem_t, mem_on, obs):
+    """Each pursuer's last-seen evader, from its own observation only (DESIGN §3).
 
-    def __init__(self, num_envs: int, n_pursuers: int, r_s: float, r_rep: float):
+    The remembered cell is kept in the pursuer's own frame of reference (its cell, i.e. the
+    sum of its own moves) and read out relative to where it is now. Seeing an evader (its
+    nearest, slot 0) overwrites the memory with age 0; an episode start (t = 0, or t below the
+    sighting's step), an age above ``cap`` or reaching the remembered cell forgets it.
+    """
+    for b in range(obs.shape[0]):
+        for a in range(obs.shape[1]):
+            x, y = float(pursuers[b, a, 0]), float(pursuers[b, a, 1])
+            if t[b] == 0 or t[b] < mem_t[b, a]:
+                mem_on[b, a] = False
+            if pres_e[b, a, 0]:
+                mem_pos[b, a, 0] = x + rel_e[b, a, 0, 0]
+                mem_pos[b, a, 1] = y + rel_e[b, a, 0, 1]
+                mem_t[b, a] = t[b]
+                mem_on[b, a] = True
+            elif mem_on[b, a]:
+                dx, dy = mem_pos[b, a, 0] - x, mem_pos[b, a, 1] - y
+                if t[b] - mem_t[b, a] > cap or dx * dx + dy * dy < 0.25:
+                    mem_on[b, a] = False
+            row = obs[b, a]
+            if mem_on[b, a]:
+                row[53] = (mem_pos[b, a, 0] - x) / r_s
+                row[54] = (mem_pos[b, a, 1] - y) / r_s
+                row[55] = (t[b] - mem_t[b, a]) / cap
+                row[56] = 1.0  # otherwise the slot stays as _fill_local cleared it: zeros
+
+
+class Observer:
+    """Builds the (B, P, 53) observations and (B, P, 3, 2) forces into reused buffers.
+
+    With ``memory`` the observations are (B, P, 57): each pursuer's last-seen evader follows
+    (``MEMORY_LAYOUT``), and ``observe`` needs the envs' step counters ``t``.
+    """
+
+    def __init__(self, num_envs: int, n_pursuers: int, r_s: float, r_rep: float,
+                 memory: bool = False):
         B, P = num_envs, n_pursuers
         self.r_s, self.r_rep = float(r_s), float(r_rep)
-        self.obs = np.zeros((B, P, OBS_DIM), np.float32)
+        self.memory = bool(memory)
+        self.obs = np.zeros((B, P, observation_dim(self.memory)), np.float32)
+        self.mem_pos = np.zeros((B, P, 2), np.float64)
+        self.mem_t = np.zeros((B, P), np.int64)
+        self.mem_on = np.zeros((B, P), np.bool_)
         self.rel_p = np.zeros((B, P, N_OBS_PURSUERS, 2), np.float64)
         self.pres_p = np.zeros((B, P, N_OBS_PURSUERS), np.bool_)
         self.rel_e = np.zeros((B, P, N_OBS_EVADERS, 2), np.float64)
@@ -160,16 +220,23 @@ class Observer:
 
     def observe(self, pursuers: np.ndarray, evaders: np.ndarray, alive: np.ndarray,
                 occ: np.ndarray, seen: np.ndarray | None = None,
-                noise: np.ndarray | None = None) -> np.ndarray:
+                noise: np.ndarray | None = None, t: np.ndarray | None = None) -> np.ndarray:
         """Fill and return ``self.obs``; ``self.forces`` holds the same forces in float64.
 
         ``seen`` (B, P, P + E) bool and ``noise`` (B, P, P + E, 2) cells model imperfect
         sensors (``None``: perfect): pursuer a misses body j where ``seen[b, a, j]`` is
         False and reads its offset with the error ``noise[b, a, j]``; bodies are indexed
-        pursuers first, then evaders.
+        pursuers first, then evaders. ``t`` (B,) is each env's step counter (the memory's
+        clock; required with ``memory``, ignored without).
         """
         _fill_local(pursuers, evaders, alive, occ, self.r_s, self.r_rep, self.obs, self.rel_p,
                     self.pres_p, self.rel_e, self.pres_e, self.forces, seen, noise)
+        if self.memory:
+            if t is None:
+                raise ValueError("Observer(memory=True).observe needs the step counters t")
+            _fill_memory(pursuers, self.rel_e, self.pres_e,
+                         np.ascontiguousarray(t, dtype=np.int64), self.r_s, MEMORY_AGE_CAP,
+                         self.mem_pos, self.mem_t, self.mem_on, self.obs)
         return self.obs
 
 

@@ -55,6 +55,7 @@ BAD_FIELDS = [
     ("invalid_move_penalty", [0.1], r"invalid_move_penalty must be a number"),
     ("stay_norm", 0.0, r"stay_norm must be > 0.0"),
     ("stay_norm", -1e-8, r"stay_norm must be > 0.0"),
+    ("memory", 1, r"memory must be a bool, got 1"),
 ]
 
 

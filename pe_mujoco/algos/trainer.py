@@ -80,6 +80,9 @@ def resolve_algorithm(name: str) -> tuple[type, type]:
 
 def env_spec(run: RunConfig) -> EnvSpec:
     sc = run.scenario_value()
+    if sc.memory:  # the actors and their checks read the 53-float layout
+        raise ConfigError("scenario field memory=True is not supported by the learners; "
+                          "allowed: memory=False")
     return EnvSpec(obs_dim=OBS_DIM, state_dim=state_dim(sc.n_pursuers, sc.n_evaders),
                    n_pursuers=sc.n_pursuers, n_actions=5, stay_norm=sc.stay_norm)
 

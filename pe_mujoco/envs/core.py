@@ -14,7 +14,15 @@ from gymnasium import spaces
 
 from ..config import SCENARIO_FIELDS, Scenario, make_scenario
 from ..grid.game import StepOutcome
-from ..observe import OBS_DIM, OBS_LAYOUT, Observer, global_state, state_dim
+from ..observe import (
+    MEMORY_AGE_CAP,
+    MEMORY_LAYOUT,
+    OBS_LAYOUT,
+    Observer,
+    global_state,
+    observation_dim,
+    state_dim,
+)
 from .backends import Backend, make_backend
 
 RENDER_MODES = ("rgb_array",)
@@ -37,10 +45,20 @@ def check_render_mode(render_mode: str | None) -> str | None:
     return render_mode
 
 
-def observation_bounds() -> tuple[np.ndarray, np.ndarray]:
-    """Bounds of one pursuer's 53 floats: unit-scaled slots, F_sep up to 6 neighbours at d=1."""
-    low = np.full(OBS_DIM, -1.0, np.float32)
-    high = np.ones(OBS_DIM, np.float32)
+def observation_bounds(scenario: Scenario | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of one pursuer's 53 floats: unit-scaled slots, F_sep up to 6 neighbours at d=1.
+
+    With ``scenario.memory`` the 4 memory floats follow: the remembered cell was within r_s
+    when seen and the pursuer moves at most one cell a step until the memory expires.
+    """
+    memory = scenario is not None and scenario.memory
+    low = np.full(observation_dim(memory), -1.0, np.float32)
+    high = np.ones(observation_dim(memory), np.float32)
+    if memory:
+        reach = 1.0 + MEMORY_AGE_CAP / scenario.r_s
+        mem = MEMORY_LAYOUT["memory"]
+        low[mem] = [-reach, -reach, 0.0, 0.0]
+        high[mem] = [reach, reach, 1.0, 1.0]
     for name in ("walls", "patch"):
         low[OBS_LAYOUT[name]] = 0.0
     for s in range(6):  # presence flags of the 4 pursuer and 2 evader slots
@@ -50,8 +68,8 @@ def observation_bounds() -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
-def pursuer_observation_space(n_pursuers: int) -> spaces.Box:
-    low, high = observation_bounds()
+def pursuer_observation_space(n_pursuers: int, scenario: Scenario | None = None) -> spaces.Box:
+    low, high = observation_bounds(scenario)
     return spaces.Box(np.tile(low, (n_pursuers, 1)), np.tile(high, (n_pursuers, 1)),
                       dtype=np.float32)
 
@@ -98,7 +116,8 @@ class GameFront:
         self.backend_name = backend
         self.num_envs = num_envs
         self.backend: Backend = make_backend(backend, scenario, num_envs, **backend_options)
-        self.observer = Observer(num_envs, scenario.n_pursuers, scenario.r_s, scenario.r_rep)
+        self.observer = Observer(num_envs, scenario.n_pursuers, scenario.r_s, scenario.r_rep,
+                                 scenario.memory)
         self.state_dim = state_dim(scenario.n_pursuers, scenario.n_evaders)
 
     def observe(self) -> np.ndarray:
@@ -106,8 +125,9 @@ class GameFront:
         b = self.backend
         s = b.sensed()
         if s is None:
-            return self.observer.observe(b.pursuers, b.evaders, b.alive, b.occ)
-        return self.observer.observe(s.pursuers, s.evaders, s.alive, s.occ, s.seen, s.noise)
+            return self.observer.observe(b.pursuers, b.evaders, b.alive, b.occ, t=b.t)
+        return self.observer.observe(s.pursuers, s.evaders, s.alive, s.occ, s.seen, s.noise,
+                                     t=b.t)
 
     @property
     def forces(self) -> np.ndarray:

@@ -146,9 +146,9 @@ class PursuitEvasionTask(control.Task):
         self.scenario = sc = scenario
         self.start_state: dict | None = None
         self._seed = seed
-        self._observer = Observer(1, sc.n_pursuers, sc.r_s, sc.r_rep)
+        self._observer = Observer(1, sc.n_pursuers, sc.r_s, sc.r_rep, sc.memory)
         P = sc.n_pursuers
-        low, high = observation_bounds()
+        low, high = observation_bounds(sc)
         self._observation_spec = {
             "pursuers": specs.BoundedArray((P, low.size), np.float32, np.tile(low, (P, 1)),
                                            np.tile(high, (P, 1)), name="pursuers"),
@@ -170,12 +170,14 @@ class PursuitEvasionTask(control.Task):
         pursuers, evaders = physics.pursuer_cells()[None], physics.evader_cells()[None]
         alive = physics.evaders_alive()[None]
         sensed = physics.backend.sensed()
+        t = np.array([physics.steps_taken()])
         if sensed is None:
-            local = self._observer.observe(pursuers, evaders, alive, physics.occupancy()[None])
+            local = self._observer.observe(pursuers, evaders, alive, physics.occupancy()[None],
+                                           t=t)
         else:  # imperfect sensors (DESIGN §5.1)
             local = self._observer.observe(sensed.pursuers, sensed.evaders, sensed.alive,
-                                           sensed.occ, sensed.seen, sensed.noise)
-        state = global_state(pursuers, evaders, alive, np.array([physics.steps_taken()]),
+                                           sensed.occ, sensed.seen, sensed.noise, t=t)
+        state = global_state(pursuers, evaders, alive, t,
                              sc.width, sc.height, sc.max_steps)
         return {"pursuers": local[0].copy(), "state": state[0]}
 

@@ -29,7 +29,7 @@ class PursuitEvasionEnv(FrontShell, gym.Env):
     def __init__(self, scenario: str | Scenario | dict | None = "paper", backend: str = "grid",
                  render_mode: str | None = None, **kwargs: Any):
         sc = self._open_front(scenario, backend, 1, render_mode, kwargs)
-        self.observation_space = pursuer_observation_space(sc.n_pursuers)
+        self.observation_space = pursuer_observation_space(sc.n_pursuers, sc)
         self.action_space = joint_action_space(sc.n_pursuers)
         self._overlay: dict | None = None
 

@@ -42,7 +42,7 @@ class PursuitEvasionParallelEnv(FrontShell, ParallelEnv):
         self.possible_agents = [f"pursuer_{i}" for i in range(sc.n_pursuers)]
         self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
         self.agents: list[str] = []
-        low, high = observation_bounds()
+        low, high = observation_bounds(sc)
         # One space object per agent, returned every time (PettingZoo seeds spaces by identity).
         self.observation_spaces = {a: spaces.Box(low, high, dtype=np.float32)
                                    for a in self.possible_agents}

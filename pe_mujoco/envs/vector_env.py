@@ -45,7 +45,7 @@ class PursuitEvasionVectorEnv(FrontShell, VectorEnv):
         self.autoreset_mode = mode
         self.metadata = {**render_metadata(),
                          "autoreset_mode": mode}
-        self.single_observation_space = pursuer_observation_space(sc.n_pursuers)
+        self.single_observation_space = pursuer_observation_space(sc.n_pursuers, sc)
         self.single_action_space = joint_action_space(sc.n_pursuers)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
