@@ -73,8 +73,9 @@ def load_run_policy(path: str | Path, scenario: str | Scenario | dict | None = N
 
 def make_policy(spec: str | Path, scenario: str | Scenario | dict | None = "paper",
                 seed: int = 0) -> Policy:
-    """A heuristic by name (``pursuit-only``, ``equal-weights``, ``random``, seeded by
-    ``seed``), a trained run directory (its ``best.pt``) or any checkpoint file."""
+    """A heuristic by name (``pursuit-only``, ``equal-weights``, ``random`` or ``encircle``,
+    the last two seeded by ``seed``), a trained run directory (its ``best.pt``) or any
+    checkpoint file."""
     if isinstance(spec, str) and spec in HEURISTICS:
         return make_heuristic(spec, scenario, seed)
     if not isinstance(spec, (str, Path)):

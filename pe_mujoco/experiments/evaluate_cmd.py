@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run_dir", nargs="?", metavar="RUN_DIR",
                         help="a trained run directory (same as --policy RUN_DIR)")
     parser.add_argument("--policy", action="append", metavar="SPEC",
-                        help="a heuristic (pursuit-only, equal-weights, random) or a run "
+                        help="a heuristic (pursuit-only, equal-weights, random, encircle) or a run "
                              "directory; repeat to compare (default: all three heuristics)")
     parser.add_argument("--scenario", default="paper", choices=sorted(PRESETS),
                         metavar="PRESET",
@@ -49,7 +49,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--num-envs", type=positive_int, default=None, metavar="N",
                         help="games stepped together (default: 1000 on grid, 16 otherwise)")
     parser.add_argument("--seed", type=int, default=0,
-                        help="seed of the random policy's generator (default: 0)")
+                        help="seed of the random policy's generator and of encircle's wander "
+                             "headings (default: 0)")
     parser.add_argument("--json", metavar="PATH", default=None,
                         help="also write the results as JSON to PATH ('-' = stdout, then the "
                              "table goes to stderr)")

@@ -8,15 +8,17 @@ from __future__ import annotations
 
 from ..config import Scenario, make_scenario
 from .base import Policy
+from .encircle import EncirclePolicy
 from .heuristics import HEURISTICS, FixedWeightsPolicy, RandomPolicy, equal_weights, pursuit_only
 
-__all__ = ["HEURISTICS", "FixedWeightsPolicy", "Policy", "RandomPolicy", "equal_weights",
-           "make_heuristic", "pursuit_only"]
+__all__ = ["HEURISTICS", "EncirclePolicy", "FixedWeightsPolicy", "Policy", "RandomPolicy",
+           "equal_weights", "make_heuristic", "pursuit_only"]
 
 
 def make_heuristic(name: str, scenario: str | Scenario | dict | None = "paper",
                    seed: int = 0) -> Policy:
-    """A heuristic by name: ``pursuit-only``, ``equal-weights`` or ``random`` (seeded)."""
+    """A heuristic by name: ``pursuit-only``, ``equal-weights``, ``random`` or ``encircle``
+    (the last two seeded)."""
     sc = make_scenario(scenario)
     if name == "pursuit-only":
         return pursuit_only(sc.stay_norm)
@@ -24,4 +26,6 @@ def make_heuristic(name: str, scenario: str | Scenario | dict | None = "paper",
         return equal_weights(sc.stay_norm)
     if name == "random":
         return RandomPolicy(seed)
+    if name == "encircle":
+        return EncirclePolicy(sc.r_s, seed)
     raise ValueError(f"unknown heuristic {name!r}; allowed: {list(HEURISTICS)}")

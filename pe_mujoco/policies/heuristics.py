@@ -12,14 +12,14 @@ import numpy as np
 
 from ..forces import angular_action, mix_forces
 from ..grid.game import N_ACTIONS
-from ..observe import OBS_DIM, observation_forces
+from ..observe import OBS_DIM, OBS_DIM_MEMORY, observation_forces
 
 
 def _check_obs(obs: np.ndarray, who: str) -> np.ndarray:
     obs = np.asarray(obs)
-    if obs.ndim != 2 or obs.shape[1] != OBS_DIM:
-        raise ValueError(f"{who}: obs must have shape (N, {OBS_DIM}) (one row per pursuer), "
-                         f"got {obs.shape}")
+    if obs.ndim != 2 or obs.shape[1] not in (OBS_DIM, OBS_DIM_MEMORY):
+        raise ValueError(f"{who}: obs must have shape (N, {OBS_DIM}) or (N, {OBS_DIM_MEMORY}) "
+                         f"(one row per pursuer), got {obs.shape}")
     return obs
 
 
@@ -73,4 +73,4 @@ def equal_weights(stay_norm: float = 1e-8) -> FixedWeightsPolicy:
     return FixedWeightsPolicy("equal-weights", (third, third, third), stay_norm)
 
 
-HEURISTICS = ("pursuit-only", "equal-weights", "random")
+HEURISTICS = ("pursuit-only", "equal-weights", "random", "encircle")

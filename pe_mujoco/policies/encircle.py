@@ -1,0 +1,159 @@
+"""The ``encircle`` heuristic (DESIGN §6): pursuers take the free sides of an evader.
+
+Each pursuer reads only its own observation. With an evader in sight it heads for its
+``F_flank`` target (``forces.flank_target_one``: the nearest visible evader's free von
+Neumann cells, allocated nearest pair first among itself and the teammates it sees). With
+none in sight it searches: toward its remembered evader when the observation carries the
+memory (Scenario field ``memory``), else along a wander heading of its own, drawn from the
+policy's seed and kept until the next cell that way is blocked.
+
+Moves (``step_toward``): Eq. 19 on the vector to the target; if that cell is blocked (patch,
+or a visible pursuer or evader on it), the other axis that also shortens the Manhattan
+distance; when the target lies straight along one axis and that way is blocked, a sidestep
+(right then left, or up then down); ``stay`` when nothing is free or the pursuer is on its
+target.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..forces import FLANK_NONE, flank_target_one, patch_blocked
+from ..grid.rules import MOVES, STAY
+from ..observe import (
+    MEMORY_LAYOUT,
+    N_OBS_EVADERS,
+    N_OBS_PURSUERS,
+    OBS_DIM,
+    OBS_DIM_MEMORY,
+    OBS_LAYOUT,
+    PATCH_SIDE,
+)
+
+_SECTOR_TO_ACTION = np.array([3, 0, 2, 1], dtype=np.int64)  # right, up, left, down
+_P0, _E0 = OBS_LAYOUT["pursuers"].start, OBS_LAYOUT["evaders"].start
+_PATCH0, _MEM0 = OBS_LAYOUT["patch"].start, MEMORY_LAYOUT["memory"].start
+
+
+@njit(cache=True)
+def sector_move(vx, vy):
+    """Eq. 19 for a vector that is not zero: the move of its 90° sector (Table 1 order)."""
+    theta = math.degrees(math.atan2(vy, vx)) % 360.0
+    return _SECTOR_TO_ACTION[min(int(((theta + 45.0) % 360.0) // 90.0), 3)]
+
+
+@njit(cache=True)
+def move_free(m, rel_p, pres_p, rel_e, pres_e, patch):
+    """Whether move ``m`` (0-3) lands on a cell that is neither blocked by the patch nor
+    holds a visible pursuer or evader."""
+    cx, cy = MOVES[m, 0], MOVES[m, 1]
+    if patch_blocked(patch, cx, cy):
+        return False
+    for j in range(rel_p.shape[0]):
+        if pres_p[j] and round(rel_p[j, 0]) == cx and round(rel_p[j, 1]) == cy:
+            return False
+    for j in range(rel_e.shape[0]):
+        if pres_e[j] and round(rel_e[j, 0]) == cx and round(rel_e[j, 1]) == cy:
+            return False
+    return True
+
+
+@njit(cache=True)
+def step_toward(tx, ty, rel_p, pres_p, rel_e, pres_e, patch):
+    """The move toward the target offset (tx, ty) in cells (module docstring)."""
+    if tx == 0 and ty == 0:
+        return STAY
+    first = sector_move(float(tx), float(ty))
+    if first <= 1:  # vertical; the other axis helps only if tx is not zero
+        second = -1 if tx == 0 else (3 if tx > 0 else 2)
+    else:
+        second = -1 if ty == 0 else (0 if ty > 0 else 1)
+    if move_free(first, rel_p, pres_p, rel_e, pres_e, patch):
+        return first
+    if second >= 0 and move_free(second, rel_p, pres_p, rel_e, pres_e, patch):
+        return second
+    if second < 0:  # straight line blocked: sidestep, so the pursuer goes round the obstacle
+        side = (3, 2) if first <= 1 else (0, 1)
+        for m in side:
+            if move_free(m, rel_p, pres_p, rel_e, pres_e, patch):
+                return m
+    return STAY
+
+
+@njit(cache=True)
+def _encircle_rows(obs, r_s, has_memory, heading, actions, free_dirs):
+    """Moves of every row of ``obs``; -1 marks a wanderer whose heading must be redrawn among
+    ``free_dirs`` (N, 4)."""
+    rel_p = np.zeros((N_OBS_PURSUERS, 2))
+    pres_p = np.zeros(N_OBS_PURSUERS, np.bool_)
+    rel_e = np.zeros((N_OBS_EVADERS, 2))
+    pres_e = np.zeros(N_OBS_EVADERS, np.bool_)
+    patch = np.zeros((PATCH_SIDE, PATCH_SIDE))
+    target = np.zeros(2)
+    for i in range(obs.shape[0]):
+        row = obs[i]
+        for s in range(N_OBS_PURSUERS):
+            rel_p[s, 0] = round(row[_P0 + 3 * s] * r_s)
+            rel_p[s, 1] = round(row[_P0 + 3 * s + 1] * r_s)
+            pres_p[s] = row[_P0 + 3 * s + 2] > 0.5
+        for s in range(N_OBS_EVADERS):
+            rel_e[s, 0] = round(row[_E0 + 3 * s] * r_s)
+            rel_e[s, 1] = round(row[_E0 + 3 * s + 1] * r_s)
+            pres_e[s] = row[_E0 + 3 * s + 2] > 0.5
+        for r in range(PATCH_SIDE):
+            for c in range(PATCH_SIDE):
+                patch[r, c] = row[_PATCH0 + PATCH_SIDE * r + c]
+        kind = flank_target_one(rel_p, pres_p, rel_e, pres_e, patch, target)
+        if kind != FLANK_NONE:
+            actions[i] = step_toward(round(target[0]), round(target[1]), rel_p, pres_p, rel_e,
+                                     pres_e, patch)
+            continue
+        if has_memory and row[_MEM0 + 3] > 0.5:
+            tx, ty = round(row[_MEM0] * r_s), round(row[_MEM0 + 1] * r_s)
+            if tx != 0 or ty != 0:
+                actions[i] = step_toward(tx, ty, rel_p, pres_p, rel_e, pres_e, patch)
+                continue
+        for m in range(4):
+            free_dirs[i, m] = move_free(m, rel_p, pres_p, rel_e, pres_e, patch)
+        h = heading[i]
+        actions[i] = h if free_dirs[i, h] else -1
+
+
+class EncirclePolicy:
+    """The ``encircle`` heuristic (module docstring); deterministic given ``seed`` and the
+    number of observation rows (each row keeps its own wander heading across calls)."""
+
+    name = "encircle"
+
+    def __init__(self, r_s: float, seed: int = 0):
+        self.r_s = float(r_s)
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.heading = np.zeros(0, np.int64)
+
+    def act(self, obs: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
+        obs = np.asarray(obs)
+        if obs.ndim != 2 or obs.shape[1] not in (OBS_DIM, OBS_DIM_MEMORY):
+            raise ValueError(f"{self.name}: obs must have shape (N, {OBS_DIM}) or "
+                             f"(N, {OBS_DIM_MEMORY}) (one row per pursuer), got {obs.shape}")
+        n = len(obs)
+        if len(self.heading) != n:  # first call: one wander heading per row
+            self.heading = self.rng.integers(0, 4, size=n).astype(np.int64)
+        actions = np.empty(n, np.int64)
+        free_dirs = np.zeros((n, 4), np.bool_)
+        _encircle_rows(np.ascontiguousarray(obs, dtype=np.float64), self.r_s,
+                       obs.shape[1] == OBS_DIM_MEMORY, self.heading, actions, free_dirs)
+        for i in np.flatnonzero(actions < 0):  # heading blocked: redraw among the free ones
+            free = np.flatnonzero(free_dirs[i])
+            if len(free):
+                self.heading[i] = free[self.rng.integers(len(free))]
+                actions[i] = self.heading[i]
+            else:
+                actions[i] = STAY
+        return actions
+
+    def explain(self, obs: np.ndarray) -> None:
+        return None
