@@ -46,7 +46,7 @@ def check_render_mode(render_mode: str | None) -> str | None:
 
 
 def observation_bounds(scenario: Scenario | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Bounds of one pursuer's 53 floats: unit-scaled slots, F_sep up to 6 neighbours at d=1.
+    """Bounds of one pursuer's floats: unit-scaled slots, F_sep up to 6 neighbours at d=1.
 
     With ``scenario.memory`` the 4 memory floats follow: the remembered cell was within r_s
     when seen and the pursuer moves at most one cell a step until the memory expires.
