@@ -7,7 +7,7 @@ import ast
 import dataclasses
 from typing import Any
 
-from ..config import SCENARIO_FIELDS, ConfigError, Scenario
+from ..config import PRESETS, SCENARIO_FIELDS, ConfigError, Scenario
 
 _FIELD_TYPES = {f.name: f.type for f in dataclasses.fields(Scenario)}
 
@@ -16,6 +16,17 @@ def add_examples(parser: argparse.ArgumentParser, *commands: str) -> None:
     """Show ``commands`` under "examples:" at the end of ``--help``, as written."""
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = "examples:\n" + "\n".join(f"  {c}" for c in commands)
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--scenario PRESET`` (default paper) and repeatable ``--set FIELD=VALUE``
+    (``args.overrides``)."""
+    parser.add_argument("--scenario", default="paper", choices=sorted(PRESETS),
+                        metavar="PRESET",
+                        help=f"scenario preset, one of: {', '.join(sorted(PRESETS))} "
+                             f"(default: paper)")
+    parser.add_argument("--set", action="append", metavar="FIELD=VALUE", dest="overrides",
+                        help="override a scenario field, e.g. --set n_pursuers=15 (repeatable)")
 
 
 def positive_int(text: str) -> int:

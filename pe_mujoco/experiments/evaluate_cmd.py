@@ -10,10 +10,16 @@ import argparse
 import sys
 import time
 
-from ..config import PRESETS, SCENARIO_FIELDS, ConfigError, make_scenario
+from ..config import SCENARIO_FIELDS, ConfigError, make_scenario
 from ..envs.backends import BACKENDS
 from ..evaluation import SEED_SETS, EvalResult, evaluate
-from .arguments import add_examples, parse_backend_options, parse_set_overrides, positive_int
+from .arguments import (
+    add_examples,
+    add_scenario_arguments,
+    parse_backend_options,
+    parse_set_overrides,
+    positive_int,
+)
 from .output import format_table, write_json
 
 DEFAULT_POLICIES = ("pursuit-only", "equal-weights", "random")
@@ -31,12 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", action="append", metavar="SPEC",
                         help="a heuristic (pursuit-only, equal-weights, random, encircle) or a run "
                              "directory; repeat to compare (default: all three heuristics)")
-    parser.add_argument("--scenario", default="paper", choices=sorted(PRESETS),
-                        metavar="PRESET",
-                        help=f"scenario preset, one of: {', '.join(sorted(PRESETS))} "
-                             f"(default: paper)")
-    parser.add_argument("--set", action="append", metavar="FIELD=VALUE", dest="overrides",
-                        help="override a scenario field, e.g. --set n_pursuers=15 (repeatable)")
+    add_scenario_arguments(parser)
     parser.add_argument("--episodes", type=positive_int, default=1000,
                         help="evaluation episodes per policy (default: 1000)")
     parser.add_argument("--backend", default="grid", choices=list(BACKENDS),

@@ -13,8 +13,8 @@ import sys
 import time
 from pathlib import Path
 
-from ..config import PRESETS, ConfigError
-from .arguments import add_examples, parse_set_overrides, positive_int
+from ..config import ConfigError
+from .arguments import add_examples, add_scenario_arguments, parse_set_overrides, positive_int
 from .robustness import (
     DEFAULT_BODIES,
     DEFAULT_EPISODES,
@@ -57,14 +57,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "pe-mujoco robustness pursuit-only --bodies diffdrive --episodes 10 --levels 3")
     parser.epilog += "\n\n" + _table()
     parser.add_argument("policies", nargs="+", metavar="POLICY",
-                        help="a heuristic (pursuit-only, equal-weights, random), a run "
+                        help="a heuristic (pursuit-only, equal-weights, random, encircle), a run "
                              "directory or a checkpoint file")
-    parser.add_argument("--scenario", default="paper", choices=sorted(PRESETS),
-                        metavar="PRESET",
-                        help=f"scenario preset, one of: {', '.join(sorted(PRESETS))} "
-                             f"(default: paper)")
-    parser.add_argument("--set", action="append", metavar="FIELD=VALUE", dest="overrides",
-                        help="override a scenario field, e.g. --set n_pursuers=15 (repeatable)")
+    add_scenario_arguments(parser)
     parser.add_argument("--perturbations", default=None, metavar="A,B",
                         help="a comma list of the perturbations below (default: all)")
     parser.add_argument("--levels", type=_levels, default=None, metavar="K",
