@@ -89,8 +89,9 @@ def test_killed_sweep_resumes_and_equals_a_straight_one(straight, tmp_path):
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     first = out / "results" / "mhddpg-paper-s0" / "training.json"
     deadline = time.monotonic() + 240
+    # Killed within a few ms of the first run's end, long before the next training ends.
     while not first.is_file() and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.2)
+        time.sleep(0.01)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert first.is_file(), "the first run did not finish in time"
