@@ -172,56 +172,46 @@ class ArenaControl:
     def _step(self, nstep: int) -> None:
         """``nstep`` MuJoCo steps, tracking penetration after each (monitor) or after all;
         robots get their wheel speeds before each (the caller moves ``clock`` on)."""
+        self._run_substeps(nstep)
+        if not self.monitor:
+            self._track_penetration()
+
+    def _run_substeps(self, nstep: int) -> None:
+        """``nstep`` MuJoCo steps, cut where a frame tap captures (the same physics calls in
+        order); penetration after each only when monitoring."""
+        tap = self.frames
+        if tap is None:
+            self._substeps(nstep, self.clock)
+            return
+        done = 0
+        while done < nstep:
+            k = min(nstep - done, tap.until_next())
+            self._substeps(k, self.clock + done)
+            done += k
+            tap.advance(k)
+
+    def _substeps(self, nstep: int, clock: int) -> None:
+        """``nstep`` MuJoCo steps from substep ``clock``: wheel speeds before each for robots,
+        penetration after each when monitoring."""
         m, d = self.model, self.data
-        if self.frames is not None:
-            self._step_filmed(nstep)
-        elif self.drive is not None:
-            drive, clock = self.drive, self.clock
+        if self.drive is not None:
             for k in range(nstep):
-                drive.command(clock + k, self.applied, self.positions, self.headings,
-                              self.wheels)
+                self.drive.command(clock + k, self.applied, self.positions, self.headings,
+                                   self.wheels)
                 mujoco.mj_step(m, d)
                 if self.monitor:
                     self._track_penetration()
-            if not self.monitor:
-                self._track_penetration()
         elif self.monitor:
             for _ in range(nstep):
                 mujoco.mj_step(m, d)
                 self._track_penetration()
         else:
             mujoco.mj_step(m, d, nstep=nstep)
-            self._track_penetration()
-
-    def _step_filmed(self, nstep: int) -> None:
-        """``_step`` cut where the frame tap captures: the same physics calls in order."""
-        m, d, tap = self.model, self.data, self.frames
-        done = 0
-        while done < nstep:
-            k = min(nstep - done, tap.until_next())
-            if self.drive is not None:
-                for i in range(k):
-                    self.drive.command(self.clock + done + i, self.applied, self.positions,
-                                       self.headings, self.wheels)
-                    mujoco.mj_step(m, d)
-                    if self.monitor:
-                        self._track_penetration()
-            elif self.monitor:
-                for _ in range(k):
-                    mujoco.mj_step(m, d)
-                    self._track_penetration()
-            else:
-                mujoco.mj_step(m, d, nstep=k)
-            done += k
-            tap.advance(k)
-        if not self.monitor:
-            self._track_penetration()
 
     def glide(self, old: np.ndarray, new: np.ndarray, nstep: int, done: int = 0,
               total: int | None = None) -> None:
         """Move dynamic obstacles ``old`` -> ``new`` cells: substeps ``done + 1 .. done +
         nstep`` of a glide lasting ``total`` (default ``nstep``) substeps."""
-        m, d = self.model, self.data
         rows = self.index.dynamic_mocap
         total = nstep if total is None else total
         delta = (new - old).astype(np.float64)
@@ -229,18 +219,10 @@ class ArenaControl:
             s = k / total
             # Smoothstep: zero speed at both ends, so a box never jolts a touching body.
             self.mocap[rows, :2] = old + delta * (s * s * (3.0 - 2.0 * s))
-            if self.timed:
-                self._run(self.clock + 1)
-                continue
-            if self.drive is not None:
-                self._step(1)
-                self.clock += 1
-                continue
-            mujoco.mj_step(m, d)
-            if self.monitor:
-                self._track_penetration()
-            if self.frames is not None:
-                self.frames.advance(1)
+            if self.timed or self.drive is not None:
+                self.advance(1)
+            else:  # penetration once after the glide, as after any phase
+                self._run_substeps(1)
         if not self.monitor:
             self._track_penetration()
 
