@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import ast
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 from ..config import PRESETS, SCENARIO_FIELDS, ConfigError, Scenario
@@ -29,15 +30,26 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override a scenario field, e.g. --set n_pursuers=15 (repeatable)")
 
 
-def positive_int(text: str) -> int:
-    """argparse type: an int >= 1 (argparse names the flag in its error)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an int >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an int >= 1, got {value}")
-    return value
+def int_at_least(low: int, why: str = "") -> Callable[[str], int]:
+    """argparse type: an int >= ``low`` (argparse names the flag in its error; ``why``, if
+    given, says in the message what the bound is for)."""
+    reason = f" ({why})" if why else ""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an int >= {low}, got {text!r}"
+                                             ) from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be an int >= {low}{reason}, got {value}")
+        return value
+
+    return parse
+
+
+positive_int = int_at_least(1)
+non_negative_int = int_at_least(0)
 
 
 def _parse_value(field: str, kind: str, text: str) -> Any:

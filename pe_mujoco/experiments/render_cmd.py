@@ -26,7 +26,12 @@ from ..envs.backends import BACKENDS
 from ..files import atomic_path
 from ..physics.config import CAMERAS, MAX_FRAME_SIDE, QUALITIES, PhysicsConfig
 from ..physics.profiles import PHYSICS_PROFILES
-from .arguments import parse_backend_options, parse_set_overrides, positive_int
+from .arguments import (
+    non_negative_int,
+    parse_backend_options,
+    parse_set_overrides,
+    positive_int,
+)
 from .video.compose import side_by_side
 from .video.player import EpisodePlayer, VideoStyle
 from .video.writer import VIDEO_SUFFIXES, VideoWriter
@@ -51,16 +56,6 @@ def episode_seed(text: str) -> int | str:
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be an int or {FIRST_SUCCESS!r}, got {text!r}"
                                          ) from None
-
-
-def non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an int >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an int >= 0, got {value}")
-    return value
 
 
 def positive_number(text: str) -> float:

@@ -14,7 +14,13 @@ import time
 from pathlib import Path
 
 from ..config import ConfigError
-from .arguments import add_examples, add_scenario_arguments, parse_set_overrides, positive_int
+from .arguments import (
+    add_examples,
+    add_scenario_arguments,
+    int_at_least,
+    parse_set_overrides,
+    positive_int,
+)
 from .robustness import (
     DEFAULT_BODIES,
     DEFAULT_EPISODES,
@@ -29,23 +35,15 @@ from .robustness import (
 )
 
 
-def _levels(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an int >= 2, got {text!r}") from None
-    if value < 2:
-        raise argparse.ArgumentTypeError(f"must be an int >= 2 (the ideal arena and the "
-                                         f"strongest level), got {value}")
-    return value
-
-
 def _table() -> str:
     rows = [f"  {name:<19} {', '.join(map(str, p.levels))}"
             + (f"  (with {', '.join(f'{k}={v}' for k, v in p.fixed.items())})" if p.fixed
                else "") for name, p in PERTURBATIONS.items()]
     return "\n".join(["perturbations (each a PhysicsConfig field) and their levels:", *rows,
                       "  plus the physics profiles ideal, realistic, harsh"])
+
+
+LEVEL_COUNT = int_at_least(2, "the ideal arena and the strongest level")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -62,7 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser)
     parser.add_argument("--perturbations", default=None, metavar="A,B",
                         help="a comma list of the perturbations below (default: all)")
-    parser.add_argument("--levels", type=_levels, default=None, metavar="K",
+    parser.add_argument("--levels", type=LEVEL_COUNT, default=None, metavar="K",
                         help="keep K levels of each perturbation, the ideal arena and the "
                              "strongest included (default: every level of the table)")
     parser.add_argument("--bodies", default=",".join(DEFAULT_BODIES), metavar="A,B",
