@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import re
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +40,7 @@ from ..physics.backend import MujocoBackend
 from ..physics.config import BODIES, CONFLICT_MODES, DEFAULT_SUBSTEPS, PhysicsConfig
 from ..physics.profiles import PHYSICS_PROFILES
 from .bench_cmd import goal, goal_table, machine_header, machine_now
+from .bench_physics import time_grid_steps
 from .bench_realism import bench_crowd, crowd_goals, shared_cells
 from .output import format_table, write_json
 
@@ -69,15 +69,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", default=None, help="also write the report as JSON ('-': stdout)")
 
 
-def _chunk(backend: MujocoBackend, actions: np.ndarray) -> float:
-    start = time.perf_counter()
-    for a in actions:
-        out = backend.step(a)
-        if out.terminated[0] or out.truncated[0]:
-            backend.reset()
-    return time.perf_counter() - start
-
-
 def bench_speed(conflicts: str, steps: int, rounds: int, seed: int) -> dict[str, Any]:
     """Best-chunk grid steps/s of each body on ``paper`` and the holonomic / diffdrive ratio."""
     sc = make_scenario("paper")
@@ -85,13 +76,13 @@ def bench_speed(conflicts: str, steps: int, rounds: int, seed: int) -> dict[str,
     rng = np.random.default_rng(seed)
     for backend in backends.values():
         backend.reset(seeds=[seed])
-        _chunk(backend, rng.integers(0, 5, size=(3, 1, sc.n_pursuers)))  # warm-up, JIT
+        time_grid_steps(backend, rng.integers(0, 5, size=(3, 1, sc.n_pursuers)))  # warm-up, JIT
     best = {body: float("inf") for body in BODIES}
     for r in range(rounds):
         acts = rng.integers(0, 5, size=(steps, 1, sc.n_pursuers))
         # Alternate which body goes first, so a burst of load does not favour one.
         for body in (BODIES if r % 2 == 0 else BODIES[::-1]):
-            best[body] = min(best[body], _chunk(backends[body], acts) / steps)
+            best[body] = min(best[body], time_grid_steps(backends[body], acts) / steps)
     for backend in backends.values():
         backend.close()
     row: dict[str, Any] = {"scenario": "paper", "conflicts": conflicts}

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -60,11 +61,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", default=None, help="also write the report as JSON ('-': stdout)")
 
 
-def _backend_chunk(backend: MujocoBackend, actions: np.ndarray) -> float:
-    """Time the grid steps of ``actions`` (steps, B, P); finished envs start again."""
+def time_grid_steps(backend: MujocoBackend, actions: np.ndarray,
+                    after_step: Callable[[], Any] | None = None) -> float:
+    """Time the grid steps of ``actions`` (steps, B, P), calling ``after_step()`` after
+    each (e.g. a front's observation); finished envs start again."""
     start = time.perf_counter()
     for a in actions:
         out = backend.step(a)
+        if after_step is not None:
+            after_step()
         done = out.terminated | out.truncated
         if done.any():
             backend.reset(envs=np.flatnonzero(done))
@@ -94,7 +99,7 @@ def bench_stepping(scenario: str, conflicts: str, steps: int, rounds: int, seed:
     backend = MujocoBackend(sc, 1, conflicts=conflicts)
     backend.reset(seeds=[seed])
     rng = np.random.default_rng(seed)
-    _backend_chunk(backend, rng.integers(0, 5, size=(20, 1, sc.n_pursuers)))  # warm-up, JIT
+    time_grid_steps(backend, rng.integers(0, 5, size=(20, 1, sc.n_pursuers)))  # warm-up, JIT
     model, data = backend.model, backend.data
     substeps = backend.config.substeps
     best_backend = best_bare = float("inf")
@@ -103,7 +108,7 @@ def bench_stepping(scenario: str, conflicts: str, steps: int, rounds: int, seed:
         # Alternate which side goes first, so a burst of load does not favour one.
         for side in ((0, 1) if r % 2 == 0 else (1, 0)):
             if side == 0:
-                best_backend = min(best_backend, _backend_chunk(backend, acts) / steps)
+                best_backend = min(best_backend, time_grid_steps(backend, acts) / steps)
             else:
                 best_bare = min(best_bare, _bare_chunk(model, data, steps, substeps) / steps)
     backend.close()
@@ -125,7 +130,7 @@ def bench_batched(scenario: str, conflicts: str, batch: int, threads: int, steps
     warm_up = rng.integers(0, 5, size=(10, batch, sc.n_pursuers))
     for backend in (threaded, serial):
         backend.reset(seeds=seeds)
-        _backend_chunk(backend, warm_up)
+        time_grid_steps(backend, warm_up)
     model, data = threaded.arenas[0].model, threaded.arenas[0].data
     substeps = threaded.config.substeps
     best = {"threaded": float("inf"), "serial": float("inf"), "bare": float("inf")}
@@ -140,7 +145,7 @@ def bench_batched(scenario: str, conflicts: str, batch: int, threads: int, steps
                 elapsed = _bare_chunk(model, data, steps * batch, substeps) / (steps * batch)
             else:
                 backend = threaded if side == "threaded" else serial
-                elapsed = _backend_chunk(backend, acts) / (steps * batch)
+                elapsed = time_grid_steps(backend, acts) / (steps * batch)
             best[side] = min(best[side], elapsed)
     n_threads = threaded.threads
     threaded.close()

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from typing import Any
 
 import numpy as np
@@ -26,6 +25,7 @@ from ..grid.rules import is_obstacle
 from ..physics.config import CONFLICT_MODES
 from ..physics.profiles import PROFILES, REALISM_FIELDS
 from .bench_cmd import goal, goal_table, machine_header, machine_now
+from .bench_physics import time_grid_steps
 from .output import format_table, write_json
 
 GOAL_ALL_ON = 1.3
@@ -60,17 +60,6 @@ def single_fields() -> dict[str, dict[str, Any]]:
     return out
 
 
-def _chunk(front: GameFront, actions: np.ndarray) -> float:
-    backend = front.backend
-    start = time.perf_counter()
-    for a in actions:
-        out = backend.step(a)
-        front.observe()
-        if out.terminated[0] or out.truncated[0]:
-            backend.reset()
-    return time.perf_counter() - start
-
-
 def bench_cost(scenario: str, mode: str, options: dict[str, Any], steps: int, rounds: int,
                seed: int) -> float:
     """Best-chunk time of ``options`` over the ideal arena's, alternating chunks."""
@@ -79,12 +68,14 @@ def bench_cost(scenario: str, mode: str, options: dict[str, Any], steps: int, ro
     rng = np.random.default_rng(seed)
     for front in fronts:
         front.backend.reset(seeds=[seed])
-        _chunk(front, rng.integers(0, 5, size=(10, 1, sc.n_pursuers)))  # warm-up, JIT
+        time_grid_steps(front.backend, rng.integers(0, 5, size=(10, 1, sc.n_pursuers)),
+                        front.observe)  # warm-up, JIT
     best = [float("inf"), float("inf")]
     for r in range(rounds):
         acts = rng.integers(0, 5, size=(steps, 1, sc.n_pursuers))
         for side in ((0, 1) if r % 2 == 0 else (1, 0)):
-            best[side] = min(best[side], _chunk(fronts[side], acts) / steps)
+            elapsed = time_grid_steps(fronts[side].backend, acts, fronts[side].observe)
+            best[side] = min(best[side], elapsed / steps)
     for front in fronts:
         front.close()
     return best[1] / best[0]
