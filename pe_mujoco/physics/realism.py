@@ -94,13 +94,32 @@ class NominalBodies:
         self.limited = bool(model.jnt_limited[: 2 * n].all())
 
 
+def scale_masses(model: mujoco.MjModel, nominal, draws: BodyDraws) -> None:
+    """Each agent body's mass and inertia x its draw (``nominal``: ``bodies``, ``mass``,
+    ``inertia``, as ``NominalBodies`` and ``robot_realism.NominalRobots`` hold them)."""
+    model.body_mass[nominal.bodies] = nominal.mass * draws.mass
+    model.body_inertia[nominal.bodies] = nominal.inertia * draws.mass[:, None]
+
+
+def apply_contact_draws(model: mujoco.MjModel, nominal, cfg: PhysicsConfig,
+                        draws: BodyDraws) -> None:
+    """What every body shares: collider radius, body-body and wall friction
+    (``nominal``: ``colliders``, ``radius``, ``rbound``, ``statics``)."""
+    if cfg.radius_spread:
+        model.geom_size[nominal.colliders, 0] = nominal.radius * draws.radius
+        model.geom_rbound[nominal.colliders] = nominal.rbound * draws.radius
+    if cfg.agent_friction:
+        model.geom_friction[nominal.colliders, 0] = draws.agent_mu
+    if cfg.wall_friction:
+        model.geom_friction[nominal.statics, 0] = draws.wall_mu
+
+
 def apply_bodies(model: mujoco.MjModel, data: mujoco.MjData, nominal: NominalBodies,
                  cfg: PhysicsConfig, draws: BodyDraws) -> None:
     """Write one episode's dynamics into ``model`` (each env owns its model)."""
     nb = nominal
     if cfg.mass_spread:
-        model.body_mass[nb.bodies] = nb.mass * draws.mass
-        model.body_inertia[nb.bodies] = nb.inertia * draws.mass[:, None]
+        scale_masses(model, nb, draws)
     # kv = 2 zeta sqrt(kp m): the damping ratio scales kv, stiffness enters by its root.
     kp = nb.kp * draws.gain[:, None]
     kv = nb.kv * draws.damping[:, None] * np.sqrt(draws.gain)[:, None]
@@ -108,14 +127,11 @@ def apply_bodies(model: mujoco.MjModel, data: mujoco.MjData, nominal: NominalBod
     model.actuator_gainprm[: kp.size, 0] = (kp * force).ravel()
     model.actuator_biasprm[: kp.size, 1] = -(kp * force).ravel()
     model.actuator_biasprm[: kp.size, 2] = -(kv * force).ravel()
-    if cfg.radius_spread:
-        radius = nb.radius * draws.radius
-        model.geom_size[nb.colliders, 0] = radius
-        model.geom_rbound[nb.colliders] = nb.rbound * draws.radius
-        if nb.limited:  # the walls are joint limits at face - radius
-            shrink = (nb.radius - radius)[:, None]
-            model.jnt_range[: 2 * len(radius), 0] = (nb.range[:, :, 0] - shrink).ravel()
-            model.jnt_range[: 2 * len(radius), 1] = (nb.range[:, :, 1] + shrink).ravel()
+    apply_contact_draws(model, nb, cfg, draws)
+    if cfg.radius_spread and nb.limited:  # the walls are joint limits at face - radius
+        shrink = (nb.radius - nb.radius * draws.radius)[:, None]
+        model.jnt_range[: 2 * len(shrink), 0] = (nb.range[:, :, 0] - shrink).ravel()
+        model.jnt_range[: 2 * len(shrink), 1] = (nb.range[:, :, 1] + shrink).ravel()
     if cfg.floor_friction:
         # mu m g: the dry friction force, or the drag at 1 cell/s (N s/m).
         force = (draws.floor_mu * model.body_mass[nb.bodies] * GRAVITY)[:, None]
@@ -123,10 +139,6 @@ def apply_bodies(model: mujoco.MjModel, data: mujoco.MjData, nominal: NominalBod
             model.dof_frictionloss[nb.dofs] = force
         else:
             model.dof_damping[nb.dofs] = force
-    if cfg.agent_friction:
-        model.geom_friction[nb.colliders, 0] = draws.agent_mu
-    if cfg.wall_friction:
-        model.geom_friction[nb.statics, 0] = draws.wall_mu
     if cfg.mass_spread:
         mujoco.mj_setConst(model, data)  # constraint scaling follows the new masses
 

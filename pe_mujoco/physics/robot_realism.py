@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from .config import PhysicsConfig
-from .realism import FRICTION_DRAW, BodyDraws
+from .realism import FRICTION_DRAW, BodyDraws, apply_contact_draws, scale_masses
 
 
 class NominalRobots:
@@ -52,23 +52,16 @@ def apply_robots(model: mujoco.MjModel, data: mujoco.MjData, nominal: NominalRob
     """Write one episode's robot dynamics into ``model`` (each env owns its model)."""
     nr = nominal
     if cfg.mass_spread:
-        model.body_mass[nr.bodies] = nr.mass * draws.mass
-        model.body_inertia[nr.bodies] = nr.inertia * draws.mass[:, None]
+        scale_masses(model, nr, draws)
     motor = (draws.gain * draws.actuator)[:, None]
     kv = nr.kv * motor * draws.damping[:, None]
     model.actuator_gainprm[: kv.size, 0] = kv.ravel()
     model.actuator_biasprm[: kv.size, 2] = -kv.ravel()
     model.actuator_forcerange[: kv.size] = (nr.torque * motor[:, :, None]).reshape(-1, 2)
-    if cfg.radius_spread:
-        model.geom_size[nr.colliders, 0] = nr.radius * draws.radius
-        model.geom_rbound[nr.colliders] = nr.rbound * draws.radius
+    apply_contact_draws(model, nr, cfg, draws)
     if cfg.floor_friction:
         # floor_mu = mu x U(0.4, 1): the factor, applied to the tyres' own coefficient.
         factor = np.clip(draws.floor_mu / cfg.floor_friction, *FRICTION_DRAW)
         model.geom_friction[nr.tyres, 0] = nr.grip * factor[:, None]
-    if cfg.agent_friction:
-        model.geom_friction[nr.colliders, 0] = draws.agent_mu
-    if cfg.wall_friction:
-        model.geom_friction[nr.statics, 0] = draws.wall_mu
     if cfg.mass_spread:
         mujoco.mj_setConst(model, data)  # constraint scaling follows the new masses
