@@ -153,13 +153,14 @@ def run(args: argparse.Namespace) -> int:
     print(machine_header("realism", machine) + "\n", file=out, flush=True)
     report: dict[str, Any] = {"machine": machine, "scenario": args.scenario, "cost": [],
                               "crowd": []}
-    cases = [(name, "coulomb", options) for name, options in single_fields().items()]
+    cases = []
+    for name, options in single_fields().items():
+        cases.append((name, "coulomb", options))
+        if name == "floor_friction":  # the cheap model beside the exact one
+            cases.append((name, "viscous", {**options, "floor_friction_model": "viscous"}))
     cases += [("all (harsh)", model, {"physics_profile": "harsh",
                                       "floor_friction_model": model})
               for model in ("coulomb", "viscous")]
-    cases.insert(1 + list(single_fields()).index("floor_friction"),
-                 ("floor_friction", "viscous", {"floor_friction": HARSH["floor_friction"],
-                                                "floor_friction_model": "viscous"}))
     for mode in modes:
         for name, floor, options in cases:
             ratio = bench_cost(args.scenario, mode, options, args.steps, args.rounds,

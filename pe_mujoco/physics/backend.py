@@ -112,8 +112,8 @@ class MujocoBackend:
             b = int(b)
             self.cells[b, :P] = game.pursuers[b]
             self.cells[b, P:] = game.evaders[b]
-            streams = (EpisodeStreams(game.spawn_episode_seed(b)) if self.config.realism_on
-                       else None)
+            streams = (EpisodeStreams(game.spawn_episode_seed(b))
+                       if self.arenas[b].randomised else None)
             self.arenas[b].place(self.cells[b], game.static_obstacles[b],
                                  game.dynamic_obstacles[b], streams)
             if self.sensors is not None:
