@@ -20,10 +20,13 @@ from .validate import (
     check_number,
 )
 
-__all__ = ["CAPTURE_MODES", "PRESETS", "SCENARIO_FIELDS", "ConfigError", "Scenario",
-           "UnexpectedKeywordError", "make_scenario", "register_preset"]
+__all__ = ["CAPTURE_MODES", "EXTRA_FORCES", "OBSERVATION_FIELDS", "PRESETS", "SCENARIO_FIELDS",
+           "ConfigError", "Scenario", "UnexpectedKeywordError", "make_scenario", "register_preset"]
 
 CAPTURE_MODES = ("adjacent", "surround")
+EXTRA_FORCES = ("flank", "search", "sep_p")
+"""Coordination forces an observation may carry after the 53 floats (DESIGN §3.1), in the
+order their slots follow."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +67,9 @@ class Scenario:
     """Eq. 19: a control vector shorter than this maps to ``stay``."""
     memory: bool = False
     """Append each pursuer's last-seen evader to its observation (DESIGN §3; 57 floats)."""
+    extra_forces: tuple[str, ...] = ()
+    """Coordination forces appended to the observation, 2 floats each (``EXTRA_FORCES``:
+    F_flank, F_search, F_sep^P; DESIGN §3.1). They change what pursuers see, not the game."""
 
     def __post_init__(self) -> None:
         check_int("width", self.width, 3, 1024)
@@ -85,6 +91,7 @@ class Scenario:
         check_number("invalid_move_penalty", self.invalid_move_penalty, 0.0)
         check_number("stay_norm", self.stay_norm, 0.0, low_open=True)
         check_bool("memory", self.memory)
+        object.__setattr__(self, "extra_forces", _canonical_forces(self.extra_forces))
         cells = self.width * self.height
         bodies = self.n_agents + self.n_static_obstacles + self.n_dynamic_obstacles
         if bodies > cells:
@@ -110,6 +117,22 @@ class Scenario:
 
 
 SCENARIO_FIELDS = tuple(f.name for f in fields(Scenario))
+OBSERVATION_FIELDS = ("memory", "extra_forces")
+"""Scenario fields that change only the observation layout, never the game."""
+
+
+def _canonical_forces(value: Any) -> tuple[str, ...]:
+    """``extra_forces`` as a tuple in ``EXTRA_FORCES`` order, so equal sets compare equal."""
+    if isinstance(value, str) or not isinstance(value, (tuple, list)):
+        raise ConfigError(f"extra_forces must be a list of names from {list(EXTRA_FORCES)}, "
+                          f"got {value!r}")
+    unknown = [v for v in value if v not in EXTRA_FORCES]
+    if unknown:
+        raise ConfigError(f"extra_forces: unknown force(s) {unknown}; allowed: "
+                          f"{list(EXTRA_FORCES)}")
+    if len(set(value)) != len(value):
+        raise ConfigError(f"extra_forces: duplicate force(s) in {list(value)}")
+    return tuple(f for f in EXTRA_FORCES if f in value)
 
 
 def _check_field_names(overrides: dict[str, Any]) -> None:

@@ -17,7 +17,7 @@ from scipy.stats import binomtest
 
 from .config import Scenario
 from .envs.core import GameFront, resolve_arguments
-from .policies import Policy, make_heuristic
+from .policies import Policy, make_heuristic, observed_scenario
 
 # DESIGN §2: evaluation never uses a training seed; validation has its own block.
 SEED_SETS: dict[str, int] = {"evaluation": 10_000, "validation": 20_000}
@@ -135,6 +135,7 @@ def evaluate(policy: Policy | str, scenario: str | Scenario | dict | None = "pap
     sc, options = resolve_arguments(scenario, backend_options)
     if isinstance(policy, str):
         policy = make_heuristic(policy, sc)
+    sc = observed_scenario(sc, policy)
     if num_envs is None:
         num_envs = DEFAULT_NUM_ENVS.get(backend, DEFAULT_NUM_ENVS_OTHER)
     if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:

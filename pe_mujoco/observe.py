@@ -10,8 +10,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .forces import behaviour_forces, forces_one
-from .grid.rules import is_obstacle
+from .config import EXTRA_FORCES
+from .forces import (
+    behaviour_forces,
+    flank_one,
+    forces_one,
+    patch_blocked,
+    search_one,
+    separation_pursuers_one,
+)
+from .grid.rules import MOVES, is_obstacle
 
 N_OBS_PURSUERS = 4
 N_OBS_EVADERS = 2
@@ -45,14 +53,22 @@ MEMORY_LAYOUT: dict[str, slice] = {
 OBS_DIM_MEMORY = 57
 
 
-def observation_layout(memory: bool = False) -> dict[str, slice]:
-    """Named slices of the observation: ``OBS_LAYOUT``, plus ``"memory"`` when it is on."""
-    return {**OBS_LAYOUT, **MEMORY_LAYOUT} if memory else dict(OBS_LAYOUT)
+def observation_layout(memory: bool = False, extra_forces: tuple[str, ...] = ()
+                       ) -> dict[str, slice]:
+    """Named slices of the observation: ``OBS_LAYOUT``, plus ``"memory"`` when it is on, plus
+    ``"f_<name>"`` (2 floats) per extra force, in ``EXTRA_FORCES`` order."""
+    layout = {**OBS_LAYOUT, **MEMORY_LAYOUT} if memory else dict(OBS_LAYOUT)
+    start = OBS_DIM_MEMORY if memory else OBS_DIM
+    for name in EXTRA_FORCES:
+        if name in extra_forces:
+            layout[f"f_{name}"] = slice(start, start + 2)
+            start += 2
+    return layout
 
 
-def observation_dim(memory: bool = False) -> int:
-    """Floats per pursuer observation: 53, or 57 with the memory."""
-    return OBS_DIM_MEMORY if memory else OBS_DIM
+def observation_dim(memory: bool = False, extra_forces: tuple[str, ...] = ()) -> int:
+    """Floats per pursuer observation: 53, +4 with the memory, +2 per extra force."""
+    return (OBS_DIM_MEMORY if memory else OBS_DIM) + 2 * len(extra_forces)
 
 
 def state_dim(n_pursuers: int, n_evaders: int) -> int:
@@ -196,19 +212,97 @@ def _fill_memory(pursuers, rel_e, pres_e, t, r_s, cap, mem_pos, mem_t, mem_on, o
                 row[56] = 1.0  # otherwise the slot stays as _fill_local cleared it: zeros
 
 
+@njit(cache=True)
+def _fill_extra(pursuers, rel_p, pres_p, rel_e, pres_e, t, r_s, r_rep, memory, flank,
+                search, sep_p, heading, obs, out, extra):
+    """F_flank, F_search and F_sep^P (DESIGN §3.1) of every pursuer into its slots.
+
+    The wander heading of F_search starts at an episode start (t = 0) as the pursuer's index
+    mod 4 (Table 1 order: up, down, left, right) and is kept while the next cell that way is
+    free; when it is blocked (patch, or a visible agent on it) the pursuer turns clockwise to
+    the first free way. ``extra`` is the forces' (B, P, 3, 2) float64 copy.
+    """
+    patch = np.zeros((PATCH_SIDE, PATCH_SIDE))
+    mem = np.zeros(3)
+    f = np.zeros(2)
+    for b in range(obs.shape[0]):
+        for a in range(obs.shape[1]):
+            row = obs[b, a]
+            for r in range(PATCH_SIDE):
+                for c in range(PATCH_SIDE):
+                    patch[r, c] = row[22 + PATCH_SIDE * r + c]
+            slot = out
+            if flank:
+                flank_one(rel_p[b, a], pres_p[b, a], rel_e[b, a], pres_e[b, a], patch, f)
+                extra[b, a, 0, 0], extra[b, a, 0, 1] = f[0], f[1]
+                row[slot], row[slot + 1] = f[0], f[1]
+                slot += 2
+            if search:
+                if t[b] == 0:
+                    heading[b, a] = a % 4
+                for _ in range(4):
+                    if _way_free(heading[b, a], rel_p[b, a], pres_p[b, a], rel_e[b, a],
+                                 pres_e[b, a], patch):
+                        break
+                    heading[b, a] = _CLOCKWISE[heading[b, a]]
+                mem[:] = 0.0
+                if memory and row[56] > 0.5:
+                    mem[0], mem[1], mem[2] = round(row[53] * r_s), round(row[54] * r_s), 1.0
+                search_one(mem, heading[b, a], f)
+                extra[b, a, 1, 0], extra[b, a, 1, 1] = f[0], f[1]
+                row[slot], row[slot + 1] = f[0], f[1]
+                slot += 2
+            if sep_p:
+                separation_pursuers_one(rel_p[b, a], pres_p[b, a], r_rep, f)
+                extra[b, a, 2, 0], extra[b, a, 2, 1] = f[0], f[1]
+                row[slot], row[slot + 1] = f[0], f[1]
+
+
+# Clockwise turn of a wander heading (Table 1 order): up->right, down->left, left->up,
+# right->down.
+_CLOCKWISE = np.array([3, 2, 0, 1], dtype=np.int64)
+
+
+@njit(cache=True)
+def _way_free(m, rel_p, pres_p, rel_e, pres_e, patch):
+    """Whether the cell one move ``m`` away is free of the patch and of visible agents."""
+    cx, cy = MOVES[m, 0], MOVES[m, 1]
+    if patch_blocked(patch, cx, cy):
+        return False
+    for j in range(rel_p.shape[0]):
+        if pres_p[j] and round(rel_p[j, 0]) == cx and round(rel_p[j, 1]) == cy:
+            return False
+    for j in range(rel_e.shape[0]):
+        if pres_e[j] and round(rel_e[j, 0]) == cx and round(rel_e[j, 1]) == cy:
+            return False
+    return True
+
+
 class Observer:
     """Builds the (B, P, 53) observations and (B, P, 3, 2) forces into reused buffers.
 
     With ``memory`` the observations are (B, P, 57): each pursuer's last-seen evader follows
-    (``MEMORY_LAYOUT``), and ``observe`` needs the envs' step counters ``t``.
+    (``MEMORY_LAYOUT``). Each name of ``extra_forces`` (``config.EXTRA_FORCES``) appends its
+    force, 2 floats, after that (``observation_layout``); ``self.extra`` (B, P, 3, 2) holds
+    F_flank, F_search, F_sep^P in float64. Either needs the envs' step counters ``t``.
     """
 
     def __init__(self, num_envs: int, n_pursuers: int, r_s: float, r_rep: float,
-                 memory: bool = False):
+                 memory: bool = False, extra_forces: tuple[str, ...] = ()):
         B, P = num_envs, n_pursuers
         self.r_s, self.r_rep = float(r_s), float(r_rep)
         self.memory = bool(memory)
-        self.obs = np.zeros((B, P, observation_dim(self.memory)), np.float32)
+        self.extra_forces = tuple(extra_forces)
+        unknown = set(self.extra_forces) - set(EXTRA_FORCES)
+        if unknown:
+            raise ValueError(f"extra_forces: unknown {sorted(unknown)}; allowed: "
+                             f"{list(EXTRA_FORCES)}")
+        self.obs = np.zeros((B, P, observation_dim(self.memory, self.extra_forces)),
+                            np.float32)
+        # F_flank, F_search, F_sep^P in float64 (rows of the forces left out stay zero), and
+        # each pursuer's wander heading.
+        self.extra = np.zeros((B, P, 3, 2), np.float64)
+        self.heading = np.zeros((B, P), np.int64)
         self.mem_pos = np.zeros((B, P, 2), np.float64)
         self.mem_t = np.zeros((B, P), np.int64)
         self.mem_on = np.zeros((B, P), np.bool_)
@@ -237,6 +331,14 @@ class Observer:
             _fill_memory(pursuers, self.rel_e, self.pres_e,
                          np.ascontiguousarray(t, dtype=np.int64), self.r_s, MEMORY_AGE_CAP,
                          self.mem_pos, self.mem_t, self.mem_on, self.obs)
+        if self.extra_forces:
+            if t is None:
+                raise ValueError("Observer(extra_forces=...).observe needs the step counters t")
+            ef = self.extra_forces
+            _fill_extra(pursuers, self.rel_p, self.pres_p, self.rel_e, self.pres_e,
+                        np.ascontiguousarray(t, dtype=np.int64), self.r_s, self.r_rep,
+                        self.memory, "flank" in ef, "search" in ef, "sep_p" in ef,
+                        self.heading, self.obs, observation_dim(self.memory), self.extra)
         return self.obs
 
 

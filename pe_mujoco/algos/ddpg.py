@@ -183,4 +183,5 @@ class DDPG(OffPolicyLearner):
     # ------------------------------------------------------------ inference
     def policy(self) -> ActorPolicy:
         """Noise-free policy over a copy of the current actor (μ(O), then Eq. 19)."""
-        return ActorPolicy(self.name, copy.deepcopy(self.actor), self.spec.stay_norm)
+        return ActorPolicy(self.name, copy.deepcopy(self.actor), self.spec.stay_norm,
+                           self.spec.obs_dim, self.spec.observation_fields())

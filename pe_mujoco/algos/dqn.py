@@ -115,7 +115,8 @@ class DQN(OffPolicyLearner):
         return ActOutput(moves=moves, stored=moves)
 
     def policy(self) -> GreedyPolicy:
-        return GreedyPolicy(self.name, self.q_net)
+        return GreedyPolicy(self.name, self.q_net, self.spec.obs_dim,
+                            self.spec.observation_fields())
 
     def update(self) -> dict[str, float]:
         """Steps 3-5 on one minibatch; returns ``td_loss`` and mean ``q_values``."""

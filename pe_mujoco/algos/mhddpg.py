@@ -1,25 +1,60 @@
 """Multi-Head DDPG (paper §4.2-4.3, Algorithm 1; DESIGN §6).
 
 DDPG (``ddpg``: centralised critic ``Q(s, O_i, a_i)``, Eq. 21-25, per-pursuer replay, Eq. 19
-execution) with the paper's actor: Eq. 15-17 role weights from a shared backbone and three
-heads, and the Eq. 18/20 mixture ``a = α F_goal + β F_coh + γ F_sep`` of the forces stored in
-the observation. ``act`` also returns α β γ (``extras["weights"]``) for the logs and traces.
+execution) with the paper's actor: Eq. 15-17 role weights from a shared backbone and one head
+per behaviour, and the Eq. 18/20 mixture ``a = Σ_k w_k F_k`` of the forces stored in the
+observation. The default heads are the paper's three, ``a = α F_goal + β F_coh + γ F_sep``;
+``heads`` picks any subset of ``nets.HEADS`` (DESIGN §3.1), the softmax running over the
+chosen ones. ``act`` also returns the weights (``extras["weights"]``) for the logs and traces.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 from torch import nn
 
-from .common.nets import MultiHeadActor
+from ..observe import observation_layout
+from ..validate import ConfigError
+from .common.nets import HEADS, PAPER_HEADS, MultiHeadActor, head_forces
 from .ddpg import DDPG, DDPGConfig
+
+
+def check_heads(value: Any) -> tuple[str, ...]:
+    """``--heads`` as a tuple: a non-empty list of distinct names from ``HEADS``."""
+    if isinstance(value, str):
+        value = tuple(v.strip() for v in value.split(",") if v.strip())
+    if not isinstance(value, (tuple, list)) or not value:
+        raise ConfigError(f"--heads must be a non-empty comma-separated list of heads from "
+                          f"{','.join(HEADS)}, got {value!r}")
+    unknown = [v for v in value if v not in HEADS]
+    if unknown:
+        raise ConfigError(f"--heads: unknown head(s) {', '.join(map(str, unknown))}; allowed: "
+                          f"{','.join(HEADS)}")
+    duplicated = sorted({v for v in value if list(value).count(v) > 1})
+    if duplicated:
+        raise ConfigError(f"--heads: duplicate head(s) {', '.join(duplicated)}; each head may "
+                          f"appear once")
+    return tuple(value)
 
 
 @dataclass(frozen=True)
 class MHDDPGConfig(DDPGConfig):
-    """Multi-Head DDPG hyperparameters: DDPG's fields and defaults (Table 2)."""
+    """Multi-Head DDPG hyperparameters: DDPG's fields and defaults (Table 2), plus the heads."""
+
+    heads: tuple[str, ...] = PAPER_HEADS
+    """Behaviour heads of the actor, comma-separated (goal,coh,sep,flank,search,hold,sep_p);
+    the paper's goal,coh,sep by default."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "heads", check_heads(self.heads))
+
+    def observation_fields(self) -> dict[str, Any]:
+        """Scenario fields the heads need in the observation: their extra forces."""
+        return {"extra_forces": head_forces(self.heads)}
 
 
 class MultiHeadDDPG(DDPG):
@@ -28,10 +63,17 @@ class MultiHeadDDPG(DDPG):
     name = "mhddpg"
 
     def make_actor(self) -> nn.Module:
-        """μ(O; θ_μ): shared backbone + three heads (Eq. 15-20)."""
-        return MultiHeadActor(self.spec.obs_dim, self.cfg.hidden)
+        """μ(O; θ_μ): shared backbone + one head per behaviour (Eq. 15-20)."""
+        spec, heads = self.spec, self.cfg.heads
+        missing = [f for f in head_forces(heads) if f not in spec.extra_forces]
+        if missing:
+            raise ConfigError(f"--heads {','.join(heads)} reads F_{', F_'.join(missing)}, which "
+                              f"the observation does not carry; set the scenario field "
+                              f"extra_forces to include {missing}")
+        layout = observation_layout(spec.memory, spec.extra_forces)
+        return MultiHeadActor(spec.obs_dim, self.cfg.hidden, heads, layout)
 
     def _control(self, obs: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        """Eq. 15-18/20: the continuous control vector of every pursuer, and α β γ."""
+        """Eq. 15-18/20: the continuous control vector of every pursuer, and its weights."""
         action, weights, _ = self.actor.explained(obs)
         return action, {"weights": weights}

@@ -169,7 +169,8 @@ class PPO(Persistent):
         return ActOutput(moves=moves, stored=moves)
 
     def policy(self) -> GreedyPolicy:
-        return GreedyPolicy(self.name, self.actor)
+        return GreedyPolicy(self.name, self.actor, self.spec.obs_dim,
+                            self.spec.observation_fields())
 
     def record(self, transition: Transition) -> dict[str, float]:
         """Store one vector-env step; when ``rollout_steps`` are stored, update and return the

@@ -5,7 +5,8 @@ Stable names so runs compare across algorithms (CSV column -> TensorBoard tag):
 (mean over pursuers), ``success``, ``steps``, ``invalid_moves``, ``sps``; every loss the
 algorithm reports -> ``losses/<name>`` (episode mean); Multi-Head role weights ``alpha``,
 ``beta``, ``gamma`` (all pursuer-steps) and ``alpha_in_range`` ... (steps with an evader
-within r_s, i.e. F_goal != 0) -> ``roles/<name>``; ``in_range_fraction``. Validation
+within r_s, i.e. F_goal != 0) -> ``roles/<name>``, or ``w_<head>`` ... for other heads;
+``in_range_fraction``. Validation
 evaluations -> ``eval.csv`` and ``eval/<metric>``.
 
 On resume the CSV files are cut back to the checkpoint's episode, so a resumed run's logs
@@ -106,7 +107,7 @@ class RunLog:
                     continue
                 tag = TB_NAMES.get(key)
                 if tag is None:
-                    prefix = "roles" if key in ROLE_COLUMNS else (
+                    prefix = "roles" if key in ROLE_COLUMNS or key.startswith("w_") else (
                         "losses" if key not in EPISODE_COLUMNS else "charts")
                     tag = f"{prefix}/{key}"
                 self.writer.add_scalar(tag, float(value), step)

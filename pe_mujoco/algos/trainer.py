@@ -28,10 +28,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..config import ConfigError
+from ..config import EXTRA_FORCES, ConfigError
 from ..envs.vector_env import PursuitEvasionVectorEnv
 from ..files import atomic_write_text
-from ..observe import OBS_DIM, OBS_LAYOUT, state_dim
+from ..observe import OBS_LAYOUT, observation_dim, state_dim
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .common.config import AlgoConfig
 from .common.learner import EnvSpec, Transition
@@ -80,11 +80,24 @@ def resolve_algorithm(name: str) -> tuple[type, type]:
 
 def env_spec(run: RunConfig) -> EnvSpec:
     sc = run.scenario_value()
-    if sc.memory:  # the actors and their checks read the 53-float layout
-        raise ConfigError("scenario field memory=True is not supported by the learners; "
-                          "allowed: memory=False")
-    return EnvSpec(obs_dim=OBS_DIM, state_dim=state_dim(sc.n_pursuers, sc.n_evaders),
-                   n_pursuers=sc.n_pursuers, n_actions=5, stay_norm=sc.stay_norm)
+    return EnvSpec(obs_dim=observation_dim(sc.memory, sc.extra_forces),
+                   state_dim=state_dim(sc.n_pursuers, sc.n_evaders),
+                   n_pursuers=sc.n_pursuers, n_actions=5, stay_norm=sc.stay_norm,
+                   memory=sc.memory, extra_forces=sc.extra_forces)
+
+
+def with_observation_needs(run: RunConfig, algo_cfg: AlgoConfig) -> RunConfig:
+    """``run`` with the extra observation forces its algorithm's config reads added to the
+    scenario overrides (Multi-Head ``--heads``); unchanged when none are missing."""
+    needs = getattr(algo_cfg, "observation_fields", None)
+    if needs is None:
+        return run
+    have = run.scenario_value().extra_forces
+    wanted = needs()["extra_forces"]
+    if all(f in have for f in wanted):
+        return run
+    merged = [f for f in EXTRA_FORCES if f in have or f in wanted]
+    return run.replace(scenario_overrides={**run.scenario_overrides, "extra_forces": merged})
 
 
 def _plain(d: dict[str, Any]) -> dict[str, Any]:
@@ -153,6 +166,7 @@ def train(run_config: RunConfig, algo_config: AlgoConfig | None, out_dir: str | 
     if not resume and ckpt_path.is_file():
         raise ConfigError(f"{str(out)!r} already holds a run ({CHECKPOINT}); pass --resume to "
                           f"continue it or choose another --out")
+    run = with_observation_needs(run, algo_cfg)
     torch.set_num_threads(run.torch_threads)
     spec = env_spec(run)
     learner = learner_cls(algo_cfg, spec, run.seed)
@@ -246,7 +260,7 @@ def _loop(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, env: PursuitEvasio
 
     B = run.num_envs
     total = run.episodes
-    stats = EpisodeStats(B, env.scenario.n_pursuers)
+    stats = EpisodeStats(B, env.scenario.n_pursuers, heads=getattr(algo_cfg, "heads", None))
     goal = OBS_LAYOUT["f_goal"]
     bar = tqdm(total=total, initial=min(counters["episodes"], total), disable=not run.progress,
                unit="ep", desc=run.algo, dynamic_ncols=True)

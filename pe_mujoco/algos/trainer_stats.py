@@ -12,13 +12,23 @@ from collections import deque
 import numpy as np
 
 ROLE_NAMES = ("alpha", "beta", "gamma")
+"""Log columns of the paper's three heads (goal, coh, sep)."""
+
+
+def role_names(heads: tuple[str, ...] | None) -> tuple[str, ...]:
+    """Log columns of the role weights: α β γ for the paper's heads, else ``w_<head>``."""
+    if heads is None or tuple(heads) == ("goal", "coh", "sep"):
+        return ROLE_NAMES
+    return tuple(f"w_{h}" for h in heads)
 
 
 class EpisodeStats:
     """Accumulates B envs' current episodes; ``finish(b, ...)`` returns env b's log row."""
 
-    def __init__(self, num_envs: int, n_pursuers: int, window: int = 50):
+    def __init__(self, num_envs: int, n_pursuers: int, window: int = 50,
+                 heads: tuple[str, ...] | None = None):
         self.B, self.P = num_envs, n_pursuers
+        self.names = role_names(heads)
         self.loss_sum: dict[str, float] = {}
         self.loss_n: dict[str, int] = {}
         self.recent_succ: deque[float] = deque(maxlen=window)
@@ -30,9 +40,9 @@ class EpisodeStats:
         B, P = self.B, self.P
         self.returns = np.zeros((B, P))
         self.invalid = np.zeros(B, np.int64)
-        self.w_sum = np.zeros((B, 3))
+        self.w_sum = np.zeros((B, len(self.names)))
         self.w_n = np.zeros(B)
-        self.w_in_sum = np.zeros((B, 3))
+        self.w_in_sum = np.zeros((B, len(self.names)))
         self.w_in_n = np.zeros(B)
         self.loss_start = [self._loss_snapshot() for _ in range(B)]
 
@@ -41,7 +51,7 @@ class EpisodeStats:
 
     def step(self, rewards: np.ndarray, invalid: np.ndarray, losses: dict[str, float],
              weights: np.ndarray | None, in_range: np.ndarray) -> None:
-        """One env step: rewards (B, P), invalid (B, P), weights (B, P, 3), in_range (B, P)."""
+        """One env step: rewards (B, P), invalid (B, P), weights (B, P, K), in_range (B, P)."""
         self.returns += rewards
         self.invalid += invalid.sum(axis=1)
         for k, v in losses.items():
@@ -67,7 +77,7 @@ class EpisodeStats:
             row[k] = (self.loss_sum[k] - s0) / n if n else float("nan")
         if self.w_n[b]:
             nan = float("nan")
-            for i, name in enumerate(ROLE_NAMES):
+            for i, name in enumerate(self.names):
                 row[name] = self.w_sum[b, i] / self.w_n[b]
                 row[f"{name}_in_range"] = (self.w_in_sum[b, i] / self.w_in_n[b]
                                            if self.w_in_n[b] else nan)

@@ -21,6 +21,7 @@ from ..observe import (
     Observer,
     global_state,
     observation_dim,
+    observation_layout,
     state_dim,
 )
 from .backends import Backend, make_backend
@@ -49,11 +50,16 @@ def observation_bounds(scenario: Scenario | None = None) -> tuple[np.ndarray, np
     """Bounds of one pursuer's floats: unit-scaled slots, F_sep up to 6 neighbours at d=1.
 
     With ``scenario.memory`` the 4 memory floats follow: the remembered cell was within r_s
-    when seen and the pursuer moves at most one cell a step until the memory expires.
+    when seen and the pursuer moves at most one cell a step until the memory expires. Extra
+    forces follow: unit vectors (F_flank, F_search) and F_sep^P over 4 pursuer slots.
     """
     memory = scenario is not None and scenario.memory
-    low = np.full(observation_dim(memory), -1.0, np.float32)
-    high = np.ones(observation_dim(memory), np.float32)
+    extra = () if scenario is None else scenario.extra_forces
+    low = np.full(observation_dim(memory, extra), -1.0, np.float32)
+    high = np.ones(observation_dim(memory, extra), np.float32)
+    if "sep_p" in extra:  # Eq. 14 over the 4 pursuer slots at d = 1
+        sep_p = observation_layout(memory, extra)["f_sep_p"]
+        low[sep_p], high[sep_p] = -4.0, 4.0
     if memory:
         reach = 1.0 + MEMORY_AGE_CAP / scenario.r_s
         mem = MEMORY_LAYOUT["memory"]
@@ -117,7 +123,7 @@ class GameFront:
         self.num_envs = num_envs
         self.backend: Backend = make_backend(backend, scenario, num_envs, **backend_options)
         self.observer = Observer(num_envs, scenario.n_pursuers, scenario.r_s, scenario.r_rep,
-                                 scenario.memory)
+                                 scenario.memory, scenario.extra_forces)
         self.state_dim = state_dim(scenario.n_pursuers, scenario.n_evaders)
 
     def observe(self) -> np.ndarray:

@@ -146,7 +146,8 @@ class PursuitEvasionTask(control.Task):
         self.scenario = sc = scenario
         self.start_state: dict | None = None
         self._seed = seed
-        self._observer = Observer(1, sc.n_pursuers, sc.r_s, sc.r_rep, sc.memory)
+        self._observer = Observer(1, sc.n_pursuers, sc.r_s, sc.r_rep, sc.memory,
+                                  sc.extra_forces)
         P = sc.n_pursuers
         low, high = observation_bounds(sc)
         self._observation_spec = {

@@ -53,7 +53,9 @@ def record_trace(policy: Any, scenario: Any, steps: int, seed: int, backend: str
     from ..envs.core import GameFront
     from ..forces import angular_action
     from ..observe import observation_forces
+    from ..policies import observed_scenario
 
+    scenario = observed_scenario(scenario, policy)
     front = GameFront(scenario, backend, 1, {})
     P = scenario.n_pursuers
     out = {k: np.zeros((steps, P)) for k in FIELDS}

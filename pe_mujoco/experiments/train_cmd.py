@@ -52,12 +52,19 @@ def _tuple_of_ints(text: str) -> tuple[int, ...]:
     return values
 
 
+def _tuple_of_names(text: str) -> tuple[str, ...]:
+    """Comma-separated names as given (the config checks them, naming its flag)."""
+    return tuple(v.strip() for v in text.split(",") if v.strip())
+
+
 def _argument(parser: Any, name: str, hint: Any, help_text: str) -> None:
     kwargs: dict[str, Any] = {"default": None, "dest": name, "help": help_text}
     if hint is bool:
         kwargs["action"] = argparse.BooleanOptionalAction
     elif hint in (int, float, str):
         kwargs.update(type=hint, metavar=hint.__name__.upper())
+    elif typing.get_origin(hint) is tuple and typing.get_args(hint)[0] is str:
+        kwargs.update(type=_tuple_of_names, metavar="A,B")
     elif typing.get_origin(hint) is tuple:
         kwargs.update(type=_tuple_of_ints, metavar="N,N")
     else:

@@ -7,12 +7,12 @@ live above this layer).
 from __future__ import annotations
 
 from ..config import Scenario, make_scenario
-from .base import Policy
+from .base import Policy, observed_scenario
 from .encircle import EncirclePolicy
 from .heuristics import HEURISTICS, FixedWeightsPolicy, RandomPolicy, equal_weights, pursuit_only
 
 __all__ = ["HEURISTICS", "EncirclePolicy", "FixedWeightsPolicy", "Policy", "RandomPolicy",
-           "equal_weights", "make_heuristic", "pursuit_only"]
+           "equal_weights", "make_heuristic", "observed_scenario", "pursuit_only"]
 
 
 def make_heuristic(name: str, scenario: str | Scenario | dict | None = "paper",

@@ -6,6 +6,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ..config import OBSERVATION_FIELDS, Scenario
+
 
 @runtime_checkable
 class Policy(Protocol):
@@ -21,3 +23,15 @@ class Policy(Protocol):
     def act(self, obs: np.ndarray, state: np.ndarray | None = None) -> np.ndarray: ...
 
     def explain(self, obs: np.ndarray) -> dict[str, np.ndarray] | None: ...
+
+
+def observed_scenario(scenario: Scenario, policy: object) -> Scenario:
+    """``scenario`` with the observation a policy was trained on: its ``observation_fields``
+    (Scenario fields ``memory`` and ``extra_forces``, which change what pursuers see and
+    never the game). Policies without the attribute read the scenario's own observation."""
+    fields = getattr(policy, "observation_fields", None) or {}
+    unknown = set(fields) - set(OBSERVATION_FIELDS)
+    if unknown:
+        raise ValueError(f"policy {getattr(policy, 'name', policy)!r}: observation_fields may "
+                         f"only name {list(OBSERVATION_FIELDS)}, got {sorted(unknown)}")
+    return scenario.replace(**fields) if fields else scenario

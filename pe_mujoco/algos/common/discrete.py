@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import copy
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
@@ -18,15 +18,19 @@ class GreedyPolicy:
     """Noise-free ``Policy``: argmax over a network's five outputs (the mode of PPO's
     categorical, DQN's greedy move), on a snapshot of the weights taken at creation."""
 
-    def __init__(self, name: str, net: nn.Module):
+    def __init__(self, name: str, net: nn.Module, obs_dim: int = OBS_DIM,
+                 observation_fields: dict[str, Any] | None = None):
         self.name = name
         self.net = copy.deepcopy(net).eval()
+        self.obs_dim = int(obs_dim)
+        # The scenario fields (memory, extra_forces) of the observation it was trained on.
+        self.observation_fields = dict(observation_fields or {})
 
     def act(self, obs: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
         obs = np.asarray(obs)
-        if obs.ndim != 2 or obs.shape[1] != OBS_DIM:
-            raise ValueError(f"{self.name}: obs must have shape (N, {OBS_DIM}) (one row per "
-                             f"pursuer), got {obs.shape}")
+        if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
+            raise ValueError(f"{self.name}: obs must have shape (N, {self.obs_dim}) (one row "
+                             f"per pursuer), got {obs.shape}")
         with torch.inference_mode():
             scores = self.net(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)))
         return scores.argmax(dim=-1).numpy()

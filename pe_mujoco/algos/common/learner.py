@@ -16,13 +16,24 @@ import numpy as np
 
 @dataclass(frozen=True)
 class EnvSpec:
-    """Sizes an algorithm needs: local observation, global state, pursuers, moves."""
+    """Sizes an algorithm needs: local observation, global state, pursuers, moves, and the
+    observation's opt-in parts (Scenario fields ``memory`` and ``extra_forces``)."""
 
     obs_dim: int
     state_dim: int
     n_pursuers: int
     n_actions: int = 5
     stay_norm: float = 1e-8
+    memory: bool = False
+    extra_forces: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        # Checkpoints store the spec as JSON-like data, where tuples come back as lists.
+        object.__setattr__(self, "extra_forces", tuple(self.extra_forces))
+
+    def observation_fields(self) -> dict[str, Any]:
+        """The scenario fields an env needs to produce this spec's observations."""
+        return {"memory": self.memory, "extra_forces": self.extra_forces}
 
 
 @dataclass

@@ -1,10 +1,11 @@
 """The networks of every learner (DESIGN §6, Table 2) and the Polyak update (Eq. 25).
 
 - ``mlp``: the 2x128 ReLU MLP of Table 2 (Q-networks, PPO's policy and value);
-- ``MultiHeadActor``: shared 2x128 ReLU backbone -> three heads -> softmax role weights
-  (α, β, γ) -> ``a = α F_goal + β F_coh + γ F_sep`` with the forces read from the
-  observation itself (paper Eq. 15-20). Gradients reach the backbone and the heads through
-  the weights; the forces are inputs, not parameters;
+- ``MultiHeadActor``: shared 2x128 ReLU backbone -> one head per behaviour -> softmax role
+  weights -> ``a = Σ_k w_k F_k`` with the forces read from the observation itself (paper
+  Eq. 15-20; by default the paper's three heads, α F_goal + β F_coh + γ F_sep). Gradients
+  reach the backbone and the heads through the weights; the forces are inputs, not
+  parameters;
 - ``PlainActor``: the standard DDPG actor, a 2x128 ReLU MLP with a tanh 2-D output;
 - ``CentralCritic``: ``Q(s, o_i, a_i)``, global state + own observation + own action (CTDE,
   Eq. 22-23), shared across pursuers.
@@ -17,9 +18,21 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from ...observe import OBS_LAYOUT
+from ...config import EXTRA_FORCES
+from ...observe import OBS_LAYOUT, observation_layout
 
 _FORCES = OBS_LAYOUT["forces"]
+
+HEADS = ("goal", "coh", "sep", "flank", "search", "hold", "sep_p")
+"""Behaviour heads of the Multi-Head actor and the force each mixes (DESIGN §3.1): F_goal,
+F_coh, F_sep (paper Eq. 9-14), F_flank, F_search, F_hold = 0 and F_sep^P."""
+PAPER_HEADS = ("goal", "coh", "sep")
+"""The paper's three heads (α, β, γ), the default."""
+
+
+def head_forces(heads: Sequence[str]) -> tuple[str, ...]:
+    """The extra observation forces (``config.EXTRA_FORCES``) that ``heads`` read."""
+    return tuple(f for f in EXTRA_FORCES if f in heads)
 
 
 def hidden_layers(in_dim: int, hidden: Sequence[int]) -> list[nn.Module]:
@@ -59,30 +72,58 @@ def observed_forces(obs: torch.Tensor) -> torch.Tensor:
 
 
 class MultiHeadActor(nn.Module):
-    """μ(O; θ_μ) of Multi-Head DDPG (paper §4.2.4, §4.3)."""
+    """μ(O; θ_μ) of Multi-Head DDPG (paper §4.2.4, §4.3) over any subset of ``HEADS``.
 
-    def __init__(self, obs_dim: int, hidden: Sequence[int] = (128, 128)):
+    ``layout`` names the observation's slices (``observe.observation_layout``); every head
+    but ``hold`` reads its force ``f_<head>`` there, ``hold`` mixes the zero vector.
+    """
+
+    def __init__(self, obs_dim: int, hidden: Sequence[int] = (128, 128),
+                 heads: Sequence[str] = PAPER_HEADS, layout: dict[str, slice] | None = None):
         super().__init__()
+        self.head_names = tuple(heads)
+        layout = observation_layout(False, head_forces(self.head_names)) if layout is None \
+            else layout
         self.backbone = nn.Sequential(*hidden_layers(obs_dim, hidden))
-        # The three behavioural heads (pursuit, cohesion, separation), one scalar each,
-        # stacked as the rows of one linear layer.
-        self.heads = nn.Linear(hidden[-1], 3)
+        # The behavioural heads, one scalar each, stacked as the rows of one linear layer.
+        self.heads = nn.Linear(hidden[-1], len(self.head_names))
+        self._paper = self.head_names == PAPER_HEADS
+        columns, mask = [], []
+        for name in self.head_names:
+            if name == "hold":
+                columns += [0, 0]
+                mask.append(0.0)
+            else:
+                start = layout[f"f_{name}"].start
+                columns += [start, start + 1]
+                mask.append(1.0)
+        self.register_buffer("_columns", torch.tensor(columns, dtype=torch.long),
+                             persistent=False)
+        self.register_buffer("_mask", torch.tensor(mask).unsqueeze(-1), persistent=False)
+        self._has_hold = "hold" in self.head_names
+
+    def head_forces(self, obs: torch.Tensor) -> torch.Tensor:
+        """(N, K, 2): the force of each head, read from the observation (F_hold = 0)."""
+        if self._paper:  # the 6 contiguous floats of OBS_LAYOUT, as the paper's actor reads
+            return observed_forces(obs)
+        forces = obs[..., self._columns].reshape(*obs.shape[:-1], len(self.head_names), 2)
+        return forces * self._mask if self._has_hold else forces
 
     def role_weights(self, obs: torch.Tensor) -> torch.Tensor:
-        """Eq. 15-17: z = backbone(O), (α̃, β̃, γ̃) = heads(z), (α, β, γ) = softmax(·)."""
+        """Eq. 15-17: z = backbone(O), (α̃, β̃, γ̃, ...) = heads(z), weights = softmax(·)."""
         return torch.softmax(self.heads(self.backbone(obs)), dim=-1)
 
     def explained(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """``(a, weights (N, 3), forces (N, 3, 2))`` with ``a`` of Eq. 18/20."""
+        """``(a, weights (N, K), forces (N, K, 2))`` with ``a`` of Eq. 18/20."""
         weights = self.role_weights(obs)
-        forces = observed_forces(obs)
+        forces = self.head_forces(obs)
         action = torch.einsum("nk,nkd->nd", weights, forces)
         return action, weights, forces
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        """Eq. 20: ``a_cont = α F_goal + β F_coh + γ F_sep`` (N, 2)."""
+        """Eq. 20: ``a_cont = Σ_k w_k F_k`` (α F_goal + β F_coh + γ F_sep by default) (N, 2)."""
         weights = self.role_weights(obs)
-        return (weights.unsqueeze(-1) * observed_forces(obs)).sum(dim=-2)
+        return (weights.unsqueeze(-1) * self.head_forces(obs)).sum(dim=-2)
 
 
 class PlainActor(nn.Module):

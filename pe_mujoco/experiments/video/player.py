@@ -20,6 +20,7 @@ import numpy as np
 from ...config import Scenario
 from ...envs.core import RENDER_FPS, GameFront
 from ...grid.rules import STAY
+from ...policies import observed_scenario
 from .compose import stack_frame
 from .hud import BACKGROUND, Hud, HudText
 from .motion import GridMotion
@@ -58,6 +59,7 @@ class EpisodePlayer:
                  policy: Any, seed: int, steps: int, style: VideoStyle,
                  title: str | None = None, start_state: dict | None = None):
         self.start_state = start_state  # reset options: a hand-built first state
+        scenario = observed_scenario(scenario, policy)
         self.scenario, self.policy, self.seed = scenario, policy, seed
         self.steps, self.style = steps, style
         self.backend_name = backend
