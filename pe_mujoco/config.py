@@ -16,6 +16,7 @@ from .validate import (
     check_bool,
     check_choice,
     check_int,
+    check_name_list,
     check_names,
     check_number,
 )
@@ -123,16 +124,8 @@ OBSERVATION_FIELDS = ("memory", "extra_forces")
 
 def _canonical_forces(value: Any) -> tuple[str, ...]:
     """``extra_forces`` as a tuple in ``EXTRA_FORCES`` order, so equal sets compare equal."""
-    if isinstance(value, str) or not isinstance(value, (tuple, list)):
-        raise ConfigError(f"extra_forces must be a list of names from {list(EXTRA_FORCES)}, "
-                          f"got {value!r}")
-    unknown = [v for v in value if v not in EXTRA_FORCES]
-    if unknown:
-        raise ConfigError(f"extra_forces: unknown force(s) {unknown}; allowed: "
-                          f"{list(EXTRA_FORCES)}")
-    if len(set(value)) != len(value):
-        raise ConfigError(f"extra_forces: duplicate force(s) in {list(value)}")
-    return tuple(f for f in EXTRA_FORCES if f in value)
+    names = check_name_list("extra_forces", value, EXTRA_FORCES)
+    return tuple(f for f in EXTRA_FORCES if f in names)
 
 
 def _check_field_names(overrides: dict[str, Any]) -> None:

@@ -191,6 +191,22 @@ def patch_blocked(patch, cx, cy):
 
 
 @njit(cache=True)
+def move_free(m, rel_p, pres_p, rel_e, pres_e, patch):
+    """Whether move ``m`` (0-3) lands on a cell that is neither blocked by the patch nor
+    holds a visible pursuer or evader (offsets in cells)."""
+    cx, cy = MOVES[m, 0], MOVES[m, 1]
+    if patch_blocked(patch, cx, cy):
+        return False
+    for j in range(rel_p.shape[0]):
+        if pres_p[j] and round(rel_p[j, 0]) == cx and round(rel_p[j, 1]) == cy:
+            return False
+    for j in range(rel_e.shape[0]):
+        if pres_e[j] and round(rel_e[j, 0]) == cx and round(rel_e[j, 1]) == cy:
+            return False
+    return True
+
+
+@njit(cache=True)
 def _nearest_present(rel, pres):
     """Index of the nearest present slot (first on ties), -1 if none."""
     best, best_j = math.inf, -1

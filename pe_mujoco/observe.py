@@ -15,11 +15,11 @@ from .forces import (
     behaviour_forces,
     flank_one,
     forces_one,
-    patch_blocked,
+    move_free,
     search_one,
     separation_pursuers_one,
 )
-from .grid.rules import MOVES, is_obstacle
+from .grid.rules import is_obstacle
 
 N_OBS_PURSUERS = 4
 N_OBS_EVADERS = 2
@@ -241,7 +241,7 @@ def _fill_extra(pursuers, rel_p, pres_p, rel_e, pres_e, t, r_s, r_rep, memory, f
                 if t[b] == 0:
                     heading[b, a] = a % 4
                 for _ in range(4):
-                    if _way_free(heading[b, a], rel_p[b, a], pres_p[b, a], rel_e[b, a],
+                    if move_free(heading[b, a], rel_p[b, a], pres_p[b, a], rel_e[b, a],
                                  pres_e[b, a], patch):
                         break
                     heading[b, a] = _CLOCKWISE[heading[b, a]]
@@ -261,21 +261,6 @@ def _fill_extra(pursuers, rel_p, pres_p, rel_e, pres_e, t, r_s, r_rep, memory, f
 # Clockwise turn of a wander heading (Table 1 order): up->right, down->left, left->up,
 # right->down.
 _CLOCKWISE = np.array([3, 2, 0, 1], dtype=np.int64)
-
-
-@njit(cache=True)
-def _way_free(m, rel_p, pres_p, rel_e, pres_e, patch):
-    """Whether the cell one move ``m`` away is free of the patch and of visible agents."""
-    cx, cy = MOVES[m, 0], MOVES[m, 1]
-    if patch_blocked(patch, cx, cy):
-        return False
-    for j in range(rel_p.shape[0]):
-        if pres_p[j] and round(rel_p[j, 0]) == cx and round(rel_p[j, 1]) == cy:
-            return False
-    for j in range(rel_e.shape[0]):
-        if pres_e[j] and round(rel_e[j, 0]) == cx and round(rel_e[j, 1]) == cy:
-            return False
-    return True
 
 
 class Observer:

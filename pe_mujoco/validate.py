@@ -85,6 +85,24 @@ def check_names(where: str, given: Sequence[str], allowed: Sequence[str]) -> Non
         raise ConfigError(f"unknown {where} {unknown}; allowed: {list(allowed)}")
 
 
+def check_name_list(name: str, value: Any, allowed: Sequence[str],
+                    allow_empty: bool = True) -> tuple[str, ...]:
+    """A list (or tuple) of distinct names from ``allowed``, as a tuple in the given order."""
+    if isinstance(value, str) or not isinstance(value, (tuple, list)) or (
+            not value and not allow_empty):
+        raise ConfigError(f"{name} must be a {'' if allow_empty else 'non-empty '}list of "
+                          f"names from {','.join(allowed)}, got {value!r}")
+    unknown = [v for v in value if v not in allowed]
+    if unknown:
+        raise ConfigError(f"{name}: unknown name(s) {', '.join(map(str, unknown))}; allowed: "
+                          f"{','.join(allowed)}")
+    duplicated = sorted({v for v in value if list(value).count(v) > 1})
+    if duplicated:
+        raise ConfigError(f"{name}: duplicate name(s) {', '.join(duplicated)}; each may "
+                          f"appear once")
+    return tuple(value)
+
+
 def _bounds(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
     if high is None:
         return f"{'>' if low_open else '>='} {low}"

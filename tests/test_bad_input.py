@@ -56,9 +56,9 @@ BAD_FIELDS = [
     ("stay_norm", 0.0, r"stay_norm must be > 0.0"),
     ("stay_norm", -1e-8, r"stay_norm must be > 0.0"),
     ("memory", 1, r"memory must be a bool, got 1"),
-    ("extra_forces", ["flank", "orbit"], r"extra_forces: unknown force\(s\) \['orbit'\]; "
-                                         r"allowed: \['flank', 'search', 'sep_p'\]"),
-    ("extra_forces", ["flank", "flank"], r"extra_forces: duplicate force\(s\)"),
+    ("extra_forces", ["flank", "orbit"], r"extra_forces: unknown name\(s\) orbit; "
+                                         r"allowed: flank,search,sep_p"),
+    ("extra_forces", ["flank", "flank"], r"extra_forces: duplicate name\(s\) flank"),
     ("extra_forces", "flank", r"extra_forces must be a list of names"),
 ]
 

@@ -27,7 +27,9 @@ def _obs():
 
 
 def test_defaults_equal_multi_head_ddpg_table2():
-    assert DDPGConfig().__dict__ == MHDDPGConfig().__dict__
+    heads = MHDDPGConfig().__dict__
+    assert heads.pop("heads") == ("goal", "coh", "sep")
+    assert DDPGConfig().__dict__ == heads
     with pytest.raises(ConfigError, match="--critic-lr"):
         DDPGConfig(critic_lr=0)
 

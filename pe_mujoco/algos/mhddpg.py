@@ -17,27 +17,17 @@ import torch
 from torch import nn
 
 from ..observe import observation_layout
-from ..validate import ConfigError
+from ..validate import ConfigError, check_name_list
 from .common.nets import HEADS, PAPER_HEADS, MultiHeadActor, head_forces
 from .ddpg import DDPG, DDPGConfig
 
 
 def check_heads(value: Any) -> tuple[str, ...]:
-    """``--heads`` as a tuple: a non-empty list of distinct names from ``HEADS``."""
+    """``--heads`` as a tuple: a non-empty list of distinct names from ``HEADS`` (a string is
+    read as comma-separated names)."""
     if isinstance(value, str):
         value = tuple(v.strip() for v in value.split(",") if v.strip())
-    if not isinstance(value, (tuple, list)) or not value:
-        raise ConfigError(f"--heads must be a non-empty comma-separated list of heads from "
-                          f"{','.join(HEADS)}, got {value!r}")
-    unknown = [v for v in value if v not in HEADS]
-    if unknown:
-        raise ConfigError(f"--heads: unknown head(s) {', '.join(map(str, unknown))}; allowed: "
-                          f"{','.join(HEADS)}")
-    duplicated = sorted({v for v in value if list(value).count(v) > 1})
-    if duplicated:
-        raise ConfigError(f"--heads: duplicate head(s) {', '.join(duplicated)}; each head may "
-                          f"appear once")
-    return tuple(value)
+    return check_name_list("--heads", value, HEADS, allow_empty=False)
 
 
 @dataclass(frozen=True)

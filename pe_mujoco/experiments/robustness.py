@@ -161,7 +161,8 @@ def settings(scenario: Scenario, preset: str, episodes: int) -> dict[str, Any]:
     """What makes two runs' points comparable; a JSON of other settings is not resumed."""
     from ..evaluation import SEED_SETS
 
-    return {"scenario": preset, "scenario_fields": scenario.to_dict(), "conflicts": CONFLICTS,
+    fields = json.loads(json.dumps(scenario.to_dict()))  # tuples as the JSON holds them
+    return {"scenario": preset, "scenario_fields": fields, "conflicts": CONFLICTS,
             "seeds": SEEDS, "first_seed": SEED_SETS[SEEDS], "episodes": episodes}
 
 
@@ -171,6 +172,10 @@ def load_results(path: Path, wanted: dict[str, Any]) -> dict[str, Any]:
         return {**wanted, "policies": [], "perturbations": {}, "results": [],
                 "timing": {"wall_time_s": 0.0}}
     data = json.loads(path.read_text())
+    # Scenario fields added since a JSON was written hold their defaults there.
+    defaults = json.loads(json.dumps(Scenario().to_dict()))
+    if isinstance(data.get("scenario_fields"), dict):
+        data["scenario_fields"] = {**defaults, **data["scenario_fields"]}
     differ = [k for k in SETTINGS if data.get(k) != wanted[k]]
     if differ:
         raise ConfigError(f"{str(path)!r} holds robustness results of other settings "

@@ -21,8 +21,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ..forces import FLANK_NONE, flank_target_one, patch_blocked
-from ..grid.rules import MOVES, STAY
+from ..forces import FLANK_NONE, flank_target_one, move_free
+from ..grid.rules import STAY
 from ..observe import (
     MEMORY_LAYOUT,
     N_OBS_EVADERS,
@@ -43,22 +43,6 @@ def sector_move(vx, vy):
     """Eq. 19 for a vector that is not zero: the move of its 90° sector (Table 1 order)."""
     theta = math.degrees(math.atan2(vy, vx)) % 360.0
     return _SECTOR_TO_ACTION[min(int(((theta + 45.0) % 360.0) // 90.0), 3)]
-
-
-@njit(cache=True)
-def move_free(m, rel_p, pres_p, rel_e, pres_e, patch):
-    """Whether move ``m`` (0-3) lands on a cell that is neither blocked by the patch nor
-    holds a visible pursuer or evader."""
-    cx, cy = MOVES[m, 0], MOVES[m, 1]
-    if patch_blocked(patch, cx, cy):
-        return False
-    for j in range(rel_p.shape[0]):
-        if pres_p[j] and round(rel_p[j, 0]) == cx and round(rel_p[j, 1]) == cy:
-            return False
-    for j in range(rel_e.shape[0]):
-        if pres_e[j] and round(rel_e[j, 0]) == cx and round(rel_e[j, 1]) == cy:
-            return False
-    return True
 
 
 @njit(cache=True)
