@@ -174,13 +174,17 @@ def test_a_dominant_hold_head_stays_with_a_raised_stay_norm():
 
 @pytest.mark.parametrize("heads", [("goal", "flank", "search", "hold"), ("sep_p",)])
 def test_subsets_train_on_the_tiny_preset_and_reload(tmp_path, heads):
-    run = _tiny_run(scenario_overrides={**TINY, "memory": True})
+    run = _tiny_run(scenario_overrides={**TINY, "memory": True, "stay_norm": 0.5})
     result = train(run, MHDDPGConfig(batch_size=16, heads=heads), tmp_path / "run")
     assert result.episodes == 6
     saved = json.loads((tmp_path / "run" / "config.json").read_text())
     assert tuple(saved["scenario"]["extra_forces"]) == head_forces(heads)
     policy = make_policy(tmp_path / "run", "paper")
     assert policy.heads == heads
+    # Eq. 19 keeps the trained stay_norm on a preset that leaves it at its default ...
+    assert policy.stay_norm == 0.5
+    # ... and takes one the caller chooses.
+    assert make_policy(tmp_path / "run", make_scenario("paper", stay_norm=0.2)).stay_norm == 0.2
     assert policy.observation_fields == {"memory": True, "extra_forces": head_forces(heads)}
     # Evaluated on a preset without the extra forces: the evaluator adds what it reads.
     res = evaluate(policy, scenario=make_scenario("surround-k3", **TINY), episodes=4)

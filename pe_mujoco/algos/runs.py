@@ -17,6 +17,8 @@ from .common.learner import EnvSpec
 from .run_config import RunConfig, config_from_dict
 from .trainer import env_spec, resolve_algorithm
 
+DEFAULT_STAY_NORM = Scenario().stay_norm
+
 # Which file of a run directory a policy is loaded from, in order of preference.
 POLICY_FILES = {"best": ("best.pt", "final.pt", "checkpoint.pt"),
                 "final": ("final.pt", "checkpoint.pt")}
@@ -59,13 +61,17 @@ def load_run_learner(path: str | Path, which: str = "best") -> tuple[Any, dict[s
 def load_run_policy(path: str | Path, scenario: str | Scenario | dict | None = None,
                     which: str = "best") -> Any:
     """The noise-free policy of a run directory (``best.pt`` by validation success, else
-    ``final.pt``, else ``checkpoint.pt``) or of one checkpoint file, executed with
-    ``scenario``'s ``stay_norm`` (the observation layout does not depend on the scenario, so
-    a policy trained with 10 pursuers runs with 15)."""
+    ``final.pt``, else ``checkpoint.pt``) or of one checkpoint file (the observation layout
+    does not depend on the number of agents, so a policy trained with 10 pursuers runs with
+    15). Eq. 19 runs with the ``stay_norm`` the policy was trained with, unless ``scenario``
+    sets one other than the default: a policy whose ``hold`` head needs a raised
+    ``stay_norm`` keeps it on every preset."""
     learner, content = load_run_learner(path, which)
     policy = learner.policy()
     if scenario is not None and hasattr(policy, "stay_norm"):
-        policy.stay_norm = make_scenario(scenario).stay_norm
+        chosen = make_scenario(scenario).stay_norm
+        if chosen != DEFAULT_STAY_NORM:
+            policy.stay_norm = chosen
     file = Path(content["path"])
     policy.name = f"{content['algo']}:{file.parent.name}/{file.name}"
     return policy

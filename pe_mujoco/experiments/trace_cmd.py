@@ -79,7 +79,7 @@ def record_trace(policy: Any, scenario: Any, steps: int, seed: int, backend: str
                            else np.full((P, 2), np.nan))
             moves = np.asarray(policy.act(obs))
             if info is not None and not np.array_equal(moves, angular_action(
-                    control, scenario.stay_norm)):
+                    control, getattr(policy, "stay_norm", scenario.stay_norm))):
                 raise RuntimeError(f"policy {policy.name!r}: explain() does not match act()")
             out["position"][i] = front.backend.pursuers[0]
             out["episode"][i], out["t"][i] = episode, front.backend.t[0]
