@@ -327,6 +327,29 @@ class Observer:
         return self.obs
 
 
+# Slot starts as plain ints: compiled code cannot read the OBS_LAYOUT dict.
+_P0, _E0, _PATCH0 = (OBS_LAYOUT[k].start for k in ("pursuers", "evaders", "patch"))
+
+
+@njit(cache=True)
+def read_row(row, r_s, rel_p, pres_p, rel_e, pres_e, patch):
+    """The neighbour slots (offsets rounded back to cells, presence) and the blocked-cell
+    patch of one observation row, into the given arrays: what the coordination rules
+    (``forces.flank_target_one``) take, read from the observation alone."""
+    for s in range(N_OBS_PURSUERS):
+        rel_p[s, 0] = round(row[_P0 + 3 * s] * r_s)
+        rel_p[s, 1] = round(row[_P0 + 3 * s + 1] * r_s)
+        pres_p[s] = row[_P0 + 3 * s + 2] > 0.5
+    for s in range(N_OBS_EVADERS):
+        rel_e[s, 0] = round(row[_E0 + 3 * s] * r_s)
+        rel_e[s, 1] = round(row[_E0 + 3 * s + 1] * r_s)
+        pres_e[s] = row[_E0 + 3 * s + 2] > 0.5
+    for r in range(PATCH_SIDE):
+        for c in range(PATCH_SIDE):
+            patch[r, c] = row[_PATCH0 + PATCH_SIDE * r + c]
+
+
+
 def decode_neighbours(obs: np.ndarray, r_s: float):
     """Relative neighbour positions (cells) and presence masks read back from observations.
 

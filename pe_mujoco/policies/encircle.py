@@ -29,13 +29,12 @@ from ..observe import (
     N_OBS_PURSUERS,
     OBS_DIM,
     OBS_DIM_MEMORY,
-    OBS_LAYOUT,
     PATCH_SIDE,
+    read_row,
 )
 
 _SECTOR_TO_ACTION = np.array([3, 0, 2, 1], dtype=np.int64)  # right, up, left, down
-_P0, _E0 = OBS_LAYOUT["pursuers"].start, OBS_LAYOUT["evaders"].start
-_PATCH0, _MEM0 = OBS_LAYOUT["patch"].start, MEMORY_LAYOUT["memory"].start
+_MEM0 = MEMORY_LAYOUT["memory"].start
 
 
 @njit(cache=True)
@@ -79,17 +78,7 @@ def _encircle_rows(obs, r_s, has_memory, heading, actions, free_dirs):
     target = np.zeros(2)
     for i in range(obs.shape[0]):
         row = obs[i]
-        for s in range(N_OBS_PURSUERS):
-            rel_p[s, 0] = round(row[_P0 + 3 * s] * r_s)
-            rel_p[s, 1] = round(row[_P0 + 3 * s + 1] * r_s)
-            pres_p[s] = row[_P0 + 3 * s + 2] > 0.5
-        for s in range(N_OBS_EVADERS):
-            rel_e[s, 0] = round(row[_E0 + 3 * s] * r_s)
-            rel_e[s, 1] = round(row[_E0 + 3 * s + 1] * r_s)
-            pres_e[s] = row[_E0 + 3 * s + 2] > 0.5
-        for r in range(PATCH_SIDE):
-            for c in range(PATCH_SIDE):
-                patch[r, c] = row[_PATCH0 + PATCH_SIDE * r + c]
+        read_row(row, r_s, rel_p, pres_p, rel_e, pres_e, patch)
         kind = flank_target_one(rel_p, pres_p, rel_e, pres_e, patch, target)
         if kind != FLANK_NONE:
             actions[i] = step_toward(round(target[0]), round(target[1]), rel_p, pres_p, rel_e,
