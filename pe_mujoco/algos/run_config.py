@@ -12,7 +12,11 @@ from typing import Any
 
 from ..config import SCENARIO_FIELDS, ConfigError, Scenario, make_scenario
 from ..envs.backends import BACKENDS
-from ..validate import check_bool, check_choice, check_int, check_names, flag
+from ..validate import check_bool, check_choice, check_int, check_names, check_number, flag
+
+STAGE_KEEPS = ("n_pursuers", "n_evaders", "memory", "extra_forces", "stay_norm")
+"""Scenario fields a curriculum stage keeps: they fix the observation layout, the global
+state's size and Eq. 19 of the learner built for the run's scenario."""
 
 
 @dataclass(frozen=True)
@@ -45,6 +49,23 @@ class RunConfig:
     """Show the progress bar (episode, success, return, SPS) on stderr."""
     tensorboard: bool = True
     """Also write TensorBoard event files under OUT/tb (the CSV logs are always written)."""
+    shaping: float = 0.0
+    """Potential-based reward shaping from the flank distance, coefficient c >= 0 (DESIGN §6;
+    0 = off): the learner is paid r + γ Φ(o') - Φ(o), Φ(o') = 0 after termination, with
+    Φ = -c d / r_s, d the Manhattan length of the pursuer's encircle target offset, or
+    √2 r_s + 1 with no evader in sight. Logged returns and evaluations stay Eq. 6; the
+    episode's shaping sum is the ``shaping`` column."""
+    curriculum: dict[str, Any] = field(default_factory=dict)
+    """Scenario fields of the curriculum stage (FIELD=VALUE, repeatable; a [curriculum] table
+    in files), applied over the run's scenario for the first --curriculum-episodes, e.g. k=2
+    on surround-k3. The stage keeps n_pursuers, n_evaders, memory, extra_forces and
+    stay_norm; validation always plays the run's own scenario."""
+    curriculum_episodes: int = 0
+    """Training episodes played on the --curriculum stage, rounded up to a multiple of
+    --checkpoint-every (the env switches only between segments, so resume stays exact)."""
+    penalty_warmup: int = 0
+    """The learner is not charged the invalid-move penalty r_m of Eq. 6 until this many
+    training episodes have ended (0 = off); logged returns and evaluations keep it."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.algo, str) or not self.algo:
@@ -62,6 +83,35 @@ class RunConfig:
         check_int(flag("eval_every"), self.eval_every, 0)
         for name in ("progress", "tensorboard"):
             check_bool(flag(name), getattr(self, name))
+        object.__setattr__(self, "shaping", check_number(flag("shaping"), self.shaping, 0.0))
+        check_int(flag("penalty_warmup"), self.penalty_warmup, 0)
+        self._check_curriculum()
+
+    def _check_curriculum(self) -> None:
+        check_int(flag("curriculum_episodes"), self.curriculum_episodes, 0)
+        if not isinstance(self.curriculum, dict):
+            raise ConfigError(f"--curriculum must be a table of scenario fields "
+                              f"(FIELD=VALUE), got {self.curriculum!r}")
+        if not self.curriculum:
+            if self.curriculum_episodes:
+                raise ConfigError(f"--curriculum-episodes {self.curriculum_episodes} needs "
+                                  f"--curriculum FIELD=VALUE: the scenario fields of the stage")
+            return
+        check_names("--curriculum scenario field(s)", list(self.curriculum), SCENARIO_FIELDS)
+        if self.curriculum_episodes < 1:
+            raise ConfigError(f"--curriculum-episodes must be >= 1 with --curriculum (the "
+                              f"training episodes played on the stage), got "
+                              f"{self.curriculum_episodes}")
+        stage, real = self.curriculum_scenario(), self.scenario_value()
+        if stage == real:
+            raise ConfigError(f"--curriculum {self.curriculum}: the stage equals the run's "
+                              f"scenario; give at least one field that differs")
+        kept = [f"{k} {getattr(stage, k)!r} (the run has {getattr(real, k)!r})"
+                for k in STAGE_KEEPS if getattr(stage, k) != getattr(real, k)]
+        if kept:
+            raise ConfigError(f"--curriculum may not change {', '.join(kept)}: the stage must "
+                              f"keep {', '.join(STAGE_KEEPS)}, which size the learner's "
+                              f"observation, state and actions")
 
     def scenario_value(self) -> Scenario:
         """The validated ``Scenario`` of this run (preset + overrides)."""
@@ -70,9 +120,22 @@ class RunConfig:
         except ConfigError as err:
             raise ConfigError(f"--scenario/--set: {err}") from None
 
+    def curriculum_scenario(self) -> Scenario:
+        """The validated ``Scenario`` of the curriculum stage: the run's with --curriculum."""
+        try:
+            return make_scenario(self.scenario, **{**self.scenario_overrides,
+                                                   **self.curriculum})
+        except ConfigError as err:
+            raise ConfigError(f"--curriculum: {err}") from None
+
+    def curriculum_segments(self) -> int:
+        """Training segments (``checkpoint_every`` episodes each) played on the stage."""
+        return -(-self.curriculum_episodes // self.checkpoint_every)
+
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
         out["scenario_overrides"] = dict(self.scenario_overrides)
+        out["curriculum"] = dict(self.curriculum)
         return out
 
     def replace(self, **changes: Any) -> RunConfig:

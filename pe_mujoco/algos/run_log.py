@@ -6,7 +6,8 @@ Stable names so runs compare across algorithms (CSV column -> TensorBoard tag):
 algorithm reports -> ``losses/<name>`` (episode mean); Multi-Head role weights ``alpha``,
 ``beta``, ``gamma`` (all pursuer-steps) and ``alpha_in_range`` ... (steps with an evader
 within r_s, i.e. F_goal != 0) -> ``roles/<name>``, or ``w_<head>`` ... for other heads;
-``in_range_fraction``. Validation
+``in_range_fraction``; with the learning aids (DESIGN §6) ``shaping`` (the episode's sum of
+the shaping terms over pursuers) and ``curriculum`` (1 on the stage). Validation
 evaluations -> ``eval.csv`` and ``eval/<metric>``.
 
 On resume the CSV files are cut back to the checkpoint's episode, so a resumed run's logs
@@ -31,7 +32,8 @@ EVAL_COLUMNS = ("episode", "seeds", "episodes", "success_rate", "steps_to_captur
                 "avg_reward", "invalid_move_rate", "best")
 TB_NAMES = {"return": "charts/episodic_return", "avg_reward": "charts/avg_reward",
             "success": "charts/success", "steps": "charts/episode_steps",
-            "invalid_moves": "charts/invalid_moves", "sps": "charts/SPS"}
+            "invalid_moves": "charts/invalid_moves", "sps": "charts/SPS",
+            "shaping": "charts/shaping", "curriculum": "charts/curriculum"}
 
 
 def _read_rows(path: Path, upto: int) -> tuple[list[str], list[dict[str, str]]]:

@@ -14,6 +14,10 @@ Determinism: training episodes are split into segments of ``checkpoint_every`` e
 every segment starts by resetting all envs with seeds drawn from ``(seed, segment)``, so a
 run resumed from a checkpoint replays exactly what the uninterrupted run did (with more than
 one env, the episodes still running at a checkpoint are dropped from the logs).
+
+The opt-in learning aids (DESIGN §6) act here, for every algorithm: ``LearnerReward`` turns the
+env's transition into the one the learner records (shaping, penalty warm-up), and
+``CurriculumEnvs`` plays the curriculum stage's scenario in the first segments.
 """
 
 from __future__ import annotations
@@ -29,12 +33,13 @@ import numpy as np
 import torch
 
 from ..config import EXTRA_FORCES, ConfigError
-from ..envs.vector_env import PursuitEvasionVectorEnv
 from ..files import atomic_write_text
 from ..observe import OBS_LAYOUT, observation_dim, state_dim
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .common.config import AlgoConfig
 from .common.learner import EnvSpec, Transition
+from .curriculum import CurriculumEnvs
+from .learner_reward import LearnerReward
 from .run_config import RESUMABLE_CHANGES, RunConfig
 from .run_log import RunLog
 from .trainer_stats import EpisodeStats
@@ -188,13 +193,12 @@ def train(run_config: RunConfig, algo_config: AlgoConfig | None, out_dir: str | 
         {"run": run.to_dict(), "algo_config": _plain(asdict(algo_cfg)),
          "scenario": run.scenario_value().to_dict()}, indent=2) + "\n")
     log = RunLog(out, counters["episodes"] if resume else None, run.tensorboard)
-    env = PursuitEvasionVectorEnv(run.num_envs, run.scenario_value(), backend=run.backend,
-                                  autoreset_mode="SameStep")
+    envs = CurriculumEnvs(run)
     start = time.perf_counter()
     try:
-        best, final_validation = _loop(run, algo_cfg, learner, env, log, out, counters, best)
+        best, final_validation = _loop(run, algo_cfg, learner, envs, log, out, counters, best)
     finally:
-        env.close()
+        envs.close()
         log.close()
     summary = {"episodes": counters["episodes"], "env_steps": counters["env_steps"],
                "best_validation": best, "final_validation": final_validation}
@@ -252,7 +256,7 @@ def _save_training(path: Path, run: RunConfig, algo_cfg: AlgoConfig, learner: An
     save_checkpoint(path, "training", content)
 
 
-def _loop(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, env: PursuitEvasionVectorEnv,
+def _loop(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, envs: CurriculumEnvs,
           log: RunLog, out: Path, counters: dict[str, int], best: dict[str, Any] | None
           ) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
     """Run segments until ``run.episodes``; return (best, last) validation results."""
@@ -260,7 +264,9 @@ def _loop(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, env: PursuitEvasio
 
     B = run.num_envs
     total = run.episodes
-    stats = EpisodeStats(B, env.scenario.n_pursuers, heads=getattr(algo_cfg, "heads", None))
+    reward_aids = LearnerReward(run.shaping, run.penalty_warmup, algo_cfg.gamma)
+    stats = EpisodeStats(B, run.scenario_value().n_pursuers,
+                         heads=getattr(algo_cfg, "heads", None), shaping=reward_aids.shaped)
     goal = OBS_LAYOUT["f_goal"]
     bar = tqdm(total=total, initial=min(counters["episodes"], total), disable=not run.progress,
                unit="ep", desc=run.algo, dynamic_ncols=True)
@@ -268,6 +274,7 @@ def _loop(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, env: PursuitEvasio
     last_validation = None
     try:
         while counters["episodes"] < total:
+            env = envs.for_segment(counters["segment"])
             obs, infos = env.reset(seed=segment_seeds(run.seed, counters["segment"], B))
             state = infos["state"]
             stats.restart()
@@ -277,12 +284,14 @@ def _loop(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, env: PursuitEvasio
                 out_act = learner.act(obs, state, True)
                 next_obs, _, terminated, truncated, infos = env.step(out_act.moves)
                 done = terminated | truncated
-                losses = _record(learner, out, counters, Transition.from_vector_step(
-                    obs, state, out_act, next_obs, terminated, truncated, infos), run.algo)
+                transition, shaping = reward_aids(Transition.from_vector_step(
+                    obs, state, out_act, next_obs, terminated, truncated, infos),
+                    infos["invalid_moves"], env.scenario, counters["episodes"])
+                losses = _record(learner, out, counters, transition, run.algo)
                 counters["env_steps"] += B
                 in_range = np.any(obs[..., goal] != 0, axis=-1)
                 stats.step(infos["agent_rewards"], infos["invalid_moves"], losses,
-                           out_act.extras.get("weights"), in_range)
+                           out_act.extras.get("weights"), in_range, shaping)
                 obs, state = next_obs, infos["state"]
                 for b in np.flatnonzero(done):
                     if counters["episodes"] >= min(segment_end, total):
@@ -291,11 +300,12 @@ def _loop(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, env: PursuitEvasio
                     ep = counters["episodes"]
                     elapsed = time.perf_counter() - t0
                     sps = (counters["env_steps"] - steps0) / max(elapsed, 1e-9)
+                    stage = {"curriculum": envs.on_stage} if run.curriculum else {}
                     log.episode({"episode": ep, "env_steps": counters["env_steps"],
                                  "updates": int(getattr(learner, "updates", 0)),
                                  **stats.finish(int(b), bool(terminated[b]),
                                                 int(infos["final_info"]["step"][b])),
-                                 "sps": sps, "wall_time_s": elapsed})
+                                 **stage, "sps": sps, "wall_time_s": elapsed})
                     bar.update(1)
                     bar.set_postfix(success=f"{stats.recent_success():.2f}",
                                     ret=f"{stats.recent_return():.1f}", sps=f"{sps:.0f}",

@@ -1,4 +1,5 @@
-"""Per-env episode accumulators of the trainer: returns, invalid moves, losses, role weights.
+"""Per-env episode accumulators of the trainer: returns, invalid moves, losses, role weights
+and, with ``--shaping``, the learner's shaping terms.
 
 Role weights are averaged twice (issue 4): over all pursuer-steps, and over the steps where
 an evader is within r_s (F_goal != 0). Without an evader in range α multiplies a zero force,
@@ -26,8 +27,9 @@ class EpisodeStats:
     """Accumulates B envs' current episodes; ``finish(b, ...)`` returns env b's log row."""
 
     def __init__(self, num_envs: int, n_pursuers: int, window: int = 50,
-                 heads: tuple[str, ...] | None = None):
+                 heads: tuple[str, ...] | None = None, shaping: bool = False):
         self.B, self.P = num_envs, n_pursuers
+        self.with_shaping = shaping
         self.names = role_names(heads)
         self.loss_sum: dict[str, float] = {}
         self.loss_n: dict[str, int] = {}
@@ -39,6 +41,7 @@ class EpisodeStats:
         """Forget the episodes in flight (every env starts a new one)."""
         B, P = self.B, self.P
         self.returns = np.zeros((B, P))
+        self.shaping = np.zeros(B)
         self.invalid = np.zeros(B, np.int64)
         self.w_sum = np.zeros((B, len(self.names)))
         self.w_n = np.zeros(B)
@@ -50,9 +53,13 @@ class EpisodeStats:
         return {k: (self.loss_sum[k], self.loss_n[k]) for k in self.loss_sum}
 
     def step(self, rewards: np.ndarray, invalid: np.ndarray, losses: dict[str, float],
-             weights: np.ndarray | None, in_range: np.ndarray) -> None:
-        """One env step: rewards (B, P), invalid (B, P), weights (B, P, K), in_range (B, P)."""
+             weights: np.ndarray | None, in_range: np.ndarray,
+             shaping: np.ndarray | None = None) -> None:
+        """One env step: rewards (B, P), invalid (B, P), weights (B, P, K), in_range (B, P),
+        the learner's shaping terms (B, P) when shaping is on."""
         self.returns += rewards
+        if shaping is not None:
+            self.shaping += shaping.sum(axis=1)
         self.invalid += invalid.sum(axis=1)
         for k, v in losses.items():
             self.loss_sum[k] = self.loss_sum.get(k, 0.0) + float(v)
@@ -70,6 +77,8 @@ class EpisodeStats:
         row: dict[str, float | int | bool] = {
             "return": team, "avg_reward": team / self.P, "success": success, "steps": steps,
             "invalid_moves": int(self.invalid[b])}
+        if self.with_shaping:
+            row["shaping"] = float(self.shaping[b])
         start = self.loss_start[b]
         for k in self.loss_sum:
             s0, n0 = start.get(k, (0.0, 0))
@@ -85,6 +94,7 @@ class EpisodeStats:
         self.recent_succ.append(float(success))
         self.recent_ret.append(team)
         self.returns[b] = 0.0
+        self.shaping[b] = 0.0
         self.invalid[b] = 0
         self.w_sum[b] = self.w_in_sum[b] = 0.0
         self.w_n[b] = self.w_in_n[b] = 0.0

@@ -52,37 +52,38 @@ positive_int = int_at_least(1)
 non_negative_int = int_at_least(0)
 
 
-def _parse_value(field: str, kind: str, text: str) -> Any:
+def _parse_value(option: str, field: str, kind: str, text: str) -> Any:
     if kind == "bool":
         lowered = text.strip().lower()
         if lowered in ("1", "true", "yes", "on"):
             return True
         if lowered in ("0", "false", "no", "off"):
             return False
-        raise ConfigError(f"--set {field}={text}: {field} must be true or false")
+        raise ConfigError(f"{option} {field}={text}: {field} must be true or false")
     try:
         if kind == "int":
             return int(text)
         if kind == "float":
             return float(text)
     except ValueError:
-        raise ConfigError(f"--set {field}={text}: {field} must be {'an' if kind == 'int' else 'a'}"
-                          f" {kind}") from None
+        raise ConfigError(f"{option} {field}={text}: {field} must be "
+                          f"{'an' if kind == 'int' else 'a'} {kind}") from None
     return text
 
 
-def parse_set_overrides(items: list[str] | None) -> dict[str, Any]:
-    """``--set FIELD=VALUE`` pairs -> scenario overrides, each value parsed as its field's type."""
+def parse_set_overrides(items: list[str] | None, option: str = "--set") -> dict[str, Any]:
+    """``--set FIELD=VALUE`` pairs -> scenario overrides, each value parsed as its field's type
+    (``option`` is the flag the errors name, e.g. ``--curriculum``)."""
     out: dict[str, Any] = {}
     for item in items or ():
         field, sep, text = item.partition("=")
         field = field.strip()
         if not sep or not field:
-            raise ConfigError(f"--set expects FIELD=VALUE, got {item!r}")
+            raise ConfigError(f"{option} expects FIELD=VALUE, got {item!r}")
         if field not in SCENARIO_FIELDS:
-            raise ConfigError(f"--set {field}: unknown scenario field; allowed: "
+            raise ConfigError(f"{option} {field}: unknown scenario field; allowed: "
                               f"{list(SCENARIO_FIELDS)}")
-        out[field] = _parse_value(field, _FIELD_TYPES[field], text)
+        out[field] = _parse_value(option, field, _FIELD_TYPES[field], text)
     return out
 
 

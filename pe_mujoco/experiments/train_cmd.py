@@ -26,7 +26,7 @@ from typing import Any
 from ..validate import ConfigError, flag
 from .arguments import add_examples
 
-RUN_ONLY = ("algo", "scenario_overrides")  # flags with their own spelling below
+RUN_ONLY = ("algo", "scenario_overrides", "curriculum")  # flags with their own spelling below
 
 
 def _algo_configs() -> dict[str, type]:
@@ -118,7 +118,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     hints = typing.get_type_hints(RunConfig)
     helps = _all_help(RunConfig)
     for f in dataclasses.fields(RunConfig):
-        if f.name not in RUN_ONLY:
+        if f.name == "curriculum":  # a table of scenario fields, given like --set
+            run_group.add_argument("--curriculum", action="append", metavar="FIELD=VALUE",
+                                   dest="curriculum_items",
+                                   help=f"{helps['curriculum']} (default: none)")
+        elif f.name not in RUN_ONLY:
             default = f.default if f.default is not dataclasses.MISSING else None
             _argument(run_group, f.name, hints[f.name], f"{helps.get(f.name, '')} "
                                                         f"(default: {default})")
@@ -177,12 +181,18 @@ def resolve_configs(args: argparse.Namespace) -> tuple[Any, Any]:
         sources.append((data.get("algo"), file_hyper, f"--config {args.config!r}"))
     given = {k: v for k, v in vars(args).items() if v is not None}
     run_fields = {f.name for f in dataclasses.fields(RunConfig)}
-    for name in run_fields - {"scenario_overrides"}:
+    for name in run_fields - {"scenario_overrides", "curriculum"}:
         if name in given:
             run_values[name] = given[name]
-    if args.overrides:
-        run_values["scenario_overrides"] = {**run_values.get("scenario_overrides", {}),
-                                            **parse_set_overrides(args.overrides)}
+    for key, items, option in (("scenario_overrides", args.overrides, "--set"),
+                               ("curriculum", getattr(args, "curriculum_items", None),
+                                "--curriculum")):
+        if items:
+            table = run_values.get(key, {})
+            if not isinstance(table, dict):
+                raise ConfigError(f"{option}: {key} of the settings file must be a table, got "
+                                  f"{table!r}")
+            run_values[key] = {**table, **parse_set_overrides(items, option)}
     algo = run_values.get("algo", "mhddpg")
     _, cfg_cls = resolve_algorithm(algo)
     cfg_fields = {f.name for f in dataclasses.fields(cfg_cls)}
@@ -210,6 +220,19 @@ def resolve_configs(args: argparse.Namespace) -> tuple[Any, Any]:
     return run, cfg
 
 
+def _aids_text(run_cfg: Any) -> str:
+    """The learning aids of a run as the start line names them ('' when none is on)."""
+    aids = []
+    if run_cfg.curriculum:
+        stage = run_cfg.curriculum_segments() * run_cfg.checkpoint_every
+        aids.append(f"curriculum {run_cfg.curriculum} for the first {stage} episodes")
+    if run_cfg.shaping:
+        aids.append(f"flank shaping c={run_cfg.shaping:g}")
+    if run_cfg.penalty_warmup:
+        aids.append(f"no invalid-move penalty for the first {run_cfg.penalty_warmup} episodes")
+    return f", {', '.join(aids)}" if aids else ""
+
+
 def run(args: argparse.Namespace) -> int:
     from ..algos.trainer import TrainingDivergedError, train
 
@@ -218,8 +241,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"training {run_cfg.algo} on {run_cfg.scenario}"
           f"{' ' + str(run_cfg.scenario_overrides) if run_cfg.scenario_overrides else ''} "
           f"({sc.n_pursuers} pursuers, {sc.n_evaders} evaders, {sc.width}x{sc.height}), "
-          f"backend {run_cfg.backend}, seed {run_cfg.seed}, {run_cfg.episodes} episodes "
-          f"-> {args.out}", file=sys.stderr)
+          f"backend {run_cfg.backend}, seed {run_cfg.seed}, {run_cfg.episodes} episodes"
+          f"{_aids_text(run_cfg)} -> {args.out}", file=sys.stderr)
     try:
         result = train(run_cfg, algo_cfg, args.out, resume=args.resume)
     except TrainingDivergedError as err:
