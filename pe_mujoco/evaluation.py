@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,6 +24,9 @@ from .policies import Policy, make_heuristic, observed_scenario
 SEED_SETS: dict[str, int] = {"evaluation": 10_000, "validation": 20_000}
 DEFAULT_NUM_ENVS = {"grid": 1000}
 DEFAULT_NUM_ENVS_OTHER = 16  # physics backends hold one model per env
+
+StepWatch = Callable[[np.ndarray, np.ndarray, Any], None]
+"""``watch(obs (B, P, D), live (L,) game indices, backend)``: a reader of every evaluated step."""
 
 
 def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -119,15 +123,19 @@ def summarise(success: np.ndarray, steps: np.ndarray, returns: np.ndarray,
 def evaluate(policy: Policy | str, scenario: str | Scenario | dict | None = "paper",
              episodes: int = 1000, backend: str = "grid", seeds: str = "evaluation",
              num_envs: int | None = None, progress: bool = False,
-             reset_options: dict | None = None, **backend_options: Any) -> EvalResult:
+             reset_options: dict | None = None, watch: StepWatch | None = None,
+             **backend_options: Any) -> EvalResult:
     """Run ``policy`` without exploration noise for ``episodes`` episodes (DESIGN §2).
 
     ``policy`` is a ``Policy`` or a heuristic's name (trained runs:
     ``pe_mujoco.algos.make_policy``). Episode ``i`` starts from seed
     ``10_000 + i`` (``seeds="evaluation"``) or ``20_000 + i`` (``"validation"``);
     ``reset_options`` fixes the start state of every episode (``GridGame.reset`` keys).
-    Keyword arguments that are scenario fields override the scenario, the rest go to the
-    backend. ``num_envs`` games step together (default 1000 on the grid, 16 otherwise).
+    ``watch(obs, live, backend)`` sees every step before the policy acts: the observations
+    (B, P, D), the indices of the games still playing and the backend (its state is the one
+    the policy acts on); it only reads. Keyword arguments that are scenario fields override
+    the scenario, the rest go to the backend. ``num_envs`` games step together (default
+    1000 on the grid, 16 otherwise).
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be an int >= 1, got {episodes!r}")
@@ -146,7 +154,7 @@ def evaluate(policy: Policy | str, scenario: str | Scenario | dict | None = "pap
     front = GameFront(sc, backend, B, options)
     try:
         success, steps, returns, invalid = _run_episodes(front, policy, seed_list, B, P,
-                                                         reset_options, progress)
+                                                         reset_options, progress, watch)
     finally:
         front.close()
     metrics = summarise(success, steps, returns, invalid)
@@ -164,7 +172,7 @@ def evaluate(policy: Policy | str, scenario: str | Scenario | dict | None = "pap
 
 
 def _run_episodes(front: GameFront, policy: Policy, seed_list: np.ndarray, B: int, P: int,
-                  reset_options: dict | None, progress: bool):
+                  reset_options: dict | None, progress: bool, watch: StepWatch | None = None):
     """Step B games until every episode of ``seed_list`` has ended; per-episode arrays."""
     from tqdm import tqdm
 
@@ -183,6 +191,8 @@ def _run_episodes(front: GameFront, policy: Policy, seed_list: np.ndarray, B: in
     try:
         while active.any():
             obs = front.observe()
+            if watch is not None:
+                watch(obs, np.flatnonzero(active), backend)
             actions = np.asarray(policy.act(obs.reshape(B * P, -1)))
             if actions.shape != (B * P,):
                 raise ValueError(f"policy {policy.name!r}: act() must return ({B * P},) moves "

@@ -163,3 +163,21 @@ def tiny_sweep(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("tiny-sweep")
     run_sweep(load_spec(write_tiny_spec(tmp)), tmp / "sweep", LocalExecutor(2), progress=False)
     return tmp / "sweep"
+
+
+SIX_HEADS = ("goal", "coh", "sep", "flank", "search", "hold")
+
+
+@pytest.fixture(scope="session")
+def six_head_run(tmp_path_factory):
+    """A run directory of Multi-Head DDPG briefly trained with six heads on ``paper`` cut to
+    20 steps an episode (``pe-mujoco train --heads ...``)."""
+    from pe_mujoco.experiments import cli
+
+    out = tmp_path_factory.mktemp("six-heads") / "run"
+    rc = cli.main(["train", "--algo", "mhddpg", "--scenario", "paper", "--set", "max_steps=20",
+                   "--episodes", "4", "--eval-every", "2", "--eval-episodes", "4",
+                   "--heads", ",".join(SIX_HEADS), "--out", str(out), "--no-progress",
+                   "--no-tensorboard"])
+    assert rc == 0
+    return out

@@ -22,7 +22,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("physics",),
     ("envs",),
     ("policies",),
-    ("evaluation",),
+    ("evaluation", "role_situations"),
     ("algos",),
     ("experiments",),
 ]

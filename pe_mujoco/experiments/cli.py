@@ -18,6 +18,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("pe_mujoco.experiments.train_cmd", "train mhddpg, ddpg, ppo or dqn"),
     "trace": ("pe_mujoco.experiments.trace_cmd",
               "record a trained policy's weights, forces and actions per step"),
+    "roles": ("pe_mujoco.experiments.roles_cmd",
+              "which head's weight dominates with no evader in range, one visible, one "
+              "adjacent"),
     "render": ("pe_mujoco.experiments.render_cmd", "render an episode to MP4 or GIF"),
     "export-xml": ("pe_mujoco.experiments.export_xml_cmd", "write a scenario's arena as MJCF"),
     "bench": ("pe_mujoco.experiments.bench_cmd", "throughput benchmarks (env, physics, train)"),

@@ -7,12 +7,13 @@ live above this layer).
 from __future__ import annotations
 
 from ..config import Scenario, make_scenario
-from .base import Policy, observed_scenario
+from .base import DEFAULT_HEADS, Policy, explained_heads, observed_scenario
 from .encircle import EncirclePolicy
 from .heuristics import HEURISTICS, FixedWeightsPolicy, RandomPolicy, equal_weights, pursuit_only
 
-__all__ = ["HEURISTICS", "EncirclePolicy", "FixedWeightsPolicy", "Policy", "RandomPolicy",
-           "equal_weights", "make_heuristic", "observed_scenario", "pursuit_only"]
+__all__ = ["DEFAULT_HEADS", "HEURISTICS", "EncirclePolicy", "FixedWeightsPolicy", "Policy",
+           "RandomPolicy", "equal_weights", "explained_heads", "make_heuristic",
+           "observed_scenario", "pursuit_only"]
 
 
 def make_heuristic(name: str, scenario: str | Scenario | dict | None = "paper",

@@ -8,6 +8,9 @@ import numpy as np
 
 from ..config import OBSERVATION_FIELDS, Scenario
 
+DEFAULT_HEADS = ("goal", "coh", "sep")
+"""The heads of an ``explain`` result that names none: the paper's α β γ (Eq. 15-17)."""
+
 
 @runtime_checkable
 class Policy(Protocol):
@@ -15,7 +18,9 @@ class Policy(Protocol):
 
     ``state`` is the global state (N, S) of each observation's env, for policies that want it
     (none of the decentralised actors do; critics are not policies). ``explain`` returns the
-    role weights (N, 3) α β γ and forces (N, 3, 2) behind the last actions, or None.
+    role weights (N, K) and forces (N, K, 2) behind the actions, and the K head names
+    under ``"heads"`` (``DEFAULT_HEADS``, α β γ of F_goal F_coh F_sep, when it names none),
+    or None.
     """
 
     name: str
@@ -23,6 +28,12 @@ class Policy(Protocol):
     def act(self, obs: np.ndarray, state: np.ndarray | None = None) -> np.ndarray: ...
 
     def explain(self, obs: np.ndarray) -> dict[str, np.ndarray] | None: ...
+
+
+def explained_heads(info: dict) -> tuple[str, ...]:
+    """The head names of an ``explain`` result, in the order of its weights' columns."""
+    heads = info.get("heads")
+    return DEFAULT_HEADS if heads is None else tuple(heads)
 
 
 def observed_scenario(scenario: Scenario, policy: object) -> Scenario:
