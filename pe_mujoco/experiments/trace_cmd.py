@@ -1,10 +1,19 @@
 """``pe-mujoco trace RUN_DIR``: a trained policy's role weights, forces and moves per step.
 
 Runs the noise-free policy for ``--steps`` steps of one game (episodes follow each other,
-seeds ``--seed``, ``--seed + 1``, ...) and records per pursuer and step α, β, γ, ‖F_goal‖,
-‖F_coh‖, ‖F_sep‖, ‖F_total‖ (the control vector ``a`` of Eq. 18/20), the move and the cell:
-the data of the paper's Figures 7-9. Writes ``trace.npz``, ``trace.csv`` and ``trace.png``
+seeds ``--seed``, ``--seed + 1``, ...) and records per pursuer and step every head's weight
+and force magnitude, ‖F_total‖ (the control vector ``a`` of Eq. 18/20), the move, the cell
+and the situation (``role_situations``: no evader within r_s, one visible, one adjacent): the
+data of the paper's Figures 7-9. Writes ``trace.npz``, ``trace.csv`` and ``trace.png``
 (weights and force magnitudes over time, one row of panels per pursuer).
+
+Keys (arrays (T, P) unless said): ``heads`` (K,) the policy's head names in weight order;
+``w_<head>`` and ``f_<head>`` (‖F‖ of the head's force; 0 for ``hold``) for each head;
+``alpha``, ``beta``, ``gamma``, ``f_goal``, ``f_coh``, ``f_sep``, ``f_total`` always, as
+before heads were selectable: α β γ are the weights on F_goal, F_coh, F_sep (0 for a head
+the policy does not mix, NaN for a policy without weights); ``situation`` (codes of
+``role_situations.SITUATIONS``); ``action``, ``position`` (T, P, 2), ``evaders`` (T, E, 2),
+``alive`` (T, E), ``control`` (T, P, 2), ``reward``, ``episode`` (T,), ``t`` (T,).
 """
 
 from __future__ import annotations
@@ -19,8 +28,11 @@ from typing import Any
 import numpy as np
 
 from ..config import PRESETS, make_scenario
+from ..policies import DEFAULT_HEADS
 
 FIELDS = ("alpha", "beta", "gamma", "f_goal", "f_coh", "f_sep", "f_total")
+LEGACY_WEIGHTS = {"goal": "alpha", "coh": "beta", "sep": "gamma"}
+"""The paper's names of the weights on F_goal, F_coh, F_sep (Eq. 15-17)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -47,21 +59,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
 
 
+def head_fields(heads: tuple[str, ...]) -> list[str]:
+    """Per-head keys of a trace: ``w_<head>`` then ``f_<head>`` of each head, in order."""
+    return [f"{kind}_{h}" for h in heads for kind in ("w", "f")]
+
+
+def trace_heads(trace: dict[str, np.ndarray]) -> tuple[str, ...]:
+    """The head names of a trace (α β γ's heads for a trace written before ``heads``)."""
+    heads = trace.get("heads")
+    return tuple(str(h) for h in heads) if heads is not None else DEFAULT_HEADS
+
+
 def record_trace(policy: Any, scenario: Any, steps: int, seed: int, backend: str = "grid"
                  ) -> dict[str, np.ndarray]:
-    """Arrays (T, P, ...) of one noise-free rollout of ``steps`` steps."""
+    """Arrays (T, P, ...) of one noise-free rollout of ``steps`` steps (keys: module doc)."""
     from ..envs.core import GameFront
     from ..forces import angular_action
     from ..observe import observation_forces
-    from ..policies import observed_scenario
+    from ..policies import explained_heads, observed_scenario
+    from ..role_situations import situations
 
     scenario = observed_scenario(scenario, policy)
     front = GameFront(scenario, backend, 1, {})
-    P = scenario.n_pursuers
+    P, E = scenario.n_pursuers, scenario.n_evaders
     out = {k: np.zeros((steps, P)) for k in FIELDS}
     out.update(action=np.zeros((steps, P), np.int64), position=np.zeros((steps, P, 2), np.int64),
+               evaders=np.zeros((steps, E, 2), np.int64), alive=np.zeros((steps, E), bool),
+               situation=np.zeros((steps, P), np.int8),
                control=np.zeros((steps, P, 2)), episode=np.zeros(steps, np.int64),
                t=np.zeros(steps, np.int64), reward=np.zeros((steps, P)))
+    heads: tuple[str, ...] | None = None
     episode = 0
     try:
         front.backend.reset(seeds=[seed])
@@ -71,72 +98,101 @@ def record_trace(policy: Any, scenario: Any, steps: int, seed: int, backend: str
             info = policy.explain(obs)
             if info is not None:
                 weights, control = info["weights"], info.get("action")
+                head_forces = np.asarray(info.get("forces", forces), np.float64)
                 if control is None:
-                    control = np.einsum("nk,nkd->nd", weights, forces)
+                    control = np.einsum("nk,nkd->nd", weights, head_forces)
+                now = explained_heads(info)
             else:
-                weights = np.full((P, 3), np.nan)
+                now = DEFAULT_HEADS
+                weights, head_forces = np.full((P, 3), np.nan), forces
                 control = (policy.control(obs) if hasattr(policy, "control")
                            else np.full((P, 2), np.nan))
+            if heads is None:
+                heads = now
+                out.update({k: np.zeros((steps, P)) for k in head_fields(heads)})
+            elif now != heads:
+                raise RuntimeError(f"policy {policy.name!r}: explain() named heads "
+                                   f"{list(heads)}, then {list(now)}")
             moves = np.asarray(policy.act(obs))
             if info is not None and not np.array_equal(moves, angular_action(
                     control, scenario.stay_norm)):
                 raise RuntimeError(f"policy {policy.name!r}: explain() does not match act()")
-            out["position"][i] = front.backend.pursuers[0]
-            out["episode"][i], out["t"][i] = episode, front.backend.t[0]
-            for k, name in enumerate(("alpha", "beta", "gamma")):
-                out[name][i] = weights[:, k]
+            game = front.backend
+            out["position"][i], out["evaders"][i] = game.pursuers[0], game.evaders[0]
+            out["alive"][i] = game.alive[0]
+            out["situation"][i] = situations(game.pursuers[0], game.evaders[0],
+                                             game.alive[0], scenario.r_s)
+            out["episode"][i], out["t"][i] = episode, game.t[0]
+            for k, head in enumerate(heads):
+                out[f"w_{head}"][i] = weights[:, k]
+                out[f"f_{head}"][i] = np.linalg.norm(head_forces[:, k], axis=-1)
+            for head, name in LEGACY_WEIGHTS.items():
+                out[name][i] = weights[:, heads.index(head)] if head in heads else 0.0
             for k, name in enumerate(("f_goal", "f_coh", "f_sep")):
                 out[name][i] = np.linalg.norm(forces[:, k], axis=-1)
             out["f_total"][i] = np.linalg.norm(control, axis=-1)
             out["control"][i], out["action"][i] = control, moves
-            outcome = front.backend.step(moves[None].astype(np.int64))
+            outcome = game.step(moves[None].astype(np.int64))
             out["reward"][i] = outcome.rewards[0]
             if outcome.terminated[0] or outcome.truncated[0]:
                 episode += 1
-                front.backend.reset(seeds=[seed + episode])
+                game.reset(seeds=[seed + episode])
     finally:
         front.close()
+    out["heads"] = np.array(heads)
     return out
+
+
+def csv_fields(trace: dict[str, np.ndarray]) -> list[str]:
+    """The float columns of the CSV: ``FIELDS``, then each head's ``w_`` and its ``f_``
+    unless ``FIELDS`` holds it already."""
+    return [*FIELDS, *(k for k in head_fields(trace_heads(trace)) if k not in FIELDS)]
 
 
 def write_csv(path: Path, trace: dict[str, np.ndarray]) -> None:
     from ..files import atomic_write_text
+    from ..role_situations import SITUATIONS
 
+    fields = csv_fields(trace)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["step", "episode", "t", "agent", *FIELDS, "action", "x", "y", "reward"])
+    w.writerow(["step", "episode", "t", "agent", *fields, "situation", "action", "x", "y",
+                "reward"])
     T, P = trace["alpha"].shape
     for i in range(T):
         for a in range(P):
             w.writerow([i, trace["episode"][i], trace["t"][i], a,
-                        *(f"{trace[k][i, a]:.6g}" for k in FIELDS), trace["action"][i, a],
+                        *(f"{trace[k][i, a]:.6g}" for k in fields),
+                        SITUATIONS[trace["situation"][i, a]], trace["action"][i, a],
                         *trace["position"][i, a], f"{trace['reward'][i, a]:.6g}"])
     atomic_write_text(path, buf.getvalue())
 
 
 def plot(path: Path, trace: dict[str, np.ndarray], title: str) -> None:
-    """Figures 7 and 9 side by side: role weights and force magnitudes per pursuer."""
+    """Figures 7 and 9 side by side: every head's weight and force magnitude per pursuer."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .video.palette import ROLE_COLOURS
+
+    heads = trace_heads(trace)
     T, P = trace["alpha"].shape
     fig, axes = plt.subplots(P, 2, figsize=(14, 1.6 * P + 1), sharex=True, squeeze=False)
     steps = np.arange(T)
-    colours = {"alpha": "tab:orange", "beta": "tab:green", "gamma": "tab:purple",
-               "f_goal": "tab:orange", "f_coh": "tab:green", "f_sep": "tab:purple",
-               "f_total": "black"}
-    labels = {"alpha": "α (pursuit)", "beta": "β (cohesion)", "gamma": "γ (separation)",
-              "f_goal": "‖F_goal‖", "f_coh": "‖F_coh‖", "f_sep": "‖F_sep‖", "f_total": "‖F_total‖"}
     starts = steps[1:][np.diff(trace["episode"]) != 0]
     for a in range(P):
         left, right = axes[a]
-        for k in ("alpha", "beta", "gamma"):
-            left.plot(steps, trace[k][:, a], lw=0.8, color=colours[k], label=labels[k])
-        for k in ("f_goal", "f_coh", "f_sep", "f_total"):
-            right.plot(steps, trace[k][:, a], lw=0.8 if k != "f_total" else 1.1,
-                       color=colours[k], label=labels[k])
+        for h in heads:
+            label, rgb = ROLE_COLOURS[h]
+            colour = tuple(c / 255 for c in rgb)
+            left.plot(steps, trace[f"w_{h}"][:, a], lw=0.8, color=colour,
+                      label=label if label == h else f"{label} ({h})")
+            if h != "hold":  # F_hold is the zero vector
+                right.plot(steps, trace[f"f_{h}"][:, a], lw=0.8, color=colour,
+                           label=f"‖F_{h}‖")
+        right.plot(steps, trace["f_total"][:, a], lw=1.1, color="black", label="‖F_total‖")
         left.set_ylim(-0.05, 1.05)
         left.set_ylabel(f"pursuer {a}", fontsize=8)
         for ax in (left, right):
@@ -145,8 +201,8 @@ def plot(path: Path, trace: dict[str, np.ndarray], title: str) -> None:
             ax.tick_params(labelsize=7)
     axes[0, 0].set_title("role weights (Figure 7)", fontsize=9)
     axes[0, 1].set_title("force magnitudes (Figure 9)", fontsize=9)
-    axes[0, 0].legend(fontsize=7, ncol=3, loc="upper right")
-    axes[0, 1].legend(fontsize=7, ncol=4, loc="upper right")
+    axes[0, 0].legend(fontsize=7, ncol=min(len(heads), 4), loc="upper right")
+    axes[0, 1].legend(fontsize=7, ncol=min(len(heads) + 1, 4), loc="upper right")
     axes[-1, 0].set_xlabel("step (grey lines: new episode)", fontsize=8)
     axes[-1, 1].set_xlabel("step", fontsize=8)
     fig.suptitle(title, fontsize=10)
@@ -156,6 +212,29 @@ def plot(path: Path, trace: dict[str, np.ndarray], title: str) -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
+
+
+def situation_table(trace: dict[str, np.ndarray]) -> str | None:
+    """Mean weight of every head per situation (and over all pursuer-steps), the dominant
+    head starred; None for a policy without weights."""
+    from ..role_situations import SITUATIONS
+    from .output import format_table
+
+    heads = trace_heads(trace)
+    w = np.stack([trace[f"w_{h}"] for h in heads], axis=-1)  # (T, P, K)
+    if np.isnan(w).all():
+        return None
+    rows = []
+    for name, mask in [*((n, trace["situation"] == s) for s, n in enumerate(SITUATIONS)),
+                       ("all", np.ones(trace["situation"].shape, bool))]:
+        if not mask.any():
+            rows.append([name, "0.0%", *("-" for _ in heads)])
+            continue
+        mean = w[mask].mean(axis=0)
+        top = int(np.argmax(mean))
+        rows.append([name, f"{100 * mask.mean():.1f}%",
+                     *(f"{v:.3f}" + ("*" if k == top else " ") for k, v in enumerate(mean))])
+    return format_table(["situation", "pursuer-steps", *heads], rows)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -185,17 +264,11 @@ def run(args: argparse.Namespace) -> int:
         plot(out / "trace.png", trace, f"{policy.name} on {preset}, {args.steps} steps, "
                                        f"seeds {args.seed}+")
         written.append("trace.png")
-    w = np.stack([trace[k] for k in ("alpha", "beta", "gamma")], axis=-1)
-    in_range = trace["f_goal"] > 0
     print(f"{policy.name}: {args.steps} steps, {int(trace['episode'][-1]) + 1} episodes",
           file=sys.stderr)
-    if not np.isnan(w).all():
-        mean_all = np.nanmean(w.reshape(-1, 3), axis=0)
-        print("mean α β γ over all pursuer-steps:      " + " ".join(f"{v:.3f}" for v in mean_all))
-        if in_range.any():
-            mean_in = w[in_range].mean(axis=0)
-            print("mean α β γ with an evader within r_s: "
-                  + " ".join(f"{v:.3f}" for v in mean_in)
-                  + f"  ({100 * in_range.mean():.1f}% of pursuer-steps)")
+    table = situation_table(trace)
+    if table is not None:
+        print("mean role weight per situation (* the dominant head):")
+        print(table)
     print(f"wrote {', '.join(str(out / n) for n in written)}")
     return 0
