@@ -116,8 +116,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "arrows 1.2 sqrt(|wF|) cells long (the sum at least 0.6), the "
                              "holding ring and a legend (default on)")
     parser.add_argument("--panel", action="store_true",
-                        help="α β γ of every pursuer (or of --agent) over time beside the "
-                             "arena")
+                        help="every head's weight (α β γ for the paper's three) of every "
+                             "pursuer (or of --agent) over time beside the arena, with a "
+                             "legend of the heads")
     parser.add_argument("--agent", type=non_negative_int, default=None, metavar="I",
                         help="with --panel: plot only pursuer I")
     parser.add_argument("--show-sensing", action="store_true",

@@ -1,8 +1,9 @@
 """The heads-up display of a video: a header strip above the arena and a legend below it.
 
 Header: step and simulated time, evaders captured / total, and once the episode is over
-"success" or "timeout"; then scenario, backend, policy and seed. Legend: the role colours
-(``palette.ROLE_COLOURS``), the holding ring and the total arrow. Text is drawn with Pillow
+"success" or "timeout"; then scenario, backend, policy and seed. Legend: the colour of each
+of the policy's heads (``palette.ROLE_COLOURS``), the holding ring and the total arrow, kept
+as text too (``Hud.legend``). Text is drawn with Pillow
 in DejaVu Sans (shipped with matplotlib; it has the Greek letters), and every header drawn
 is also kept as text (``HudText``), so what a frame says can be checked without reading
 pixels. The strips sit outside the arena frame, which therefore stays exactly the
@@ -11,6 +12,7 @@ renderer's.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -18,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from .palette import HOLDING_COLOUR, ROLE_COLOURS, TOTAL_COLOUR
+from .palette import HOLDING_COLOUR, ROLE_COLOURS, TOTAL_COLOUR, head_names
 
 BACKGROUND = (248, 248, 245)
 INK = (20, 20, 20)
@@ -61,9 +63,11 @@ class HudText:
 
 
 class Hud:
-    """Header and legend strips for an arena ``width`` pixels wide."""
+    """Header and legend strips for an arena ``width`` pixels wide; the legend names
+    ``heads`` (default the paper's three)."""
 
-    def __init__(self, width: int, title: str, roles: int = len(ROLE_COLOURS)):
+    def __init__(self, width: int, title: str, heads: Sequence[str] | None = None):
+        self.heads = head_names(heads, 3 if heads is None else len(heads))
         self.width = width
         self.title = title
         self.size = font_size(width)
@@ -72,7 +76,8 @@ class Hud:
         pad = max(3, self.size // 3)
         self.pad = pad
         self.header_height = 2 * self.line + 2 * pad
-        legend, rows = self._legend_items(roles)
+        legend, rows = self._legend_items(self.heads)
+        self.legend = [label for _, _, label, _, _ in legend]  # what the footer says
         # Arena frames are multiples of 16 high; the strips together keep the video so.
         footer = rows * self.line + 2 * pad
         total = -(-(self.header_height + footer) // 16) * 16
@@ -81,9 +86,9 @@ class Hud:
         self._title_strip = self._draw_title()
 
     # --------------------------------------------------------------- legend
-    def _legend_items(self, roles: int) -> tuple[list[tuple[str, tuple, str, int, int]], int]:
-        items = [("swatch", colour, label) for label, colour in
-                 list(ROLE_COLOURS.values())[:roles]]
+    def _legend_items(self, heads: tuple[str, ...]
+                      ) -> tuple[list[tuple[str, tuple, str, int, int]], int]:
+        items = [("swatch", ROLE_COLOURS[h][1], ROLE_COLOURS[h][0]) for h in heads]
         items += [("ring", HOLDING_COLOUR, "holding"), ("arrow", TOTAL_COLOUR, "F_total")]
         placed, x, row = [], self.pad, 0
         mark = self.size + self.size // 3

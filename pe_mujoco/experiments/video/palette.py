@@ -1,10 +1,14 @@
 """Colours and arrow lengths shared by both backends' videos.
 
 Role colours: each pursuer is drawn in the colour of its dominant role weight (the largest
-of α pursuit, β cohesion, γ separation). ``ROLE_COLOURS`` maps a head's name to its colour,
-in the order of the policy's weights, so a policy with more heads needs only more entries.
-The arrows of the weighted forces share the hues of their roles (α F_goal orange, β F_coh
-green, γ F_sep purple) and their sum is near-black, so one legend reads both.
+of its heads' weights: α pursuit, β cohesion, γ separation for the paper's three, and
+flank, search, hold, separation from pursuers for the others). ``ROLE_COLOURS`` maps each
+head of ``nets.HEADS`` to its label and colour; a policy's weights are read in the order of
+its own heads, any subset. The hues are spread apart and kept off the scene's own colours
+(blue pursuers without weights, red evaders, grey and brown obstacles, the near-black
+holding ring and total arrow), so a body's colour names one head. The arrows of the weighted
+forces share the hues of their heads (α F_goal orange, β F_coh green, γ F_sep purple, ...)
+and their sum is near-black, so one legend reads both.
 
 Arrow scale (for visibility): an arrow of magnitude m = |w F| is drawn
 ``ARROW_GAIN * sqrt(m)`` cells long, at most ``ARROW_MAX`` cells. The square root keeps a
@@ -17,13 +21,21 @@ pursuer with no evader in range moves on a tiny β F_coh, and its arrow still sh
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
-# Head name -> (label, RGB). Insertion order is the order of the weights' columns.
+from ...policies import DEFAULT_HEADS
+
+# Head name -> (label, RGB), one entry per head of nets.HEADS (the learners' layer above).
 ROLE_COLOURS: dict[str, tuple[str, tuple[int, int, int]]] = {
-    "alpha": ("α pursuit", (235, 140, 0)),
-    "beta": ("β cohesion", (0, 155, 75)),
-    "gamma": ("γ separation", (150, 50, 200)),
+    "goal": ("α pursuit", (235, 140, 0)),
+    "coh": ("β cohesion", (0, 155, 75)),
+    "sep": ("γ separation", (150, 50, 200)),
+    "flank": ("flank", (0, 175, 200)),
+    "search": ("search", (225, 50, 165)),
+    "hold": ("hold", (225, 205, 0)),
+    "sep_p": ("separation from pursuers", (120, 200, 20)),
 }
 TOTAL_COLOUR = (25, 25, 25)  # F_total, the control vector of Eq. 18/20
 HOLDING_COLOUR = (30, 30, 30)  # the ring of a pursuer that stays this step
@@ -34,13 +46,23 @@ ARROW_MAX = 2.5  # cells
 TOTAL_MIN = 0.6  # cells, the shortest total arrow drawn
 
 
-def role_names(n_heads: int) -> list[str]:
-    """The names of the first ``n_heads`` roles (an error when the palette has fewer)."""
-    names = list(ROLE_COLOURS)
-    if not 1 <= n_heads <= len(names):
-        raise ValueError(f"weights have {n_heads} heads; ROLE_COLOURS names "
-                         f"{len(names)} ({names}): add a colour per head")
-    return names[:n_heads]
+def head_names(heads: Sequence[str] | None, n_heads: int) -> tuple[str, ...]:
+    """The heads of ``n_heads`` weight columns: ``heads`` (an ``explain`` result's names),
+    or the paper's three when a policy names none; an error when they disagree or a head
+    has no colour."""
+    names = tuple(DEFAULT_HEADS if heads is None else heads)
+    if len(names) != n_heads:
+        raise ValueError(f"weights have {n_heads} columns for heads {list(names)}")
+    missing = [h for h in names if h not in ROLE_COLOURS]
+    if missing:
+        raise ValueError(f"heads {missing} have no colour; ROLE_COLOURS names "
+                         f"{list(ROLE_COLOURS)}")
+    return names
+
+
+def head_colours(heads: Sequence[str]) -> list[tuple[int, int, int]]:
+    """The RGB colour of each head, in order."""
+    return [ROLE_COLOURS[h][1] for h in heads]
 
 
 def dominant_roles(weights: np.ndarray) -> np.ndarray:
@@ -48,10 +70,11 @@ def dominant_roles(weights: np.ndarray) -> np.ndarray:
     return np.argmax(np.asarray(weights, np.float64), axis=1)
 
 
-def role_colours(weights: np.ndarray) -> np.ndarray:
-    """(P, 3) uint8: each pursuer's dominant-role colour."""
+def role_colours(weights: np.ndarray, heads: Sequence[str] | None = None) -> np.ndarray:
+    """(P, 3) uint8: each pursuer's dominant-head colour; ``heads`` names the weights'
+    columns (default the paper's three)."""
     weights = np.asarray(weights, np.float64)
-    table = np.array([ROLE_COLOURS[n][1] for n in role_names(weights.shape[1])], np.uint8)
+    table = np.array(head_colours(head_names(heads, weights.shape[1])), np.uint8)
     return table[dominant_roles(weights)]
 
 

@@ -1,5 +1,6 @@
-"""The weights panel: α β γ of every pursuer (or of one) over the episode, drawn up to the
-current frame, the paper's Figures 7 and 10 as one moving picture.
+"""The weights panel: every head's weight of every pursuer (or of one) over the episode,
+drawn up to the current frame, the paper's Figures 7 and 10 as one moving picture. A legend
+under the title names the heads in their colours (kept as text, ``WeightsPanel.legend``).
 
 A weight holds for the whole grid step it chose the move of, so each series is a step
 function of time. The lines are drawn once onto a persistent canvas as time advances (a
@@ -8,36 +9,41 @@ frame costs a few segments, not a new plot); the cursor is drawn on each frame's
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from PIL import Image, ImageDraw
 
+from ...policies import DEFAULT_HEADS
 from .hud import BACKGROUND, INK, MUTED, font, font_size
-from .palette import ROLE_COLOURS, role_names
+from .palette import head_colours, head_names
 
 AXIS = (200, 200, 196)
 CURSOR = (120, 120, 120)
 
 
 class WeightsPanel:
-    """A ``width`` x ``height`` panel of ``n_heads`` weight series of the pursuers in
-    ``agents`` over ``steps`` grid steps."""
+    """A ``width`` x ``height`` panel of the weight series of ``heads`` (default the
+    paper's three) of the pursuers in ``agents`` over ``steps`` grid steps."""
 
     def __init__(self, width: int, height: int, agents: list[int], steps: int,
-                 n_heads: int = 3):
+                 heads: Sequence[str] | None = None):
         if not agents:
             raise ValueError("the weights panel needs at least one pursuer")
         self.width, self.height, self.steps = width, height, max(1, steps)
         self.agents = list(agents)
-        self.colours = [ROLE_COLOURS[n][1] for n in role_names(n_heads)]
+        self.heads = head_names(heads, 3 if heads is None else len(heads))
+        self.colours = head_colours(self.heads)
         size = font_size(2 * width)
         self.font = font(max(9, size - 2))
-        title_h = size + 10
         self.canvas = Image.new("RGB", (width, height), BACKGROUND)
         draw = ImageDraw.Draw(self.canvas)
         one = len(self.agents) == 1
-        title = (f"α β γ of pursuer {self.agents[0]}" if one
-                 else "α β γ per pursuer")
+        what = "α β γ" if self.heads == DEFAULT_HEADS else "role weights"
+        title = f"{what} of pursuer {self.agents[0]}" if one else f"{what} per pursuer"
         draw.text((6, 4), title, font=font(size), fill=INK)
+        self.legend = list(self.heads)
+        title_h = self._draw_legend(draw, size + 10)
         label_w = int(self.font.getlength("p00")) + 8
         self.left, self.right = label_w, width - 8
         rows = len(self.agents)
@@ -56,6 +62,22 @@ class WeightsPanel:
         self.width_line = 2 if row_h > 30 else 1
         self._last: tuple[float, np.ndarray] | None = None  # time and weights drawn to
         self._pixels: np.ndarray | None = None  # the canvas as an array, while unchanged
+
+    def _draw_legend(self, draw: ImageDraw.ImageDraw, top: int) -> int:
+        """Each head's name after a stroke of its colour, wrapped into rows from ``top``;
+        returns the first pixel row below them."""
+        line_h = self.font.size + 4
+        mark = self.font.size
+        x, y = 6, top
+        for head, colour in zip(self.heads, self.colours, strict=True):
+            w = mark + 4 + int(self.font.getlength(head)) + 10
+            if x + w > self.width and x > 6:
+                x, y = 6, y + line_h
+            mid = y + self.font.size // 2 + 1
+            draw.line((x, mid, x + mark, mid), fill=colour, width=3)
+            draw.text((x + mark + 4, y), head, font=self.font, fill=MUTED)
+            x += w
+        return y + line_h + 2
 
     def x_of(self, time_steps: float) -> float:
         """Pixel column of a time in grid steps."""

@@ -20,11 +20,11 @@ import numpy as np
 from ...config import Scenario
 from ...envs.core import RENDER_FPS, GameFront
 from ...grid.rules import STAY
-from ...policies import observed_scenario
+from ...policies import DEFAULT_HEADS, explained_heads, observed_scenario
 from .compose import stack_frame
 from .hud import BACKGROUND, Hud, HudText
 from .motion import GridMotion
-from .palette import ROLE_COLOURS, TOTAL_COLOUR, display_arrows, role_colours
+from .palette import TOTAL_COLOUR, display_arrows, head_colours, role_colours
 from .panel import WeightsPanel
 
 PANEL_SHARE = 0.6  # panel width / arena width
@@ -84,6 +84,7 @@ class EpisodePlayer:
         self._hook_index = 0  # in-between frames taken so far in this step
         self.moves = np.full(scenario.n_pursuers, STAY, np.int64)
         self.weights = self.forces = None
+        self.heads: tuple[str, ...] | None = None  # the policy's heads, once it explains
         self._trail: deque[np.ndarray] = deque(maxlen=style.trails + 1)
         self.t = 0
         self.outcome: str | None = None
@@ -100,7 +101,7 @@ class EpisodePlayer:
         self._decide()
         style = self.style
         if style.hud and self.hud is None:
-            self.hud = Hud(style.width, self.title)
+            self.hud = Hud(style.width, self.title, self.heads)
         if style.panel:
             if self.weights is None:
                 raise ValueError(f"--panel: policy {self.policy.name!r} has no role weights "
@@ -110,7 +111,7 @@ class EpisodePlayer:
             height = style.height + (self.hud.header_height + self.hud.footer_height
                                      if self.hud else 0)
             self.panel = WeightsPanel(panel_width(style.width), height, agents, self.steps,
-                                      self.weights.shape[1])
+                                      self.heads)
         frame = self._frame(0.0)
         self.last_frame = frame
         return frame
@@ -170,6 +171,12 @@ class EpisodePlayer:
         explained = self.policy.explain(obs)
         self.weights = None if explained is None else explained.get("weights")
         self.forces = None if explained is None else explained.get("forces")
+        if explained is not None:
+            heads = explained_heads(explained)
+            if self.heads is not None and heads != self.heads:
+                raise RuntimeError(f"policy {self.policy.name!r}: explain() named heads "
+                                   f"{list(self.heads)}, then {list(heads)}")
+            self.heads = heads
         self.captured = int((~self.backend.alive[0]).sum())
         self._trail.append(self.backend.pursuers[0].astype(np.float64))
         self._overlay = self._step_overlay()
@@ -177,20 +184,21 @@ class EpisodePlayer:
     def _step_overlay(self) -> dict[str, Any]:
         style, overlay = self.style, {}
         if style.arrows and self.forces is not None:
-            if style.hud:
+            # The renderers' own arrows know the paper's three forces only; other heads
+            # are drawn on the HUD's visibility scale with or without the HUD.
+            if style.hud or self.heads != DEFAULT_HEADS:
                 weights = (self.weights if self.weights is not None
                            else np.ones(self.forces.shape[:2]))
                 overlay["arrows"] = display_arrows(weights, self.forces,
                                                    self.moves != STAY)
-                overlay["arrow_colours"] = [c for _, c in ROLE_COLOURS.values()][
-                    : weights.shape[1]] + [TOTAL_COLOUR]
+                overlay["arrow_colours"] = head_colours(self.heads) + [TOTAL_COLOUR]
             else:  # today's look: weights times forces at the renderer's own scale
                 overlay["forces"] = self.forces
                 if self.weights is not None:
                     overlay["weights"] = self.weights
         if style.hud:
             if self.weights is not None:
-                overlay["colours"] = role_colours(self.weights)
+                overlay["colours"] = role_colours(self.weights, self.heads)
             overlay["holding"] = self.moves == STAY
         overlay.update(self._marks())
         return overlay
@@ -198,7 +206,7 @@ class EpisodePlayer:
     def _end_overlay(self) -> dict[str, Any]:
         overlay = self._marks()
         if self.style.hud and self.weights is not None:
-            overlay["colours"] = role_colours(self.weights)
+            overlay["colours"] = role_colours(self.weights, self.heads)
         return overlay
 
     def _marks(self) -> dict[str, Any]:
