@@ -163,3 +163,49 @@ def tiny_sweep(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("tiny-sweep")
     run_sweep(load_spec(write_tiny_spec(tmp)), tmp / "sweep", LocalExecutor(2), progress=False)
     return tmp / "sweep"
+
+
+# The same tiny game with a variant beside Multi-Head DDPG (an ablation table of two rows):
+# more heads, a scenario its policies train and are executed under, and its own run setting.
+VARIANT_SWEEP_SPEC = """
+algos = ["mhddpg", "mhddpg-plus"]
+scenarios = ["paper"]
+seeds = [0, 1]
+episodes = 4
+[hyperparameters]
+batch_size = 32
+[run]
+eval_every = 2
+eval_episodes = 4
+checkpoint_every = 2
+tensorboard = false
+scenario_overrides = {width = 8, height = 8, n_pursuers = 4, n_evaders = 1, max_steps = 20}
+[variants.mhddpg-plus]
+algo = "mhddpg"
+label = "MH-DDPG + flank/search/hold"
+hyperparameters = {heads = ["goal", "coh", "sep", "flank", "search", "hold"]}
+run = {eval_every = 4}
+scenario = {memory = true, stay_norm = 0.5}
+[evaluate]
+presets = ["fast-evaders"]
+backends = ["grid"]
+episodes = 12
+trace_steps = 60
+[robustness]
+perturbations = ["obs_noise"]
+levels = 2
+episodes = 2
+bodies = ["holonomic"]
+"""
+
+
+@pytest.fixture(scope="session")
+def variant_sweep(tmp_path_factory):
+    """A finished local sweep of ``VARIANT_SWEEP_SPEC`` (its SWEEP_DIR)."""
+    from pe_mujoco.experiments.sweep import LocalExecutor, run_sweep
+    from pe_mujoco.experiments.sweep_spec import load_spec
+
+    tmp = tmp_path_factory.mktemp("variant-sweep")
+    run_sweep(load_spec(write_tiny_spec(tmp, VARIANT_SWEEP_SPEC)), tmp / "sweep",
+              LocalExecutor(2), progress=False)
+    return tmp / "sweep"

@@ -28,7 +28,7 @@ from typing import Any
 from ..files import atomic_write_json
 from ..validate import ConfigError
 from .sweep_jobs import Job, run_id, run_job
-from .sweep_spec import EvaluateSpec, SweepSpec
+from .sweep_spec import Entry, EvaluateSpec, SweepSpec
 
 EXECUTORS = ("local", "ray")
 
@@ -38,22 +38,24 @@ def plan(spec: SweepSpec) -> list[Job]:
     jobs: list[Job] = []
     evaluations: list[Job] = []
     for scenario in spec.scenarios:
-        for algo in spec.algos:
+        for entry in spec.entries():
             for seed in spec.seeds:
-                name = run_id(algo, scenario, seed)
+                name = run_id(entry.name, scenario, seed)
                 train_key = f"train/{name}"
                 jobs.append(Job("train", train_key, f"results/{name}/training.json", (
-                    ("algo", algo), ("scenario", scenario), ("seed", seed),
-                    ("episodes", spec.episodes), ("run", dict(spec.run)),
-                    ("hyperparameters", dict(spec.hyperparameters.get(algo, {}))))))
-                meta = {"kind": "trained", "algo": algo, "train_scenario": scenario,
-                        "seed": seed, "checkpoint": "best.pt"}
-                evaluations += _evaluations(spec, name, name, scenario, meta, (train_key,))
-                if algo == "mhddpg":
+                    ("algo", entry.algo), ("scenario", scenario), ("seed", seed),
+                    ("episodes", spec.episodes), ("run", dict(entry.run)),
+                    ("hyperparameters", dict(entry.hyperparameters)),
+                    *_variant_args(entry))))
+                meta = entry.meta(scenario, seed)
+                evaluations += _evaluations(spec, name, name, scenario, meta, (train_key,),
+                                            overrides=entry.scenario)
+                if entry.algo == "mhddpg":
                     evaluations.append(Job("trace", f"trace/{name}",
                                            f"results/{name}/trace.json",
                                            (("run", name), ("scenario", scenario),
-                                            ("steps", spec.evaluate.trace_steps)),
+                                            ("steps", spec.evaluate.trace_steps),
+                                            *_variant_args(entry)),
                                            (train_key,)))
     presets = tuple(dict.fromkeys(p for s in spec.scenarios for p in spec.presets_for(s)))
     for heuristic in spec.heuristics:
@@ -74,37 +76,46 @@ def plan(spec: SweepSpec) -> list[Job]:
     return jobs
 
 
+def _variant_args(entry: Entry) -> tuple[tuple[str, Any], ...]:
+    """A variant's name and scenario fields for its jobs (none for a plain algorithm)."""
+    if not entry.variant:
+        return ()
+    return (("variant", entry.name), ("overrides", dict(entry.scenario)))
+
+
 def _evaluations(spec: SweepSpec, policy_id: str, policy: str, scenario: str,
                  meta: dict[str, Any], needs: tuple[str, ...],
-                 presets: tuple[str, ...] | None = None) -> list[Job]:
+                 presets: tuple[str, ...] | None = None,
+                 overrides: dict[str, Any] | None = None) -> list[Job]:
     out = []
+    extra = (("overrides", dict(overrides)),) if overrides else ()
     for preset in presets or spec.presets_for(scenario):
         for backend in spec.evaluate.backends:
             key = f"evaluate/{policy_id}/{preset}-{backend}"
             out.append(Job("evaluate", key, f"results/{policy_id}/{preset}-{backend}.json", (
                 ("policy_id", policy_id), ("policy", policy), ("preset", preset),
                 ("backend", backend), ("episodes", spec.episodes_for(backend)),
-                ("meta", dict(meta))), needs))
+                ("meta", dict(meta)), *extra), needs))
     return out
 
 
 def _robustness_jobs(spec: SweepSpec) -> list[Job]:
     """One robustness job per policy: every trained run (after its training), then every
-    heuristic, all on the ``[robustness]`` scenario."""
+    heuristic, all on the ``[robustness]`` scenario (with a variant's scenario fields)."""
     rb = spec.robustness
     settings = (("scenario", rb.scenario), ("perturbations", list(rb.perturbations)),
                 ("levels", rb.levels), ("episodes", rb.episodes), ("bodies", list(rb.bodies)))
     jobs = []
     for scenario in spec.scenarios:
-        for algo in spec.algos:
+        for entry in spec.entries():
+            extra = (("overrides", dict(entry.scenario)),) if entry.scenario else ()
             for seed in spec.seeds:
-                name = run_id(algo, scenario, seed)
-                meta = {"kind": "trained", "algo": algo, "train_scenario": scenario,
-                        "seed": seed, "checkpoint": "best.pt"}
+                name = run_id(entry.name, scenario, seed)
                 jobs.append(Job("robustness", f"robustness/{name}",
                                 f"results/{name}/robustness.json",
-                                (("policy_id", name), ("policy", name), ("meta", meta),
-                                 *settings), (f"train/{name}",)))
+                                (("policy_id", name), ("policy", name),
+                                 ("meta", entry.meta(scenario, seed)), *settings, *extra),
+                                (f"train/{name}",)))
     for heuristic in spec.heuristics:
         meta = {"kind": "heuristic", "algo": heuristic, "train_scenario": None, "seed": None,
                 "checkpoint": None}

@@ -1,8 +1,9 @@
 """``pe-mujoco sweep SPEC.toml --out SWEEP_DIR``: train and evaluate a whole study.
 
-Every run of the SPEC trains into ``SWEEP_DIR/<algo>-<scenario>-s<seed>/`` and every policy
-(the runs' ``best.pt`` and the heuristics) is evaluated over the SPEC's matrix of presets and
-backends, one JSON per evaluation under ``SWEEP_DIR/results/``. Run the same command again
+Every run of the SPEC trains into ``SWEEP_DIR/<algo>-<scenario>-s<seed>/`` (a variant's
+into ``<variant>-<scenario>-s<seed>/``) and every policy (the runs' ``best.pt`` and the
+heuristics) is evaluated over the SPEC's matrix of presets and backends, one JSON per
+evaluation under ``SWEEP_DIR/results/``. Run the same command again
 to resume: finished jobs are skipped and interrupted trainings continue from their
 checkpoints. ``pe-mujoco report SWEEP_DIR`` turns the results into tables and figures.
 """

@@ -5,10 +5,11 @@ its output file exists; every output is written atomically, so a killed job leav
 nothing or its whole result. Layout of a SWEEP_DIR::
 
     spec.json                                   the validated SPEC it was started with
-    <algo>-<scenario>-s<seed>/                  a run directory (checkpoints, logs)
+    <algo>-<scenario>-s<seed>/                  a run directory (checkpoints, logs); a
+                                                variant's runs are <variant>-<scenario>-s<seed>
     results/<policy>/<preset>-<backend>.json    one evaluation (per-episode arrays included)
     results/<run>/training.json                 learning curves of one run
-    results/<run>/trace.json                    α β γ and force norms of 1,000 steps
+    results/<run>/trace.json                    role weights and force norms of 1,000 steps
     results/<policy>/robustness.json            robustness curves ([robustness] SPECs)
     robustness/<policy>/robustness.json         their points while they are measured
     results/strip.json, results/strip.png       an episode strip from the MuJoCo renderer
@@ -31,6 +32,7 @@ from ..files import atomic_write_json
 # step for step, so running it again would only repeat the grid numbers.
 MUJOCO_OPTIONS = {"conflicts": "physics"}
 STRIP_FRAMES = 6
+TRACE_WEIGHTS = ("alpha", "beta", "gamma")  # the paper's heads; other heads trace as w_<head>
 
 
 @dataclass(frozen=True)
@@ -52,7 +54,15 @@ class Job:
 
 
 def run_id(algo: str, scenario: str, seed: int) -> str:
+    """The run of ``algo`` (an algorithm or a variant name) on ``scenario`` with ``seed``."""
     return f"{algo}-{scenario}-s{seed}"
+
+
+def _variant_fields(variant: str | None, overrides: dict[str, Any] | None) -> dict[str, Any]:
+    """What a variant's result files record of it (nothing for a plain algorithm)."""
+    if variant is None:
+        return {}
+    return {"variant": variant, "scenario_overrides": dict(overrides or {})}
 
 
 def _timing(start: float) -> dict[str, float]:
@@ -60,20 +70,24 @@ def _timing(start: float) -> dict[str, float]:
 
 
 def train_job(sweep_dir: Path, algo: str, scenario: str, seed: int, episodes: int,
-              run: dict[str, Any], hyperparameters: dict[str, Any]) -> dict[str, Any]:
+              run: dict[str, Any], hyperparameters: dict[str, Any],
+              variant: str | None = None, overrides: dict[str, Any] | None = None
+              ) -> dict[str, Any]:
     """Train one run (resuming its checkpoint if a killed sweep left one), then write its
-    learning curves."""
+    learning curves. A variant's ``run`` already holds its scenario ``overrides``; they are
+    recorded beside its name."""
     from ..algos.trainer import CHECKPOINT, train
     from .sweep_spec import run_configs
 
     start = time.perf_counter()
-    name = run_id(algo, scenario, seed)
+    name = run_id(variant or algo, scenario, seed)
     out = sweep_dir / name
     run_cfg, algo_cfg = run_configs(algo, scenario, seed, episodes, run, hyperparameters)
     result = train(run_cfg, algo_cfg, out, resume=(out / CHECKPOINT).is_file())
     curves = learning_curves(out)
     atomic_write_json(sweep_dir / "results" / name / "training.json", {
-        "run": name, "algo": algo, "scenario": scenario, "seed": seed, "episodes": episodes,
+        "run": name, "algo": algo, **_variant_fields(variant, overrides), "scenario": scenario,
+        "seed": seed, "episodes": episodes,
         "env_steps": result.env_steps, "updates": result.updates,
         "best_validation_success": result.best_validation_success, **curves,
         "timing": _timing(start)})
@@ -97,15 +111,19 @@ def learning_curves(run_dir: Path) -> dict[str, list]:
 
 
 def evaluate_job(sweep_dir: Path, policy_id: str, policy: str, preset: str, backend: str,
-                 episodes: int, meta: dict[str, Any]) -> dict[str, Any]:
-    """Noise-free evaluation of a run's ``best.pt`` or a heuristic on one preset."""
+                 episodes: int, meta: dict[str, Any],
+                 overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Noise-free evaluation of a run's ``best.pt`` or a heuristic on one preset (with a
+    variant's scenario ``overrides``: its policy is executed under them)."""
     from ..algos import make_policy
+    from ..config import make_scenario
     from ..evaluation import evaluate
 
     start = time.perf_counter()
     spec = str(sweep_dir / policy) if meta.get("kind") == "trained" else policy
     options = MUJOCO_OPTIONS if backend == "mujoco" else {}
-    result = evaluate(make_policy(spec, preset), scenario=preset, backend=backend,
+    scenario = make_scenario(preset, **(overrides or {}))
+    result = evaluate(make_policy(spec, scenario), scenario=scenario, backend=backend,
                       episodes=episodes, seeds="evaluation", **options)
     data = result.to_dict(per_episode=True)
     data.pop("wall_time_s")  # the job's own time, policy loading included, is the timing
@@ -115,19 +133,25 @@ def evaluate_job(sweep_dir: Path, policy_id: str, policy: str, preset: str, back
     return {"policy": policy_id, "preset": preset, "backend": backend}
 
 
-def trace_job(sweep_dir: Path, run: str, scenario: str, steps: int = 1000) -> dict[str, Any]:
-    """Role weights and force norms of the noise-free policy over ``steps`` steps."""
+def trace_job(sweep_dir: Path, run: str, scenario: str, steps: int = 1000,
+              variant: str | None = None, overrides: dict[str, Any] | None = None
+              ) -> dict[str, Any]:
+    """Role weights and force norms of the noise-free policy over ``steps`` steps (a
+    variant's under its scenario ``overrides``).
+
+    Every weight series of the trace is kept, the paper's ``alpha`` ``beta`` ``gamma`` or
+    one ``w_<head>`` per head, and every force norm ``f_<name>``, in the trace's order."""
     from ..algos import make_policy
     from ..config import make_scenario
     from .trace_cmd import record_trace
 
     start = time.perf_counter()
-    sc = make_scenario(scenario)
+    sc = make_scenario(scenario, **(overrides or {}))
     trace = record_trace(make_policy(str(sweep_dir / run), sc), sc, steps, 10_000)
-    keys = ("alpha", "beta", "gamma", "f_goal", "f_coh", "f_sep", "f_total")
+    keys = [k for k in trace if k in TRACE_WEIGHTS or k.startswith(("w_", "f_"))]
     atomic_write_json(sweep_dir / "results" / run / "trace.json", {
-        "run": run, "scenario": scenario, "steps": steps, "first_seed": 10_000,
-        "episode": trace["episode"].tolist(),
+        "run": run, **_variant_fields(variant, overrides), "scenario": scenario,
+        "steps": steps, "first_seed": 10_000, "episode": trace["episode"].tolist(),
         **{k: np.round(trace[k], 4).tolist() for k in keys}, "timing": _timing(start)})
     return {"run": run}
 
@@ -182,16 +206,17 @@ def strip_job(sweep_dir: Path, candidates: list[str], scenario: str) -> dict[str
 
 def robustness_job(sweep_dir: Path, policy_id: str, policy: str, meta: dict[str, Any],
                    scenario: str, perturbations: list[str], levels: int | None, episodes: int,
-                   bodies: list[str]) -> dict[str, Any]:
-    """The robustness curves of one policy (``pe-mujoco robustness``). The points
-    accumulate in ``robustness/<policy>/`` (a killed job resumes from them); the result
-    file appears once every point is measured."""
+                   bodies: list[str], overrides: dict[str, Any] | None = None
+                   ) -> dict[str, Any]:
+    """The robustness curves of one policy (``pe-mujoco robustness``; a variant's under its
+    scenario ``overrides``). The points accumulate in ``robustness/<policy>/`` (a killed
+    job resumes from them); the result file appears once every point is measured."""
     from .robustness import ROBUSTNESS_JSON, measure
 
     spec = str(sweep_dir / policy) if meta.get("kind") == "trained" else policy
     data = measure([spec], scenario, sweep_dir / "robustness" / policy_id / ROBUSTNESS_JSON,
-                   perturbations=perturbations, levels=levels, bodies=bodies,
-                   episodes=episodes)
+                   overrides=overrides, perturbations=perturbations, levels=levels,
+                   bodies=bodies, episodes=episodes)
     # The timing is the evaluations' own, summed over the attempts of a resumed job.
     atomic_write_json(sweep_dir / "results" / policy_id / "robustness.json",
                       {"meta": {"policy_id": policy_id, **meta}, **data})

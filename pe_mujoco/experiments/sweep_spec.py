@@ -36,23 +36,50 @@ training scenario plus ``presets``. With ``[robustness]`` every trained run and 
 heuristic also gets its robustness curves on the MuJoCo arena (``pe-mujoco robustness``),
 and the section may be added to a finished sweep. Every name is checked here, before any
 run starts.
+
+Variants: one algorithm in several configurations side by side (an ablation table). An
+entry of ``algos`` is an algorithm name or the name of a ``[variants.NAME]`` table::
+
+    algos = ["mhddpg", "mhddpg-plus", "dqn"]
+
+    [variants.mhddpg-plus]
+    algo = "mhddpg"                          # required: the algorithm it configures
+    label = "MH-DDPG + flank/search/hold"    # optional: its name in tables and legends
+    hyperparameters = { heads = ["goal", "coh", "sep", "flank", "search", "hold"] }
+    run = { eval_every = 25 }                # optional: RunConfig fields over [run]
+    scenario = { memory = true, stay_norm = 0.5 }   # optional: see below
+
+A variant trains like its algorithm, with its ``hyperparameters`` over the SPEC's for that
+algorithm and its ``run`` over ``[run]`` (``scenario_overrides`` merges field by field:
+they change the training game only). Its ``scenario`` fields change the game it trains on
+*and* every game its policies are evaluated, traced and perturbed on, since the policy is
+executed under them (``stay_norm``, ``memory``, ...). Its runs are
+``<variant>-<scenario>-s<seed>`` and their results record ``"variant"`` beside ``"algo"``;
+the report gives it a row and a curve of its own, in ``algos`` order, and tests it against
+Multi-Head DDPG itself. Traces are recorded for every variant of ``mhddpg``; the episode
+strip stays Multi-Head DDPG's. A variant's name may not be an algorithm's or a heuristic's,
+two variants may not share a label, and every defined variant must be listed in ``algos``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..config import PRESETS
+from ..config import PRESETS, SCENARIO_FIELDS, make_scenario
 from ..policies import HEURISTICS
 from ..validate import ConfigError, check_choice, check_int, check_names
 
 TOP_KEYS = ("algos", "scenarios", "seeds", "episodes", "heuristics", "hyperparameters", "run",
-            "evaluate", "robustness")
+            "evaluate", "robustness", "variants")
+VARIANT_KEYS = ("algo", "label", "hyperparameters", "run", "scenario")
+# Variant names become directory names and run ids (<variant>-<scenario>-s<seed>).
+VARIANT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
 EVALUATE_KEYS = ("presets", "backends", "episodes", "mujoco_episodes", "trace_steps")
 ROBUSTNESS_KEYS = ("scenario", "perturbations", "levels", "episodes", "bodies")
 BACKENDS = ("grid", "mujoco")
@@ -82,6 +109,40 @@ class RobustnessSpec:
 
 
 @dataclass(frozen=True)
+class VariantSpec:
+    """A ``[variants.NAME]`` table: ``algo`` with other settings (module docstring)."""
+
+    algo: str
+    label: str | None = None
+    hyperparameters: dict[str, Any] = field(default_factory=dict)
+    run: dict[str, Any] = field(default_factory=dict)
+    scenario: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """What one name of ``algos`` trains: its algorithm, the settings of its runs, and the
+    scenario fields its policies are executed under (a variant's ``scenario``)."""
+
+    name: str
+    algo: str
+    hyperparameters: dict[str, Any]
+    run: dict[str, Any]
+    scenario: dict[str, Any]
+    variant: bool
+
+    def meta(self, scenario: str, seed: int) -> dict[str, Any]:
+        """The ``meta`` of the results of one run; a plain algorithm's is as it always was."""
+        meta: dict[str, Any] = {"kind": "trained", "algo": self.algo}
+        if self.variant:
+            meta["variant"] = self.name
+        meta.update(train_scenario=scenario, seed=seed, checkpoint="best.pt")
+        if self.variant:
+            meta["scenario_overrides"] = dict(self.scenario)
+        return meta
+
+
+@dataclass(frozen=True)
 class SweepSpec:
     """A validated SPEC (see the module docstring for the file format)."""
 
@@ -94,14 +155,36 @@ class SweepSpec:
     run: dict[str, Any] = field(default_factory=dict)
     evaluate: EvaluateSpec = EvaluateSpec()
     robustness: RobustnessSpec | None = None
+    variants: dict[str, VariantSpec] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain, order-stable data (the SWEEP_DIR's ``spec.json``); a SPEC without
-        ``[robustness]`` has no such key, as before the section existed."""
+        ``[robustness]`` or variants has no such key, as before they existed."""
         data = json.loads(json.dumps(dataclasses.asdict(self)))
         if data["robustness"] is None:
             del data["robustness"]
+        if not data["variants"]:
+            del data["variants"]
         return data
+
+    def entry(self, name: str) -> Entry:
+        """The runs' settings of ``name`` (an entry of ``algos``)."""
+        variant = self.variants.get(name)
+        if variant is None:
+            return Entry(name, name, dict(self.hyperparameters.get(name, {})), dict(self.run),
+                         {}, False)
+        run = {**self.run, **variant.run}
+        overrides = {**self.run.get("scenario_overrides", {}),
+                     **variant.run.get("scenario_overrides", {}), **variant.scenario}
+        if overrides:
+            run["scenario_overrides"] = overrides
+        return Entry(name, variant.algo,
+                     {**self.hyperparameters.get(variant.algo, {}), **variant.hyperparameters},
+                     run, dict(variant.scenario), True)
+
+    def entries(self) -> list[Entry]:
+        """Every entry of ``algos``, in order."""
+        return [self.entry(name) for name in self.algos]
 
     def presets_for(self, scenario: str) -> tuple[str, ...]:
         """The presets a policy trained on ``scenario`` is evaluated on (its own first)."""
@@ -122,7 +205,8 @@ def _names(where: str, value: Any, allowed: tuple[str, ...] | list[str]) -> tupl
 
 
 def _hyperparameters(table: Any, algos: tuple[str, ...]) -> dict[str, dict[str, Any]]:
-    """Per-algorithm hyperparameters: shared keys go to every algorithm that has the field."""
+    """Per-algorithm hyperparameters: shared keys go to every algorithm that has the field
+    (``algos``: the algorithms the SPEC trains, its variants' included)."""
     from ..algos import ALGORITHMS
     from ..algos.trainer import resolve_algorithm
 
@@ -149,15 +233,20 @@ def _hyperparameters(table: Any, algos: tuple[str, ...]) -> dict[str, dict[str, 
 def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
     """Validate a SPEC's table; every error names the key and the allowed values."""
     from ..algos import ALGORITHMS
-    from ..algos.run_config import RunConfig
 
     check_names(f"{where} key(s)", list(data), TOP_KEYS)
     for key in ("algos", "scenarios", "seeds", "episodes", "evaluate"):
         if key not in data:
             raise ConfigError(f"{where} lacks the key {key!r} (required: algos, scenarios, "
                               f"seeds, episodes, [evaluate])")
-    algos = _names("algos", data["algos"], sorted(ALGORITHMS))
     scenarios = _names("scenarios", data["scenarios"], sorted(PRESETS))
+    variants = _variants(data.get("variants", {}))
+    algos = _names("algos", data["algos"], [*sorted(ALGORITHMS), *variants])
+    unlisted = [v for v in variants if v not in algos]
+    if unlisted:
+        raise ConfigError(f"[variants.{unlisted[0]}] is not listed in algos {list(algos)}; "
+                          f"list it there or remove the table")
+    trained = tuple(dict.fromkeys(variants[a].algo if a in variants else a for a in algos))
     seeds = data["seeds"]
     if not isinstance(seeds, list) or not seeds:
         raise ConfigError(f"seeds must be a non-empty list of ints >= 0, got {seeds!r}")
@@ -167,12 +256,7 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
     episodes = check_int("episodes", data["episodes"], 1)
     heuristics = (_names("heuristics", data["heuristics"], HEURISTICS)
                   if "heuristics" in data else DEFAULT_HEURISTICS)
-    run = data.get("run", {})
-    if not isinstance(run, dict):
-        raise ConfigError(f"[run] must be a table, got {run!r}")
-    run_fields = [f.name for f in dataclasses.fields(RunConfig)
-                  if f.name not in SWEEP_OWNED_RUN_FIELDS]
-    check_names("[run] key(s)", list(run), run_fields)
+    run = _run_table(data.get("run", {}), "[run]")
     ev = data["evaluate"]
     if not isinstance(ev, dict):
         raise ConfigError(f"[evaluate] must be a table, got {ev!r}")
@@ -185,14 +269,81 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
         mujoco_episodes=check_int("[evaluate] mujoco_episodes", ev.get("mujoco_episodes", 200),
                                   1),
         trace_steps=check_int("[evaluate] trace_steps", ev.get("trace_steps", 1000), 1))
+    clashes = [v for v in variants if v in heuristics]
+    if clashes:
+        raise ConfigError(f"[variants.{clashes[0]}]: a variant may not be named like a "
+                          f"heuristic {list(heuristics)}")
     spec = SweepSpec(algos=algos, scenarios=scenarios, seeds=seeds, episodes=episodes,
                      heuristics=heuristics,
-                     hyperparameters=_hyperparameters(data.get("hyperparameters", {}), algos),
+                     hyperparameters=_hyperparameters(data.get("hyperparameters", {}), trained),
                      run=dict(run), evaluate=evaluate,
                      robustness=(_robustness(data["robustness"], scenarios)
-                                 if "robustness" in data else None))
+                                 if "robustness" in data else None),
+                     variants=variants)
     _check_configs(spec)
     return spec
+
+
+def _run_table(run: Any, where: str) -> dict[str, Any]:
+    """RunConfig fields the SPEC may set (every one but those the sweep owns)."""
+    from ..algos.run_config import RunConfig
+
+    if not isinstance(run, dict):
+        raise ConfigError(f"{where} must be a table, got {run!r}")
+    if not isinstance(run.get("scenario_overrides", {}), dict):
+        raise ConfigError(f"{where} scenario_overrides must be a table of scenario fields, "
+                          f"got {run['scenario_overrides']!r}")
+    run_fields = [f.name for f in dataclasses.fields(RunConfig)
+                  if f.name not in SWEEP_OWNED_RUN_FIELDS]
+    check_names(f"{where} key(s)", list(run), run_fields)
+    return dict(run)
+
+
+def _variants(tables: Any) -> dict[str, VariantSpec]:
+    """The ``[variants.NAME]`` tables, each checked on its own (the values of its settings
+    are checked with every run's configs, ``_check_configs``)."""
+    from ..algos import ALGORITHMS
+    from ..algos.trainer import resolve_algorithm
+
+    if not isinstance(tables, dict):
+        raise ConfigError(f"[variants] must be a table of [variants.NAME] tables, got "
+                          f"{tables!r}")
+    out = {}
+    for name, table in tables.items():
+        where = f"[variants.{name}]"
+        if not VARIANT_NAME.fullmatch(name):
+            raise ConfigError(f"{where}: a variant name is letters, digits, '-' and '_', "
+                              f"starting with a letter or digit, got {name!r}")
+        if name in ALGORITHMS:
+            raise ConfigError(f"{where}: a variant may not be named like an algorithm "
+                              f"{sorted(ALGORITHMS)}")
+        if not isinstance(table, dict):
+            raise ConfigError(f"{where} must be a table, got {table!r}")
+        check_names(f"{where} key(s)", list(table), VARIANT_KEYS)
+        if "algo" not in table:
+            raise ConfigError(f"{where} lacks the key 'algo' (the algorithm it configures, "
+                              f"one of {sorted(ALGORITHMS)})")
+        algo = check_choice(f"{where} algo", table["algo"], tuple(sorted(ALGORITHMS)))
+        label = table.get("label")
+        if label is not None and (not isinstance(label, str) or not label.strip()):
+            raise ConfigError(f"{where} label must be a non-empty string, got {label!r}")
+        tabs = {}
+        for key in ("hyperparameters", "run", "scenario"):
+            tabs[key] = table.get(key, {})
+            if not isinstance(tabs[key], dict):
+                raise ConfigError(f"{where} {key} must be a table, got {tabs[key]!r}")
+        fields = sorted(f.name for f in dataclasses.fields(resolve_algorithm(algo)[1]))
+        check_names(f"{where} hyperparameters key(s) of {algo}", list(tabs["hyperparameters"]),
+                    fields)
+        run = _run_table(tabs["run"], f"{where} run")
+        check_names(f"{where} scenario field(s)", list(tabs["scenario"]), SCENARIO_FIELDS)
+        twin = next((v for v, spec in out.items() if (spec.label or v) == (label or name)), None)
+        if twin is not None:
+            raise ConfigError(f"{where}: its label {label or name!r} is [variants.{twin}]'s "
+                              f"too; each row of the report needs a label of its own")
+        out[name] = VariantSpec(algo, label, dict(tabs["hyperparameters"]), run,
+                                dict(tabs["scenario"]))
+    return out
 
 
 def _robustness(table: Any, scenarios: tuple[str, ...]) -> RobustnessSpec:
@@ -242,11 +393,25 @@ def run_configs(algo: str, scenario: str, seed: int, episodes: int, run: dict[st
 
 
 def _check_configs(spec: SweepSpec) -> None:
-    """Build every run's configs once, so a bad value stops the sweep before it starts."""
-    for algo in spec.algos:
-        for scenario in spec.scenarios:
-            run_configs(algo, scenario, spec.seeds[0], spec.episodes, spec.run,
-                        spec.hyperparameters.get(algo, {}))
+    """Build every run's configs once, and every game a variant's policies play, so a bad
+    value stops the sweep before it starts."""
+    played = {p for s in spec.scenarios for p in spec.presets_for(s)}
+    if spec.robustness is not None:
+        played.add(spec.robustness.scenario)
+    for entry in spec.entries():
+        try:
+            for preset in sorted(played):
+                try:
+                    make_scenario(preset, **entry.scenario)
+                except ConfigError as err:
+                    raise ConfigError(f"scenario on {preset}: {err}") from None
+            for scenario in spec.scenarios:
+                run_configs(entry.algo, scenario, spec.seeds[0], spec.episodes, entry.run,
+                            entry.hyperparameters)
+        except ConfigError as err:
+            if not entry.variant:
+                raise
+            raise ConfigError(f"[variants.{entry.name}]: {err}") from None
 
 
 def load_spec(path: str | Path) -> SweepSpec:
