@@ -75,31 +75,23 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
     figures.mkdir(parents=True)
     shown: dict[str, list[tuple[str, str]]] = {}
     robustness: dict[str, dict[str, str]] = {}
+    labels, colour_of = study.labels(), fig.colours(study)
     for scenario, s in summary.items():
         if "robustness" in s:
-            robustness[scenario] = robustness_figures(s["robustness"], scenario, figures)
+            robustness[scenario] = robustness_figures(s["robustness"], scenario, figures,
+                                                      labels, colour_of)
         items = shown.setdefault(scenario, [])
         if fig.learning_curves(study, scenario, figures / f"learning-curves-{scenario}.png"):
             items.append(("Learning curves (Fig. 6): mean and 95 % band over seeds",
                           f"learning-curves-{scenario}.png"))
         if s["aggregate"] is not None:
             fig.performance_profile(s["aggregate"], figures / f"profile-{scenario}.png",
-                                    f"performance profile, grid, {scenario} + OOD presets")
+                                    f"performance profile, grid, {scenario} + OOD presets",
+                                    labels, colour_of)
             items.append(("Performance profile (rliable score distributions, grid)",
                           f"profile-{scenario}.png"))
-        traces = [t for t in study.traces.values() if t["scenario"] == scenario]
-        if traces:
-            shown_run = _best_run(study, scenario)
-            trace = study.traces.get(shown_run, traces[0])
-            fig.role_weights(trace, figures / f"role-weights-{scenario}.png")
-            fig.weight_heatmap(trace, figures / f"weight-heatmap-{scenario}.png")
-            fig.weights_vs_forces(traces, figures / f"weights-vs-forces-{scenario}.png")
-            items += [(f"Role weights over time per pursuer (Fig. 7), {trace['run']}",
-                       f"role-weights-{scenario}.png"),
-                      (f"Mean role weight per pursuer (Fig. 8), {trace['run']}",
-                       f"weight-heatmap-{scenario}.png"),
-                      ("Weights against force magnitudes (Fig. 9), all traced runs",
-                       f"weights-vs-forces-{scenario}.png")]
+        for entry in study.algos():
+            items += _role_figures(study, scenario, entry, figures)
     if study.strip_png is not None and study.strip and study.strip.get("run"):
         shutil.copyfile(study.strip_png, figures / "episode-strip.png")
         st = study.strip
@@ -111,9 +103,38 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
     return summary
 
 
-def _best_run(study: Any, scenario: str) -> str:
-    """The Multi-Head DDPG seed with the highest grid success on its training preset."""
-    rows = [e for e in study.evaluations if e["kind"] == "trained" and e["algo"] == "mhddpg"
+def _role_figures(study: Any, scenario: str, entry: str, figures: Path
+                  ) -> list[tuple[str, str]]:
+    """Figs. 7-9 of one traced entry of ``algos``: its best seed's role weights and their
+    means, and the weights against the forces of all its traced runs. Multi-Head DDPG's
+    files and captions are those of the paper's figures; a variant's carry its name and
+    label."""
+    from . import report_figures as fig
+
+    traces = study.traces_of(entry, scenario)
+    if not traces:
+        return []
+    trace = study.traces.get(_best_run(study, scenario, entry), traces[0])
+    variant = entry in study.variants()
+    suffix = f"-{entry}" if variant else ""
+    who = f"{study.labels()[entry]}: " if variant else ""
+    files = [f"{kind}-{scenario}{suffix}.png"
+             for kind in ("role-weights", "weight-heatmap", "weights-vs-forces")]
+    fig.role_weights(trace, figures / files[0])
+    fig.weight_heatmap(trace, figures / files[1])
+    items = [(f"Role weights over time per pursuer (Fig. 7), {who}{trace['run']}", files[0]),
+             (f"Mean role weight per pursuer (Fig. 8), {who}{trace['run']}", files[1])]
+    if fig.weights_vs_forces(traces, figures / files[2]):
+        what = f"{who}all its traced runs" if variant else "all traced runs"
+        items.append((f"Weights against force magnitudes (Fig. 9), {what}", files[2]))
+    return items
+
+
+def _best_run(study: Any, scenario: str, entry: str = "mhddpg") -> str:
+    """The seed of ``entry`` with the highest grid success on its training preset."""
+    from .report_data import entry_of
+
+    rows = [e for e in study.evaluations if e["kind"] == "trained" and entry_of(e) == entry
             and e["train_scenario"] == scenario and e["preset"] == scenario
             and e["backend"] == "grid"]
     if not rows:
@@ -158,6 +179,7 @@ def report_markdown(study: Any, summary: dict[str, Any],
         f"mode is not run again because it equals the grid step for step (the parity tests "
         f"prove it). Success is a percentage; ± is the standard deviation over seeds and the "
         f"interval a Student-t 95 % interval of the mean over seeds.", ""]
+    lines += _variants_markdown(study)
     for scenario in summary:
         lines += [f"## `{scenario}`", "", "### What the numbers say", ""]
         lines += [f"- {s}" for s in findings(summary, scenario)]
@@ -183,12 +205,32 @@ def report_markdown(study: Any, summary: dict[str, Any],
         if "robustness" in summary[scenario]:
             lines += robustness_markdown(summary[scenario]["robustness"],
                                          [*study.algos(), *study.heuristics()],
-                                         (robustness or {}).get(scenario, {}))
+                                         (robustness or {}).get(scenario, {}),
+                                         study.labels())
         if shown.get(scenario):
             lines += ["### Figures", ""]
             for caption, file in shown[scenario]:
                 lines += [f"**{caption}**", "", f"![{caption}](figures/{file})", ""]
     return "\n".join(lines).rstrip() + "\n"
+
+
+def _variants_markdown(study: Any) -> list[str]:
+    """What each variant of the SPEC changes from its algorithm (nothing without variants)."""
+    variants = study.variants()
+    if not variants:
+        return []
+    lines = ["Variants (a row and a curve each, under their label):", ""]
+    for v, d in variants.items():
+        parts = [f"{k} {_settings(d[k])}" for k in ("hyperparameters", "run") if d[k]]
+        if d["scenario"]:
+            parts.append(f"scenario {_settings(d['scenario'])} (training and every evaluation)")
+        lines.append(f"- **{study.labels()[v]}** (`{v}`): `{d['algo']}`"
+                     + (f" with {'; '.join(parts)}" if parts else "") + ".")
+    return [*lines, ""]
+
+
+def _settings(table: dict[str, Any]) -> str:
+    return ", ".join(f"`{k} = {json.dumps(v)}`" for k, v in table.items())
 
 
 def readme_block(summary: dict[str, Any], link: str, name: str = "") -> str:
@@ -212,7 +254,7 @@ def readme_block(summary: dict[str, Any], link: str, name: str = "") -> str:
                 cells.append("–" if v["mean"] is None else (
                     f"{100 * v['mean']:.1f} %" if v["n"] == 1 else
                     f"{100 * v['mean']:.1f} ± {100 * v['std']:.1f} %"))
-            lines.append(f"| {policy_name(p)} | " + " | ".join(cells) + " |")
+            lines.append(f"| {policy_name(p, s.get('labels'))} | " + " | ".join(cells) + " |")
         lines += [""] + [f"- {f}" for f in findings(summary, scenario)] + [""]
     lines.append(end)
     return "\n".join(lines)

@@ -21,6 +21,13 @@ from ..files import atomic_write_json, atomic_write_text
 
 PER_EPISODE = ("episode_success", "episode_steps", "episode_avg_reward")
 TIMING_KEYS = ("timing", "wall_time_s")
+TRACED = "mhddpg"  # the algorithm of a trace without a "variant" key
+
+
+def entry_of(data: dict[str, Any]) -> str:
+    """The entry of the SPEC's ``algos`` a result belongs to: its variant, else its algo
+    (the ``meta`` of an evaluation or robustness file, a ``training.json``)."""
+    return data.get("variant") or data["algo"]
 
 
 @dataclass
@@ -39,7 +46,20 @@ class Study:
 
     # --------------------------------------------------------------------------- queries
     def algos(self) -> list[str]:
+        """The SPEC's ``algos``: algorithm names and variant names, in the SPEC's order."""
         return list(self.spec["algos"])
+
+    def variants(self) -> dict[str, dict[str, Any]]:
+        return dict(self.spec.get("variants", {}))
+
+    def labels(self) -> dict[str, str]:
+        """What tables and legends print for each variant: its label, else its name."""
+        return {v: d.get("label") or v for v, d in self.variants().items()}
+
+    def traces_of(self, entry: str, scenario: str) -> list[dict[str, Any]]:
+        """The traces of ``entry``'s runs on ``scenario``, in run order."""
+        return [t for t in self.traces.values()
+                if t.get("variant", TRACED) == entry and t["scenario"] == scenario]
 
     def heuristics(self) -> list[str]:
         return list(self.spec["heuristics"])
@@ -52,8 +72,9 @@ class Study:
 
     def seeds_of(self, algo: str, scenario: str, preset: str, backend: str,
                  metric: str = "success_rate") -> list[float]:
-        """Per-seed values of a trained algorithm, in seed order (missing seeds skipped)."""
-        rows = [e for e in self.evaluations if e["kind"] == "trained" and e["algo"] == algo
+        """Per-seed values of a trained entry of ``algos``, in seed order (missing seeds
+        skipped)."""
+        rows = [e for e in self.evaluations if e["kind"] == "trained" and entry_of(e) == algo
                 and e["train_scenario"] == scenario and e["preset"] == preset
                 and e["backend"] == backend]
         return [r[metric] for r in sorted(rows, key=lambda r: r["seed"])

@@ -1,7 +1,10 @@
 """The report's figures (matplotlib, Agg): learning curves, role weights, forces, profiles.
 
 Every figure is a pure function of the ``Study`` and is saved without a timestamp or
-software tag, so the same results give the same PNG bytes.
+software tag, so the same results give the same PNG bytes. A variant of the SPEC is drawn
+like an algorithm, in a colour of its own and with its label. The role-weight figures read a
+trace's paper weights ``alpha`` ``beta`` ``gamma`` or, for other heads, one ``w_<head>``
+series per head (its force norm ``f_<head>`` where the trace has it).
 """
 
 from __future__ import annotations
@@ -12,16 +15,51 @@ from typing import Any
 import numpy as np
 
 from ..files import atomic_path
-from .report_data import Study
+from .report_data import Study, entry_of
 from .report_stats import seed_summary
 
 COLOURS = {"mhddpg": "tab:blue", "ddpg": "tab:orange", "ppo": "tab:green", "dqn": "tab:red",
            "pursuit-only": "0.25", "equal-weights": "0.6", "random": "0.8"}
+# The variants' colours, in the SPEC's order: none of the algorithms' or heuristics'.
+VARIANT_COLOURS = ("tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "navy",
+                   "darkgoldenrod", "teal", "crimson", "darkseagreen")
 ROLE_COLOURS = {"alpha": "tab:orange", "beta": "tab:green", "gamma": "tab:purple"}
 ROLE_LABELS = {"alpha": "α (pursuit)", "beta": "β (cohesion)", "gamma": "γ (separation)"}
 FORCE_OF = {"alpha": "f_goal", "beta": "f_coh", "gamma": "f_sep"}
+ROLE_TICKS = {"alpha": "α", "beta": "β", "gamma": "γ"}
+# Heads beyond the paper's keep the paper's colours for goal, coh and sep.
+HEAD_COLOURS = {"goal": "tab:orange", "coh": "tab:green", "sep": "tab:purple",
+                "flank": "tab:blue", "search": "tab:red", "hold": "0.4", "sep_p": "tab:brown"}
 NAMES = {"mhddpg": "Multi-Head DDPG", "ddpg": "DDPG", "ppo": "PPO", "dqn": "DQN"}
 SMOOTH = 20  # episodes in the moving average of training returns
+
+
+def colours(study: Study) -> dict[str, str]:
+    """Line colour of every policy: the fixed ones, then one per variant."""
+    out = dict(COLOURS)
+    for i, v in enumerate(v for v in study.algos() if v in study.variants()):
+        out[v] = VARIANT_COLOURS[i % len(VARIANT_COLOURS)]
+    return out
+
+
+def label(study: Study, policy: str) -> str:
+    return study.labels().get(policy) or NAMES.get(policy, policy)
+
+
+def roles(trace: dict[str, Any]) -> list[tuple[str, str, str, str | None, str]]:
+    """``(key, legend, colour, force key or None, tick)`` of every weight series of a
+    trace: one per head (``w_<head>``) where it has them, else the paper's α β γ."""
+    heads = [k[2:] for k in trace if k.startswith("w_")]
+    if not heads:
+        return [(k, ROLE_LABELS[k], ROLE_COLOURS[k], FORCE_OF[k], ROLE_TICKS[k])
+                for k in ROLE_LABELS]
+    return [(f"w_{h}", h, HEAD_COLOURS.get(h, "0.5"),
+             f"f_{h}" if f"f_{h}" in trace else None, h) for h in heads]
+
+
+def _in_range(trace: dict[str, Any]) -> np.ndarray | None:
+    """Pursuer-steps with an evader within r_s (F_goal != 0), where the trace says."""
+    return np.asarray(trace["f_goal"]) > 0 if "f_goal" in trace else None
 
 
 def pyplot():
@@ -58,9 +96,10 @@ def learning_curves(study: Study, scenario: str, path: Path) -> bool:
     plt = pyplot()
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6))
     drawn = False
+    colour = colours(study)
     for algo in study.algos():
         runs = [t for t in study.training.values()
-                if t["algo"] == algo and t["scenario"] == scenario]
+                if entry_of(t) == algo and t["scenario"] == scenario]
         runs.sort(key=lambda t: t["seed"])
         if not runs:
             continue
@@ -69,12 +108,12 @@ def learning_curves(study: Study, scenario: str, path: Path) -> bool:
         if n_eval:
             x = np.asarray(runs[0]["eval_episode"][:n_eval])
             _band(left, x, [np.asarray(t["eval_success"][:n_eval]) for t in runs],
-                  COLOURS[algo], NAMES[algo])
+                  colour[algo], label(study, algo))
         n = min(len(t["return"]) for t in runs)
         k = min(SMOOTH, n)
         kernel = np.ones(k) / k
         smooth = [np.convolve(np.asarray(t["return"][:n]), kernel, mode="valid") for t in runs]
-        _band(right, np.arange(k, n + 1), smooth, COLOURS[algo], NAMES[algo])
+        _band(right, np.arange(k, n + 1), smooth, colour[algo], label(study, algo))
     left.set(xlabel="training episode", ylabel="validation success (100 episodes)",
              ylim=(-0.02, 1.02), title=f"validation success, {scenario}")
     right.set(xlabel="training episode", ylabel=f"team return ({SMOOTH}-episode mean)",
@@ -88,24 +127,24 @@ def learning_curves(study: Study, scenario: str, path: Path) -> bool:
 
 
 def role_weights(trace: dict[str, Any], path: Path, steps: int = 300) -> None:
-    """Fig. 7: α, β, γ of every pursuer over the first ``steps`` traced steps."""
+    """Fig. 7: every role weight of every pursuer over the first ``steps`` traced steps."""
     plt = pyplot()
-    alpha = np.asarray(trace["alpha"])[:steps]
-    T, P = alpha.shape
+    series = roles(trace)
+    T, P = np.asarray(trace[series[0][0]])[:steps].shape
     fig, axes = plt.subplots(P, 1, figsize=(9, 0.75 * P + 0.8), sharex=True, squeeze=False)
     episode = np.asarray(trace["episode"])[:steps]
     starts = np.flatnonzero(np.diff(episode)) + 1
     for a in range(P):
         ax = axes[a, 0]
-        for k in ("alpha", "beta", "gamma"):
-            ax.plot(np.arange(T), np.asarray(trace[k])[:steps, a], lw=0.8,
-                    color=ROLE_COLOURS[k], label=ROLE_LABELS[k])
+        for key, legend, colour, _, _ in series:
+            ax.plot(np.arange(T), np.asarray(trace[key])[:steps, a], lw=0.8,
+                    color=colour, label=legend)
         for s in starts:
             ax.axvline(s, color="0.8", lw=0.5, zorder=0)
         ax.set_ylim(-0.05, 1.05)
         ax.set_ylabel(f"{a}", rotation=0, labelpad=8)
         ax.tick_params(labelsize=6)
-    axes[0, 0].legend(fontsize=6, ncol=3, loc="upper right")
+    axes[0, 0].legend(fontsize=6, ncol=min(len(series), 4), loc="upper right")
     axes[0, 0].set_title(f"role weights per pursuer, {trace['run']} (grey: new episode)")
     axes[-1, 0].set_xlabel("step")
     fig.tight_layout(h_pad=0.2)
@@ -113,13 +152,19 @@ def role_weights(trace: dict[str, Any], path: Path, steps: int = 300) -> None:
 
 
 def weight_heatmap(trace: dict[str, Any], path: Path) -> None:
-    """Fig. 8: mean α β γ per pursuer, over all steps and over steps with an evader sensed."""
+    """Fig. 8: mean role weights per pursuer, over all steps and over steps with an evader
+    sensed."""
     plt = pyplot()
-    w = np.stack([np.asarray(trace[k]) for k in ("alpha", "beta", "gamma")], axis=-1)
-    in_range = np.asarray(trace["f_goal"]) > 0
-    fig, axes = plt.subplots(1, 2, figsize=(7, 0.35 * w.shape[1] + 1.5))
-    for ax, (title, mask) in zip(axes, (("all steps", np.ones_like(in_range)),
-                                        ("evader within r_s", in_range)), strict=True):
+    series = roles(trace)
+    w = np.stack([np.asarray(trace[key]) for key, *_ in series], axis=-1)
+    in_range = _in_range(trace)
+    panels = [("all steps", np.ones(w.shape[:2], bool))]
+    if in_range is not None:
+        panels.append(("evader within r_s", in_range))
+    K = len(series)
+    fig, axes = plt.subplots(1, len(panels), figsize=(max(7, 2.3 * K), 0.35 * w.shape[1] + 1.5),
+                             squeeze=False)
+    for ax, (title, mask) in zip(axes[0], panels, strict=True):
         counts = mask.sum(axis=0)[:, None]
         mean = np.where(counts > 0, (w * mask[..., None]).sum(axis=0) / np.maximum(counts, 1),
                         np.nan)
@@ -128,7 +173,7 @@ def weight_heatmap(trace: dict[str, Any], path: Path) -> None:
             if np.isfinite(v):
                 ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=6,
                         color="white" if v < 0.6 else "black")
-        ax.set_xticks(range(3), ["α", "β", "γ"])
+        ax.set_xticks(range(K), [tick for *_, tick in series])
         ax.set_yticks(range(mean.shape[0]))
         ax.set_ylabel("pursuer")
         ax.set_title(title)
@@ -137,39 +182,54 @@ def weight_heatmap(trace: dict[str, Any], path: Path) -> None:
     save(fig, path)
 
 
-def weights_vs_forces(traces: list[dict[str, Any]], path: Path) -> None:
-    """Fig. 9: each weight against the magnitude of its force, pooled over the traced runs;
-    top row all steps, bottom row steps with an evader within r_s."""
+def weights_vs_forces(traces: list[dict[str, Any]], path: Path) -> bool:
+    """Fig. 9: each weight against the magnitude of its force, pooled over the traced runs
+    (the heads whose force the traces hold); top row all steps, bottom row steps with an
+    evader within r_s. False (no figure) when the traces hold no head's force."""
     plt = pyplot()
-    fig, axes = plt.subplots(2, 3, figsize=(10, 5.6), sharey=True)
-    in_range = np.concatenate([np.asarray(t["f_goal"]).ravel() > 0 for t in traces])
-    for col, k in enumerate(("alpha", "beta", "gamma")):
-        weight = np.concatenate([np.asarray(t[k]).ravel() for t in traces])
-        force = np.concatenate([np.asarray(t[FORCE_OF[k]]).ravel() for t in traces])
-        for row, mask in enumerate((np.ones_like(in_range), in_range)):
+    series = [r for r in roles(traces[0]) if r[3] is not None]
+    if not series:
+        return False
+    ranges = [_in_range(t) for t in traces]
+    in_range = (np.concatenate([r.ravel() for r in ranges])
+                if all(r is not None for r in ranges) else None)
+    rows = 1 if in_range is None else 2
+    fig, axes = plt.subplots(rows, len(series), figsize=(10 * len(series) / 3, 2.8 * rows),
+                             sharey=True, squeeze=False)
+    for col, (key, legend, colour, force_key, _) in enumerate(series):
+        weight = np.concatenate([np.asarray(t[key]).ravel() for t in traces])
+        force = np.concatenate([np.asarray(t[force_key]).ravel() for t in traces])
+        masks = [np.ones(weight.shape, bool)] + ([] if in_range is None else [in_range])
+        for row, mask in enumerate(masks):
             ax = axes[row, col]
-            ax.scatter(force[mask], weight[mask], s=2, alpha=0.15, color=ROLE_COLOURS[k],
+            ax.scatter(force[mask], weight[mask], s=2, alpha=0.15, color=colour,
                        rasterized=True)
-            ax.set(xlabel=f"‖{FORCE_OF[k].replace('f_', 'F_')}‖", ylim=(-0.05, 1.05))
+            ax.set(xlabel=f"‖{force_key.replace('f_', 'F_')}‖", ylim=(-0.05, 1.05))
             ax.grid(alpha=0.3)
             if col == 0:
                 ax.set_ylabel(("all steps" if row == 0 else "evader within r_s")
                               + "\nweight")
-        axes[0, col].set_title(ROLE_LABELS[k])
+        axes[0, col].set_title(legend)
     fig.suptitle(f"role weights against force magnitudes, {len(traces)} traced runs")
     fig.tight_layout()
     save(fig, path)
+    return True
 
 
-def performance_profile(aggregate: dict[str, Any], path: Path, title: str) -> None:
-    """rliable's score distributions: fraction of (run, preset) scores above τ."""
+def performance_profile(aggregate: dict[str, Any], path: Path, title: str,
+                        labels: dict[str, str] | None = None,
+                        colour_of: dict[str, str] | None = None) -> None:
+    """rliable's score distributions: fraction of (run, preset) scores above τ
+    (``labels`` and ``colour_of``: the variants' labels and every policy's colour)."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
     taus = np.asarray(aggregate["taus"])
+    labels, colour_of = labels or {}, colour_of or COLOURS
     for name, profile in aggregate["profile"].items():
         ci = np.asarray(aggregate["profile_ci95"][name])
-        colour = COLOURS.get(name, "0.5")
-        ax.plot(taus, profile, color=colour, lw=1.2, label=NAMES.get(name, name))
+        colour = colour_of.get(name, "0.5")
+        ax.plot(taus, profile, color=colour, lw=1.2,
+                label=labels.get(name) or NAMES.get(name, name))
         ax.fill_between(taus, ci[0], ci[1], color=colour, alpha=0.15, lw=0)
     ax.set(xlabel="success rate τ", ylabel="fraction of runs × presets with success > τ",
            title=title, ylim=(-0.02, 1.02))

@@ -1,9 +1,9 @@
 """The report's robustness section (SPECs with ``[robustness]``): curves, table, figure.
 
-For each learner the curves are the mean over seeds, with a Student-t 95 % band across
-seeds, and its best seed: the one with the highest success on the ideal arena (the first
-point of every curve), the lowest seed on a tie. Heuristics are one policy each, shown
-with the Wilson 95 % interval of their episodes.
+For each learner (an algorithm or a variant of the SPEC) the curves are the mean over seeds,
+with a Student-t 95 % band across seeds, and its best seed: the one with the highest success
+on the ideal arena (the first point of every curve), the lowest seed on a tie. Heuristics
+are one policy each, shown with the Wilson 95 % interval of their episodes.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .report_data import Study
+from .report_data import Study, entry_of
 from .report_figures import COLOURS, NAMES
 from .report_stats import clip_unit, seed_summary
 from .robustness import PROFILE, curves
@@ -68,7 +68,7 @@ def robustness_summary(study: Study, scenario: str) -> dict[str, Any] | None:
         panels: dict[str, dict[str, Any]] = {}
         for algo in study.algos():
             runs = [d for d in study.robustness.values() if d["meta"]["kind"] == "trained"
-                    and d["meta"]["algo"] == algo
+                    and entry_of(d["meta"]) == algo
                     and d["meta"]["train_scenario"] == scenario]
             for name, c in _trained(runs, body).items():
                 panels.setdefault(name, {})[algo] = c
@@ -97,10 +97,13 @@ def _cell(c: dict[str, Any] | None, i: int) -> str:
 
 
 def robustness_markdown(summary: dict[str, Any], policies: list[str],
-                        figures: dict[str, str]) -> list[str]:
+                        figures: dict[str, str], labels: dict[str, str] | None = None
+                        ) -> list[str]:
     """The section's lines: what was run, then per body a table of success at the
-    strongest level of each perturbation and the figure (``figures``: body -> file)."""
+    strongest level of each perturbation and the figure (``figures``: body -> file;
+    ``labels``: the variants')."""
     rb = summary
+    labels = labels or {}
     lines = ["### Robustness on the MuJoCo arena (collisions decide)", "",
              f"`pe-mujoco robustness` on `{rb['scenario']}`: each perturbation of the arena "
              f"alone, from the ideal arena (level 0) to its strongest level, and the physics "
@@ -112,7 +115,8 @@ def robustness_markdown(summary: dict[str, Any], policies: list[str],
     for body, panels in rb["bodies"].items():
         shown = [p for p in policies if any(p in v["policies"] for v in panels.values())]
         lines += [f"#### Body `{body}`: success % at the strongest level", "",
-                  "| perturbation | " + " | ".join(NAMES.get(p, p) for p in shown) + " |",
+                  "| perturbation | " + " | ".join(labels.get(p) or NAMES.get(p, p)
+                                                   for p in shown) + " |",
                   "|---|" + "---|" * len(shown)]
         first = next(iter(panels.values()), None)
         if first is not None:
@@ -131,22 +135,26 @@ def robustness_markdown(summary: dict[str, Any], policies: list[str],
     return lines
 
 
-def robustness_figures(summary: dict[str, Any], scenario: str, folder: Path
-                       ) -> dict[str, str]:
-    """One figure per body; returns body -> file name."""
+def robustness_figures(summary: dict[str, Any], scenario: str, folder: Path,
+                       labels: dict[str, str] | None = None,
+                       colour_of: dict[str, str] | None = None) -> dict[str, str]:
+    """One figure per body; returns body -> file name (``labels``: the variants';
+    ``colour_of``: every policy's colour)."""
     from .robustness_figures import Curve, draw
 
+    labels, colour_of = labels or {}, colour_of or COLOURS
     out = {}
     for body, panels in summary["bodies"].items():
         drawn = {}
         for name, panel in panels.items():
             lines = []
             for p, c in panel["policies"].items():
-                colour = COLOURS.get(p, "0.5")
+                colour = colour_of.get(p, "0.5")
+                who = labels.get(p) or NAMES.get(p, p)
                 if c["kind"] == "trained":
-                    lines += [Curve(f"{NAMES.get(p, p)}, mean of {c['n']} seeds", colour,
+                    lines += [Curve(f"{who}, mean of {c['n']} seeds", colour,
                                     c["level"], c["mean"], c["lo"], c["hi"]),
-                              Curve(f"{NAMES.get(p, p)}, seed {c['best_seed']} (best)",
+                              Curve(f"{who}, seed {c['best_seed']} (best)",
                                     colour, c["level"], c["best"], dashed=True)]
                 else:
                     lines.append(Curve(p, colour, c["level"], c["success"], c["lo"], c["hi"]))

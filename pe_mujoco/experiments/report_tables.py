@@ -2,7 +2,9 @@
 
 ``summarise`` does every computation (seed statistics, tests, rliable aggregates, transfer
 gaps, robustness curves); the markdown functions only format it, and ``findings`` turns it
-into sentences, so a sentence can never disagree with a table.
+into sentences, so a sentence can never disagree with a table. Each variant of the SPEC is
+a policy of its own, printed with its label (the summary's ``labels``, present only when
+the SPEC has variants); the tests compare Multi-Head DDPG itself with every other policy.
 """
 
 from __future__ import annotations
@@ -30,8 +32,13 @@ PAPER_TABLE4_NAMES = {"dense-15": "Dense Swarm (15 agents)", "fast-evaders": "Fa
                       "dynamic-obstacles": "With Obstacles"}
 
 
-def name(policy: str) -> str:
-    return NAMES.get(policy, policy)
+def name(policy: str, labels: dict[str, str] | None = None) -> str:
+    """What a table prints for ``policy``: a variant's label, an algorithm's full name."""
+    return (labels or {}).get(policy) or NAMES.get(policy, policy)
+
+
+def labels_of(summary: dict[str, Any], scenario: str) -> dict[str, str]:
+    return summary[scenario].get("labels", {})
 
 
 def _policies(study: Study) -> list[str]:
@@ -89,6 +96,8 @@ def summarise(study: Study) -> dict[str, Any]:
         robustness = robustness_summary(study, scenario)
         if robustness is not None:  # only SPECs with [robustness]: other reports unchanged
             out[scenario]["robustness"] = robustness
+        if study.variants():  # likewise only SPECs with variants
+            out[scenario]["labels"] = study.labels()
     return out
 
 
@@ -117,6 +126,7 @@ def _p(x: float | None) -> str:
 
 def table3_markdown(summary: dict[str, Any], scenario: str) -> str:
     t3 = summary[scenario]["table3"]
+    labels = labels_of(summary, scenario)
     lines = ["| policy | seeds | success % (mean ± std) | 95 % interval | avg reward | "
              "steps to capture | p vs Multi-Head DDPG | Holm |",
              "|---|---|---|---|---|---|---|---|"]
@@ -126,7 +136,8 @@ def table3_markdown(summary: dict[str, Any], scenario: str) -> str:
         if s["ci95"] is not None and s["n"] >= 2:
             lo, hi = clip_unit(s["ci95"])
             ci = f"[{pct(lo)}, {pct(hi)}]"
-        lines.append(f"| {name(p)} | {s['n'] if v['kind'] == 'trained' else 'heuristic'} | "
+        lines.append(f"| {name(p, labels)} | "
+                     f"{s['n'] if v['kind'] == 'trained' else 'heuristic'} | "
                      f"{_mean_std(s, 100)} | {ci} | {_mean_std(v['avg_reward'], 1, 2)} | "
                      f"{_mean_std(v['steps'], 1, 1)} | {_p(v.get('p'))} | "
                      f"{_p(v.get('p_holm'))} |")
@@ -143,6 +154,7 @@ def paper_table3_markdown() -> str:
 
 def aggregate_markdown(summary: dict[str, Any], scenario: str) -> str:
     agg = summary[scenario]["aggregate"]
+    labels = labels_of(summary, scenario)
     if agg is None:
         return "_No complete score matrix for rliable yet._"
     lines = ["| policy | IQM success % [95 % CI] | P(Multi-Head DDPG > policy) [95 % CI] |",
@@ -153,14 +165,15 @@ def aggregate_markdown(summary: dict[str, Any], scenario: str) -> str:
         if p in agg.get("poi", {}):
             plo, phi = agg["poi_ci95"][p]
             poi = f"{agg['poi'][p]:.2f} [{plo:.2f}, {phi:.2f}]"
-        lines.append(f"| {name(p)} | {pct(iqm)} [{pct(lo)}, {pct(hi)}] | {poi} |")
+        lines.append(f"| {name(p, labels)} | {pct(iqm)} [{pct(lo)}, {pct(hi)}] | {poi} |")
     return "\n".join(lines)
 
 
 def table4_markdown(summary: dict[str, Any], scenario: str, backends: list[str]) -> str:
     t4 = summary[scenario]["table4"]
     policies = list(summary[scenario]["table3"])
-    head = " | ".join(f"{name(p)}" for p in policies)
+    labels = labels_of(summary, scenario)
+    head = " | ".join(f"{name(p, labels)}" for p in policies)
     lines = [f"| preset | backend | {head} |", "|---|---|" + "---|" * len(policies)]
     for preset, per_backend in t4.items():
         for b in backends:
@@ -175,11 +188,12 @@ def gap_markdown(summary: dict[str, Any], scenario: str) -> str:
     if not gaps:
         return "_Needs both the grid and the MuJoCo backend in the SPEC._"
     presets = summary[scenario]["presets"]
+    labels = labels_of(summary, scenario)
     lines = ["| policy | " + " | ".join(presets) + " | mean |",
              "|---|" + "---|" * (len(presets) + 1)]
     for p, g in gaps.items():
         cells = " | ".join(_signed(g["per_preset"].get(pr)) for pr in presets)
-        lines.append(f"| {name(p)} | {cells} | {_signed(g['mean'])} |")
+        lines.append(f"| {name(p, labels)} | {cells} | {_signed(g['mean'])} |")
     return "\n".join(lines)
 
 
@@ -201,17 +215,19 @@ def paper_table4_markdown() -> str:
 def findings(summary: dict[str, Any], scenario: str) -> list[str]:
     """Sentences generated from the numbers: where the paper is confirmed or contradicted."""
     t3 = summary[scenario]["table3"]
+    labels = labels_of(summary, scenario)
     trained = {p: v["success"]["mean"] for p, v in t3.items()
                if v["kind"] == "trained" and v["success"]["mean"] is not None}
     out: list[str] = []
     if not trained:
         return ["No trained policy has been evaluated yet."]
     order = sorted(trained, key=lambda p: (-trained[p], p))
-    ranking = " > ".join(f"{name(p)} ({pct(trained[p])} %)" for p in order)
+    ranking = " > ".join(f"{name(p, labels)} ({pct(trained[p])} %)" for p in order)
     out.append(f"On `{scenario}`, mean success over seeds ranks {ranking}.")
     if scenario == "paper" and set(PAPER_TABLE3) <= set(trained):
         paper_order = sorted(PAPER_TABLE3, key=lambda p: -PAPER_TABLE3[p][0])
-        verdict = ("confirms" if order == paper_order else "contradicts")
+        ours = [p for p in order if p in PAPER_TABLE3]  # the paper's algorithms, no variant
+        verdict = ("confirms" if ours == paper_order else "contradicts")
         out.append(f"This {verdict} the paper's order (Multi-Head DDPG > DDPG > PPO > DQN, "
                    f"Table 3); the paper's Multi-Head DDPG reaches 85.2 %, ours "
                    f"{pct(trained.get('mhddpg'))} %.")
@@ -224,7 +240,7 @@ def findings(summary: dict[str, Any], scenario: str) -> list[str]:
             word = "above" if diff > 0 else "below"
             p_text = _p(v["p_holm"])
             p_text = f"p {p_text}" if p_text.startswith("<") else f"p = {p_text}"
-            out.append(f"Multi-Head DDPG is {pct(abs(diff))} points {word} {name(p)} "
+            out.append(f"Multi-Head DDPG is {pct(abs(diff))} points {word} {name(p, labels)} "
                        f"({'significant' if sig else 'not significant'} at 5 % after Holm, "
                        f"{p_text}).")
     t4 = summary[scenario]["table4"]
@@ -243,6 +259,6 @@ def findings(summary: dict[str, Any], scenario: str) -> list[str]:
             worst = min(means, key=lambda p: (means[p], p))
             out.append(f"On the MuJoCo arena (collisions decide), success changes by "
                        f"{_signed(float(np.mean(list(means.values()))))} points on average "
-                       f"against the grid; the largest drop is {name(worst)}'s "
+                       f"against the grid; the largest drop is {name(worst, labels)}'s "
                        f"({_signed(means[worst])} points).")
     return out

@@ -1,0 +1,116 @@
+"""``pe-mujoco report`` of a sweep with a variant: its own row and curve everywhere, under its
+label, in the SPEC's order; byte-identical reruns; role weights per head."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from pe_mujoco.experiments import cli
+from pe_mujoco.experiments.report_cmd import build_report, readme_block
+from pe_mujoco.experiments.report_figures import roles
+
+LABEL = "MH-DDPG + flank/search/hold"
+POLICIES = ["mhddpg", "mhddpg-plus", "pursuit-only", "equal-weights"]
+
+
+@pytest.fixture(scope="module")
+def report(variant_sweep, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("variant-report") / "results"
+    assert cli.main(["report", str(variant_sweep), "--out", str(out)]) == 0
+    return out
+
+
+def tree(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file()}
+
+
+def _table(text: str, heading: str) -> list[str]:
+    """The rows of the first markdown table after ``heading``."""
+    rest = text.split(heading, 1)[1].lstrip("\n").split("\n\n", 1)[0]
+    return rest.splitlines()
+
+
+def test_the_variant_is_a_row_of_every_table_under_its_label(report):
+    text = (report / "README.md").read_text()
+    summary = json.loads((report / "summary.json").read_text())["paper"]
+    assert list(summary["table3"]) == POLICIES
+    assert summary["labels"] == {"mhddpg-plus": LABEL}
+    plus = summary["table3"]["mhddpg-plus"]
+    assert plus["kind"] == "trained" and plus["success"]["n"] == 2
+    assert plus["p"] is not None and plus["p_holm"] is not None  # tested against MH-DDPG
+    rows = _table(text, "### Table 3 analog (grid, training preset)")
+    assert [r.split(" | ")[0] for r in rows[2:]] == [
+        "| Multi-Head DDPG", f"| {LABEL}", "| pursuit-only", "| equal-weights"]
+    assert rows[3].startswith(f"| {LABEL} | 2 | ")
+    table4 = _table(text, "### Table 4 analog: out of distribution, grid and MuJoCo arena")
+    assert table4[0] == f"| preset | backend | Multi-Head DDPG | {LABEL} | pursuit-only | " \
+                        f"equal-weights |"
+    assert [len(r.split(" | ")) for r in table4[2:]] == [6, 6]  # paper, fast-evaders
+    aggregates = _table(text, "### Aggregates (rliable, grid, training preset and OOD presets)")
+    assert aggregates[3].startswith(f"| {LABEL} | ")
+    robustness = _table(text, "#### Body `holonomic`: success % at the strongest level")
+    assert robustness[0] == f"| perturbation | Multi-Head DDPG | {LABEL} | pursuit-only | " \
+                            f"equal-weights |"
+    assert "(seed " in robustness[2].split(" | ")[2]  # a learner's cell: mean and best seed
+    assert f"{LABEL} (" in text.split("### What the numbers say", 1)[1].split("###")[0]
+    assert f"- **{LABEL}** (`mhddpg-plus`): `mhddpg` with hyperparameters `heads = " in text
+    assert "scenario `memory = true`, `stay_norm = 0.5` (training and every evaluation)" in text
+    # The README block of the project prints the label too.
+    block = readme_block(json.loads((report / "summary.json").read_text()), "x.md")
+    assert f"| {LABEL} | " in block
+
+
+def test_the_variant_has_its_own_figures(report):
+    text = (report / "README.md").read_text()
+    for figure in ("role-weights-paper", "weight-heatmap-paper", "weights-vs-forces-paper"):
+        for file in (f"{figure}.png", f"{figure}-mhddpg-plus.png"):
+            assert (report / "figures" / file).read_bytes()[:4] == b"\x89PNG", file
+            assert f"figures/{file}" in text, file
+    assert f"Role weights over time per pursuer (Fig. 7), {LABEL}: mhddpg-plus-paper-s" in text
+    assert "Weights against force magnitudes (Fig. 9), all traced runs" in text
+
+
+def test_rerun_and_rebuild_from_data_are_byte_identical(variant_sweep, report, tmp_path):
+    build_report(variant_sweep, tmp_path / "again")
+    assert tree(tmp_path / "again") == tree(report)
+    build_report(report / "data", tmp_path / "rebuilt")
+    assert tree(tmp_path / "rebuilt") == tree(report)
+
+
+def test_traces_with_a_weight_per_head_draw_one_line_per_head(report, tmp_path):
+    """A trace that names each head's weight (``w_<head>``, its force ``f_<head>`` where
+    there is one) is drawn head by head; the paper's α β γ traces stay as they were."""
+    data = tmp_path / "data"
+    shutil.copytree(report / "data", data)
+    paper = json.loads((data / "mhddpg-paper-s0/trace.json").read_text())
+    assert [r[0] for r in roles(paper)] == ["alpha", "beta", "gamma"]
+    heads = ["goal", "coh", "sep", "flank", "search", "hold"]
+    for path in sorted(data.glob("mhddpg-plus-paper-s*/trace.json")):
+        trace = json.loads(path.read_text())
+        weights = {"goal": trace["alpha"], "coh": trace["beta"], "sep": trace["gamma"]}
+        # The extra heads' columns: the paper heads' weights in another order (any numbers
+        # in [0, 1] draw; the figure only has to place each under its own head).
+        weights.update(flank=trace["gamma"], search=trace["beta"], hold=trace["alpha"])
+        per_head = {k: v for k, v in trace.items() if k not in ("alpha", "beta", "gamma")}
+        per_head.update({f"w_{h}": weights[h] for h in heads})
+        per_head["f_flank"] = trace["f_coh"]
+        path.write_text(json.dumps(per_head))
+    trace = json.loads(path.read_text())
+    drawn = roles(trace)
+    assert [r[0] for r in drawn] == [f"w_{h}" for h in heads]
+    assert [r[1] for r in drawn] == heads  # the legend names the head
+    assert [r[3] for r in drawn] == ["f_goal", "f_coh", "f_sep", "f_flank", None, None]
+    assert len({r[2] for r in drawn}) == len(heads)  # a colour per head
+    out = tmp_path / "out"
+    build_report(data, out)
+    before = tree(report / "figures")
+    after = tree(out / "figures")
+    for figure in ("role-weights", "weight-heatmap", "weights-vs-forces"):
+        assert after[f"{figure}-paper-mhddpg-plus.png"] != before[
+            f"{figure}-paper-mhddpg-plus.png"], figure
+        assert after[f"{figure}-paper.png"] == before[f"{figure}-paper.png"], figure
