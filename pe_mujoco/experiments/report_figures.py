@@ -48,9 +48,10 @@ def label(study: Study, policy: str) -> str:
 
 def roles(trace: dict[str, Any]) -> list[tuple[str, str, str, str | None, str]]:
     """``(key, legend, colour, force key or None, tick)`` of every weight series of a
-    trace: one per head (``w_<head>``) where it has them, else the paper's α β γ."""
+    trace: one per head (``w_<head>``), or the paper's α β γ when its heads are the paper's
+    three (or it names none)."""
     heads = [k[2:] for k in trace if k.startswith("w_")]
-    if not heads:
+    if not heads or heads == ["goal", "coh", "sep"]:
         return [(k, ROLE_LABELS[k], ROLE_COLOURS[k], FORCE_OF[k], ROLE_TICKS[k])
                 for k in ROLE_LABELS]
     return [(f"w_{h}", h, HEAD_COLOURS.get(h, "0.5"),
