@@ -150,11 +150,32 @@ def test_bad_spec_is_refused_before_any_run(tmp_path, capsys, edit, message):
 
 
 def test_a_sweep_dir_of_another_spec_is_refused(straight, tmp_path, capsys):
-    spec = write_spec(tmp_path, TINY_SPEC.replace("seeds = [0, 1]", "seeds = [0, 1, 2]"))
+    spec = write_spec(tmp_path, TINY_SPEC.replace("seeds = [0, 1]", "seeds = [0]"))
     rc = cli.main(["sweep", str(spec), "--out", str(straight), "--no-progress"])
     assert rc == 2
     err = capsys.readouterr().err
     assert "holds a different SPEC" in err and "'seeds'" in err
+    spec = write_spec(tmp_path, TINY_SPEC.replace("episodes = 4", "episodes = 5", 1))
+    assert cli.main(["sweep", str(spec), "--out", str(straight), "--no-progress"]) == 2
+    assert "'episodes'" in capsys.readouterr().err
+
+
+def test_a_spec_may_grow_on_a_saved_sweep(straight, tmp_path):
+    from pe_mujoco.experiments.sweep import prepare
+
+    sweep_dir = tmp_path / "copy"
+    sweep_dir.mkdir()
+    (sweep_dir / "spec.json").write_text((straight / "spec.json").read_text())
+    grown = load_spec(write_spec(tmp_path, TINY_SPEC.replace(
+        "seeds = [0, 1]\nepisodes = 4\n", "seeds = [0, 1, 2]\nepisodes = 4\n"
+        'heuristics = ["pursuit-only", "equal-weights", "encircle"]\n')))
+    prepare(grown, sweep_dir)
+    saved = json.loads((sweep_dir / "spec.json").read_text())
+    assert saved["seeds"] == [0, 1, 2] and "encircle" in saved["heuristics"]
+    assert saved == grown.to_dict()
+    # Shrinking back is a change, not growth.
+    with pytest.raises(ConfigError, match="holds a different SPEC"):
+        prepare(load_spec(write_spec(tmp_path)), sweep_dir)
 
 
 def test_ray_executor_without_ray_says_how_to_install(monkeypatch):

@@ -126,11 +126,34 @@ def _robustness_jobs(spec: SweepSpec) -> list[Job]:
     return jobs
 
 
+# SPEC keys whose lists may grow on a saved sweep: more entries only add jobs.
+GROWING_KEYS = ("algos", "scenarios", "seeds", "heuristics")
+
+
+def _grown(old: dict, new: dict) -> bool:
+    """Whether ``new`` is ``old`` with entries added to ``GROWING_KEYS`` lists, variants
+    added, and a ``[robustness]`` section added; nothing changed or removed."""
+    old, new = dict(old), dict(new)
+    for key in GROWING_KEYS:
+        if not set(old.get(key, [])) <= set(new.get(key, [])):
+            return False
+        old.pop(key, None)
+        new.pop(key, None)
+    old_variants, new_variants = old.pop("variants", {}), new.pop("variants", {})
+    if any(new_variants.get(name) != v for name, v in old_variants.items()):
+        return False
+    if "robustness" not in old:
+        new.pop("robustness", None)
+    return old == new
+
+
 def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
     """Create SWEEP_DIR with its ``spec.json``, or check that it holds this same SPEC.
 
-    A ``[robustness]`` section may be added to a sweep saved without one: it only adds
-    jobs, so the finished ones stay valid and ``spec.json`` takes the section."""
+    A SPEC may grow on a saved sweep: more algorithms, variants, scenarios, seeds or
+    heuristics, or a ``[robustness]`` section where it had none. That only adds jobs, so the
+    finished ones stay valid and ``spec.json`` takes the grown SPEC. Any other change is
+    refused."""
     saved = sweep_dir / "spec.json"
     data = spec.to_dict()
     if saved.is_file():
@@ -138,14 +161,15 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
         # A SPEC saved before a key existed holds that key's default.
         defaults = json.loads(json.dumps(dataclasses.asdict(EvaluateSpec())))
         old["evaluate"] = {**defaults, **old.get("evaluate", {})}
-        if "robustness" not in old and "robustness" in data:
-            old["robustness"] = data["robustness"]
-            if old == data:
-                atomic_write_json(saved, data)
+        if old != data and _grown(old, data):
+            atomic_write_json(saved, data)
+            old = data
         if old != data:
             changed = sorted(k for k in set(old) | set(data) if old.get(k) != data.get(k))
             raise ConfigError(f"SWEEP_DIR {str(sweep_dir)!r} holds a different SPEC (keys "
-                              f"{changed} differ); choose another --out or remove it")
+                              f"{changed} differ; a SPEC may only add algos, variants, "
+                              f"scenarios, seeds, heuristics or [robustness]); choose another "
+                              f"--out or remove it")
     else:
         atomic_write_json(saved, data)
 
