@@ -22,6 +22,7 @@ import numpy as np
 from .config import Scenario
 from .envs.core import resolve_arguments
 from .evaluation import SEED_SETS, evaluate
+from .observe import OBS_DIM
 from .policies import Policy, explained_heads, make_heuristic
 
 SITUATIONS = ("none", "visible", "adjacent")
@@ -41,6 +42,14 @@ def situations(pursuers: np.ndarray, evaders: np.ndarray, alive: np.ndarray,
     adjacent = alive & (np.abs(offset).sum(axis=-1) == 1)
     return np.where(adjacent.any(axis=-1), ADJACENT,
                     np.where(visible.any(axis=-1), VISIBLE, NONE)).astype(np.int8)
+
+
+def heuristic_has_role_weights(name: str) -> bool:
+    """Whether heuristic ``name`` explains its moves with role weights (``pursuit-only`` and
+    ``equal-weights`` do, ``random`` and ``encircle`` give none), asked of one all-zero
+    observation: whether there are weights does not depend on what it observes."""
+    info = make_heuristic(name).explain(np.zeros((1, OBS_DIM), np.float32))
+    return info is not None and info.get("weights") is not None
 
 
 class _NoRoleWeightsError(Exception):

@@ -27,7 +27,7 @@ from typing import Any
 
 from ..files import atomic_write_json
 from ..validate import ConfigError
-from .sweep_jobs import Job, run_id, run_job
+from .sweep_jobs import Job, roles_file, run_id, run_job
 from .sweep_spec import Entry, EvaluateSpec, SweepSpec
 
 EXECUTORS = ("local", "ray")
@@ -35,6 +35,8 @@ EXECUTORS = ("local", "ray")
 
 def plan(spec: SweepSpec) -> list[Job]:
     """Every job of the SPEC, in an order that keeps long trainings first."""
+    from ..role_situations import heuristic_has_role_weights
+
     jobs: list[Job] = []
     evaluations: list[Job] = []
     for scenario in spec.scenarios:
@@ -57,6 +59,8 @@ def plan(spec: SweepSpec) -> list[Job]:
                                             ("steps", spec.evaluate.trace_steps),
                                             *_variant_args(entry)),
                                            (train_key,)))
+                    evaluations += _roles_jobs(spec, name, name, scenario, meta, (train_key,),
+                                               entry.scenario)
     presets = tuple(dict.fromkeys(p for s in spec.scenarios for p in spec.presets_for(s)))
     for heuristic in spec.heuristics:
         meta = {"kind": "heuristic", "algo": heuristic, "train_scenario": None, "seed": None,
@@ -64,6 +68,9 @@ def plan(spec: SweepSpec) -> list[Job]:
         for preset in presets:
             evaluations += _evaluations(spec, heuristic, heuristic, preset, meta, (),
                                         presets=(preset,))
+        if heuristic_has_role_weights(heuristic):
+            for scenario in spec.scenarios:
+                evaluations += _roles_jobs(spec, heuristic, heuristic, scenario, meta, ())
     jobs += evaluations
     if spec.robustness is not None:
         jobs += _robustness_jobs(spec)
@@ -99,6 +106,24 @@ def _evaluations(spec: SweepSpec, policy_id: str, policy: str, scenario: str,
     return out
 
 
+def _roles_jobs(spec: SweepSpec, policy_id: str, policy: str, preset: str,
+                meta: dict[str, Any], needs: tuple[str, ...],
+                overrides: dict[str, Any] | None = None) -> list[Job]:
+    """The role weights per situation of one policy on ``preset`` (none when the SPEC's
+    ``roles_episodes`` is 0): a trained run's on its training preset, under its variant's
+    scenario fields."""
+    episodes = spec.evaluate.roles_episodes
+    if not episodes:
+        return []
+    file = roles_file(meta, preset)
+    extra = (("overrides", dict(overrides)),) if overrides else ()
+    key = (f"roles/{policy_id}" if meta["kind"] == "trained" else
+           f"roles/{policy_id}/{preset}")
+    return [Job("roles", key, f"results/{policy_id}/{file}", (
+        ("policy_id", policy_id), ("policy", policy), ("preset", preset),
+        ("episodes", episodes), ("meta", dict(meta)), *extra), needs)]
+
+
 def _robustness_jobs(spec: SweepSpec) -> list[Job]:
     """One robustness job per policy: every trained run (after its training), then every
     heuristic, all on the ``[robustness]`` scenario (with a variant's scenario fields)."""
@@ -132,7 +157,8 @@ GROWING_KEYS = ("algos", "scenarios", "seeds", "heuristics")
 
 def _grown(old: dict, new: dict) -> bool:
     """Whether ``new`` is ``old`` with entries added to ``GROWING_KEYS`` lists, variants
-    added, and a ``[robustness]`` section added; nothing changed or removed."""
+    added, a ``[robustness]`` section added and role weights turned on; nothing changed or
+    removed (both with every ``[evaluate]`` key, ``_with_defaults``)."""
     old, new = dict(old), dict(new)
     for key in GROWING_KEYS:
         if not set(old.get(key, [])) <= set(new.get(key, [])):
@@ -144,6 +170,8 @@ def _grown(old: dict, new: dict) -> bool:
         return False
     if "robustness" not in old:
         new.pop("robustness", None)
+    if old["evaluate"]["roles_episodes"] == 0:  # role weights turned on where they were off
+        old["evaluate"] = {**old["evaluate"], "roles_episodes": new["evaluate"]["roles_episodes"]}
     return old == new
 
 
@@ -151,27 +179,31 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
     """Create SWEEP_DIR with its ``spec.json``, or check that it holds this same SPEC.
 
     A SPEC may grow on a saved sweep: more algorithms, variants, scenarios, seeds or
-    heuristics, or a ``[robustness]`` section where it had none. That only adds jobs, so the
-    finished ones stay valid and ``spec.json`` takes the grown SPEC. Any other change is
-    refused."""
+    heuristics, a ``[robustness]`` section where it had none, or ``roles_episodes`` where
+    it was 0. That only adds jobs, so the finished ones stay valid and ``spec.json`` takes
+    the grown SPEC. Any other change is refused."""
     saved = sweep_dir / "spec.json"
     data = spec.to_dict()
     if saved.is_file():
-        old = json.loads(saved.read_text())
-        # A SPEC saved before a key existed holds that key's default.
-        defaults = json.loads(json.dumps(dataclasses.asdict(EvaluateSpec())))
-        old["evaluate"] = {**defaults, **old.get("evaluate", {})}
-        if old != data and _grown(old, data):
+        old, new = _with_defaults(json.loads(saved.read_text())), _with_defaults(data)
+        if old != new and _grown(old, new):
             atomic_write_json(saved, data)
-            old = data
-        if old != data:
-            changed = sorted(k for k in set(old) | set(data) if old.get(k) != data.get(k))
+            old = new
+        if old != new:
+            changed = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
             raise ConfigError(f"SWEEP_DIR {str(sweep_dir)!r} holds a different SPEC (keys "
                               f"{changed} differ; a SPEC may only add algos, variants, "
-                              f"scenarios, seeds, heuristics or [robustness]); choose another "
-                              f"--out or remove it")
+                              f"scenarios, seeds, heuristics, [robustness] or "
+                              f"roles_episodes); choose another --out or remove it")
     else:
         atomic_write_json(saved, data)
+
+
+def _with_defaults(data: dict[str, Any]) -> dict[str, Any]:
+    """A ``spec.json``'s data with every ``[evaluate]`` key: one saved before a key existed,
+    or left out because it holds the default (``SweepSpec.to_dict``), holds the default."""
+    defaults = json.loads(json.dumps(dataclasses.asdict(EvaluateSpec())))
+    return {**data, "evaluate": {**defaults, **data.get("evaluate", {})}}
 
 
 def timing_breakdown(spec: SweepSpec, sweep_dir: Path) -> dict[str, dict[str, float]]:

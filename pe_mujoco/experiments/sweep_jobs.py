@@ -10,6 +10,8 @@ nothing or its whole result. Layout of a SWEEP_DIR::
     results/<policy>/<preset>-<backend>.json    one evaluation (per-episode arrays included)
     results/<run>/training.json                 learning curves of one run
     results/<run>/trace.json                    role weights and force norms of 1,000 steps
+    results/<run>/roles.json                    role weights per situation (training preset)
+    results/<heuristic>/roles-<preset>.json     the same of a heuristic with role weights
     results/<policy>/robustness.json            robustness curves ([robustness] SPECs)
     robustness/<policy>/robustness.json         their points while they are measured
     results/strip.json, results/strip.png       an episode strip from the MuJoCo renderer
@@ -156,6 +158,38 @@ def trace_job(sweep_dir: Path, run: str, scenario: str, steps: int = 1000,
     return {"run": run}
 
 
+def roles_file(meta: dict[str, Any], preset: str) -> str:
+    """The name of a roles result: a run plays its training preset only, a heuristic every
+    training preset of the SPEC."""
+    return "roles.json" if meta["kind"] == "trained" else f"roles-{preset}.json"
+
+
+def roles_job(sweep_dir: Path, policy_id: str, policy: str, preset: str, episodes: int,
+              meta: dict[str, Any], overrides: dict[str, Any] | None = None
+              ) -> dict[str, Any]:
+    """Role weights per situation (``role_situations.situation_weights``) of a run's
+    ``best.pt`` or a heuristic over ``episodes`` noise-free grid episodes of the evaluation
+    seeds on ``preset`` (a variant's under its scenario ``overrides``). A policy without
+    role weights gets ``"heads"`` and ``"situations"`` None, so the job is done."""
+    from ..algos import make_policy
+    from ..config import make_scenario
+    from ..role_situations import situation_weights
+
+    start = time.perf_counter()
+    spec = str(sweep_dir / policy) if meta.get("kind") == "trained" else policy
+    scenario = make_scenario(preset, **(overrides or {}))
+    loaded = make_policy(spec, scenario)
+    found = situation_weights(loaded, scenario, episodes=episodes, seeds="evaluation",
+                              backend="grid")
+    if found is None:
+        found = {"policy": loaded.name, "episodes": episodes, "heads": None,
+                 "situations": None}
+    atomic_write_json(sweep_dir / "results" / policy_id / roles_file(meta, preset), {
+        "meta": {"policy_id": policy_id, "preset": preset, **meta}, **found,
+        "timing": _timing(start)})
+    return {"policy": policy_id, "preset": preset}
+
+
 def strip_job(sweep_dir: Path, candidates: list[str], scenario: str) -> dict[str, Any]:
     """Fig. 10: frames of one episode of the best Multi-Head DDPG run on the MuJoCo arena.
 
@@ -224,7 +258,7 @@ def robustness_job(sweep_dir: Path, policy_id: str, policy: str, meta: dict[str,
 
 
 RUNNERS = {"train": train_job, "evaluate": evaluate_job, "trace": trace_job,
-           "strip": strip_job, "robustness": robustness_job}
+           "roles": roles_job, "strip": strip_job, "robustness": robustness_job}
 
 
 def run_job(sweep_dir: str, job: Job) -> dict[str, Any]:

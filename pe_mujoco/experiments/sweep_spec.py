@@ -23,6 +23,7 @@ A SPEC is a TOML file (``train/protocol-paper.toml``)::
     episodes = 1000          # per grid evaluation
     mujoco_episodes = 200    # per MuJoCo evaluation (conflicts = "physics")
     trace_steps = 1000       # traced steps of each Multi-Head DDPG run (Figs. 7-9)
+    roles_episodes = 200     # grid episodes of the role weights per situation (0: none)
 
     [robustness]             # optional: robustness curves of every policy (MuJoCo arena)
     scenario = "paper"       # default: the first of scenarios
@@ -34,8 +35,11 @@ A SPEC is a TOML file (``train/protocol-paper.toml``)::
 Every policy is evaluated on its training scenario plus ``presets``; the heuristics on every
 training scenario plus ``presets``. With ``[robustness]`` every trained run and every
 heuristic also gets its robustness curves on the MuJoCo arena (``pe-mujoco robustness``),
-and the section may be added to a finished sweep. Every name is checked here, before any
-run starts.
+and the section may be added to a finished sweep. Every run of Multi-Head DDPG (or of a
+variant of it) and every heuristic with role weights (``pursuit-only``, ``equal-weights``)
+gets its role weights per situation (``pe-mujoco roles``) over ``roles_episodes`` grid
+episodes of its training preset; 0 turns them off, and a spec.json saved before the key
+existed holds its default. Every name is checked here, before any run starts.
 
 Variants: one algorithm in several configurations side by side (an ablation table). An
 entry of ``algos`` is an algorithm name or the name of a ``[variants.NAME]`` table::
@@ -80,7 +84,9 @@ TOP_KEYS = ("algos", "scenarios", "seeds", "episodes", "heuristics", "hyperparam
 VARIANT_KEYS = ("algo", "label", "hyperparameters", "run", "scenario")
 # Variant names become directory names and run ids (<variant>-<scenario>-s<seed>).
 VARIANT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
-EVALUATE_KEYS = ("presets", "backends", "episodes", "mujoco_episodes", "trace_steps")
+EVALUATE_KEYS = ("presets", "backends", "episodes", "mujoco_episodes", "trace_steps",
+                 "roles_episodes")
+DEFAULT_ROLES_EPISODES = 200
 ROBUSTNESS_KEYS = ("scenario", "perturbations", "levels", "episodes", "bodies")
 BACKENDS = ("grid", "mujoco")
 # Run settings a SPEC may not set: the sweep owns them.
@@ -95,6 +101,7 @@ class EvaluateSpec:
     episodes: int = 1000
     mujoco_episodes: int = 200
     trace_steps: int = 1000
+    roles_episodes: int = DEFAULT_ROLES_EPISODES
 
 
 @dataclass(frozen=True)
@@ -159,8 +166,11 @@ class SweepSpec:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain, order-stable data (the SWEEP_DIR's ``spec.json``); a SPEC without
-        ``[robustness]`` or variants has no such key, as before they existed."""
+        ``[robustness]`` or variants has no such key, and one with the default
+        ``roles_episodes`` none either, as before they existed."""
         data = json.loads(json.dumps(dataclasses.asdict(self)))
+        if data["evaluate"]["roles_episodes"] == DEFAULT_ROLES_EPISODES:
+            del data["evaluate"]["roles_episodes"]
         if data["robustness"] is None:
             del data["robustness"]
         if not data["variants"]:
@@ -268,7 +278,9 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
         episodes=check_int("[evaluate] episodes", ev.get("episodes", 1000), 1),
         mujoco_episodes=check_int("[evaluate] mujoco_episodes", ev.get("mujoco_episodes", 200),
                                   1),
-        trace_steps=check_int("[evaluate] trace_steps", ev.get("trace_steps", 1000), 1))
+        trace_steps=check_int("[evaluate] trace_steps", ev.get("trace_steps", 1000), 1),
+        roles_episodes=check_int("[evaluate] roles_episodes",
+                                 ev.get("roles_episodes", DEFAULT_ROLES_EPISODES), 0))
     clashes = [v for v in variants if v in heuristics]
     if clashes:
         raise ConfigError(f"[variants.{clashes[0]}]: a variant may not be named like a "
