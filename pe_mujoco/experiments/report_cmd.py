@@ -2,7 +2,8 @@
 
 Reads only the sweep's result JSONs (or a report's own ``data/`` copy) and writes
 ``OUT/README.md`` (Table 3 and Table 4 analogs, statistics, the paper's numbers beside ours,
-findings in sentences, the robustness curves of a SPEC with ``[robustness]``),
+findings in sentences, the robustness curves of a SPEC with ``[robustness]``, the role
+weights by situation of a sweep with roles results),
 ``OUT/figures/*.png`` and ``OUT/data/`` (the results it was built from, so it can be rebuilt
 and checked without the checkpoints). The same results give the same bytes.
 ``--readme README.md`` also rewrites the block between the markers
@@ -63,6 +64,7 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
     from . import report_figures as fig
     from .report_data import copy_data, load_study
     from .report_robustness import robustness_figures
+    from .report_roles import roles_figure
     from .report_tables import summarise
 
     data = out / "data"
@@ -75,11 +77,15 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
     figures.mkdir(parents=True)
     shown: dict[str, list[tuple[str, str]]] = {}
     robustness: dict[str, dict[str, str]] = {}
+    roles: dict[str, str] = {}
     labels, colour_of = study.labels(), fig.colours(study)
     for scenario, s in summary.items():
         if "robustness" in s:
             robustness[scenario] = robustness_figures(s["robustness"], scenario, figures,
                                                       labels, colour_of)
+        if "roles" in s:
+            roles[scenario] = f"role-situations-{scenario}.png"
+            roles_figure(s["roles"], scenario, figures / roles[scenario], labels)
         items = shown.setdefault(scenario, [])
         if fig.learning_curves(study, scenario, figures / f"learning-curves-{scenario}.png"):
             items.append(("Learning curves (Fig. 6): mean and 95 % band over seeds",
@@ -99,7 +105,8 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
             f"An episode on the MuJoCo arena (Fig. 10): {st['run']}, seed {st['seed']}, "
             f"steps {', '.join(map(str, st['steps']))}", "episode-strip.png"))
     atomic_write_json(out / "summary.json", _plain(summary))
-    atomic_write_text(out / "README.md", report_markdown(study, summary, shown, robustness))
+    atomic_write_text(out / "README.md",
+                      report_markdown(study, summary, shown, robustness, roles))
     return summary
 
 
@@ -148,9 +155,12 @@ def _plain(x: Any) -> Any:
 
 def report_markdown(study: Any, summary: dict[str, Any],
                     shown: dict[str, list[tuple[str, str]]],
-                    robustness: dict[str, dict[str, str]] | None = None) -> str:
-    """The report's README; ``robustness``: per scenario, body -> robustness figure."""
+                    robustness: dict[str, dict[str, str]] | None = None,
+                    roles: dict[str, str] | None = None) -> str:
+    """The report's README; ``robustness``: per scenario, body -> robustness figure;
+    ``roles``: per scenario, the figure of its role weights by situation."""
     from .report_robustness import robustness_markdown
+    from .report_roles import roles_markdown
     from .report_tables import (
         aggregate_markdown,
         findings,
@@ -207,6 +217,9 @@ def report_markdown(study: Any, summary: dict[str, Any],
                                          [*study.algos(), *study.heuristics()],
                                          (robustness or {}).get(scenario, {}),
                                          study.labels())
+        if "roles" in summary[scenario]:
+            lines += roles_markdown(summary[scenario]["roles"], scenario, study.labels(),
+                                    (roles or {}).get(scenario))
         if shown.get(scenario):
             lines += ["### Figures", ""]
             for caption, file in shown[scenario]:

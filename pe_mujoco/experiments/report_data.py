@@ -3,8 +3,8 @@
 The report reads nothing but these JSON files, from a SWEEP_DIR's ``results/`` or from a
 report's own ``data/`` copy (so a committed report can be regenerated and checked without
 the checkpoints). ``copy_data`` writes that copy: every evaluation's metrics as JSON, its
-per-episode numbers as CSV, the learning curves, traces, robustness curves and the episode
-strip.
+per-episode numbers as CSV, the learning curves, traces, robustness curves, role weights per
+situation and the episode strip.
 """
 
 from __future__ import annotations
@@ -43,6 +43,9 @@ class Study:
     strip_png: Path | None = None
     robustness: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Robustness curves per policy id (``[robustness]`` SPECs), without timings."""
+    roles: list[dict[str, Any]] = field(default_factory=list)
+    """Role weights per situation (``roles.json``, ``roles-<preset>.json``), each with its
+    ``meta``, without timings, in file order."""
 
     # --------------------------------------------------------------------------- queries
     def algos(self) -> list[str]:
@@ -88,6 +91,12 @@ class Study:
         return None
 
 
+def is_roles_file(path: Path) -> bool:
+    """A run's ``roles.json`` or a heuristic's ``roles-<preset>.json``."""
+    return path.name == "roles.json" or (path.name.startswith("roles-")
+                                         and path.suffix == ".json")
+
+
 def _without_timing(data: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in data.items() if k not in TIMING_KEYS}
 
@@ -122,6 +131,8 @@ def load_study(results: str | Path) -> Study:
             study.traces[data["run"]] = _without_timing(data)
         elif path.name == "robustness.json":
             study.robustness[data["meta"]["policy_id"]] = _without_timing(data)
+        elif is_roles_file(path):
+            study.roles.append(_without_timing(data))
         elif "policy_id" in data:
             study.evaluations.append(_metrics(data))
     study.evaluations.sort(key=lambda e: (e["policy_id"], e["preset"], e["backend"]))

@@ -1,10 +1,11 @@
 """The report's numbers and words: a summary computed from a ``Study``, then markdown.
 
 ``summarise`` does every computation (seed statistics, tests, rliable aggregates, transfer
-gaps, robustness curves); the markdown functions only format it, and ``findings`` turns it
-into sentences, so a sentence can never disagree with a table. Each variant of the SPEC is
-a policy of its own, printed with its label (the summary's ``labels``, present only when
-the SPEC has variants); the tests compare Multi-Head DDPG itself with every other policy.
+gaps, robustness curves, role weights by situation); the markdown functions only format it,
+and ``findings`` turns it into sentences, so a sentence can never disagree with a table.
+Each variant of the SPEC is a policy of its own, printed with its label (the summary's
+``labels``, present only when the SPEC has variants); the tests compare Multi-Head DDPG
+itself with every other policy.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 
 from .report_data import Study
 from .report_robustness import robustness_summary
+from .report_roles import roles_summary
 from .report_stats import aggregate, clip_unit, compare, seed_summary
 
 REFERENCE = "mhddpg"
@@ -96,6 +98,9 @@ def summarise(study: Study) -> dict[str, Any]:
         robustness = robustness_summary(study, scenario)
         if robustness is not None:  # only SPECs with [robustness]: other reports unchanged
             out[scenario]["robustness"] = robustness
+        roles = roles_summary(study, scenario)
+        if roles is not None:  # likewise only sweeps with roles results
+            out[scenario]["roles"] = roles
         if study.variants():  # likewise only SPECs with variants
             out[scenario]["labels"] = study.labels()
     return out
