@@ -96,7 +96,10 @@ def test_traces_with_a_weight_per_head_draw_one_line_per_head(report, tmp_path):
         # The extra heads' columns: the paper heads' weights in another order (any numbers
         # in [0, 1] draw; the figure only has to place each under its own head).
         weights.update(flank=trace["gamma"], search=trace["beta"], hold=trace["alpha"])
-        per_head = {k: v for k, v in trace.items() if k not in ("alpha", "beta", "gamma")}
+        # Without a force for search and hold (the sweep's traces hold every head's): those
+        # heads are drawn without one.
+        per_head = {k: v for k, v in trace.items()
+                    if k not in ("alpha", "beta", "gamma", "f_search", "f_hold")}
         per_head.update({f"w_{h}": weights[h] for h in heads})
         per_head["f_flank"] = trace["f_coh"]
         path.write_text(json.dumps(per_head))
