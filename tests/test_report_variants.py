@@ -107,7 +107,7 @@ def test_traces_with_a_weight_per_head_draw_one_line_per_head(report, tmp_path):
     drawn = roles(trace)
     assert [r[0] for r in drawn] == [f"w_{h}" for h in heads]
     assert [r[1] for r in drawn] == heads  # the legend names the head
-    assert [r[3] for r in drawn] == [f"f_{h}" for h in heads]
+    assert [r[3] for r in drawn] == ["f_goal", "f_coh", "f_sep", "f_flank", None, None]
     assert len({r[2] for r in drawn}) == len(heads)  # a colour per head
     out = tmp_path / "out"
     build_report(data, out)
