@@ -34,13 +34,25 @@ EXECUTORS = ("local", "ray")
 
 
 def plan(spec: SweepSpec) -> list[Job]:
-    """Every job of the SPEC, in an order that keeps long trainings first."""
+    """Every job of the SPEC, in the order of priority: the heuristics' evaluations (short,
+    no dependencies), then entry by entry (the SPEC's ``algos`` order), scenario by scenario
+    and seed by seed, each training followed by the evaluations, trace and roles of its
+    run, so a sweep that spans several sittings reports its first entries whole early."""
     from ..role_situations import heuristic_has_role_weights
 
     jobs: list[Job] = []
-    evaluations: list[Job] = []
-    for scenario in spec.scenarios:
-        for entry in spec.entries():
+    presets = tuple(dict.fromkeys(p for s in spec.scenarios for p in spec.presets_for(s)))
+    for heuristic in spec.heuristics:
+        meta = {"kind": "heuristic", "algo": heuristic, "train_scenario": None, "seed": None,
+                "checkpoint": None}
+        for preset in presets:
+            jobs += _evaluations(spec, heuristic, heuristic, preset, meta, (),
+                                 presets=(preset,))
+        if heuristic_has_role_weights(heuristic):
+            for scenario in spec.scenarios:
+                jobs += _roles_jobs(spec, heuristic, heuristic, scenario, meta, ())
+    for entry in spec.entries():
+        for scenario in spec.scenarios:
             for seed in spec.seeds:
                 name = run_id(entry.name, scenario, seed)
                 train_key = f"train/{name}"
@@ -50,28 +62,16 @@ def plan(spec: SweepSpec) -> list[Job]:
                     ("hyperparameters", dict(entry.hyperparameters)),
                     *_variant_args(entry))))
                 meta = entry.meta(scenario, seed)
-                evaluations += _evaluations(spec, name, name, scenario, meta, (train_key,),
-                                            overrides=entry.scenario)
+                jobs += _evaluations(spec, name, name, scenario, meta, (train_key,),
+                                     overrides=entry.scenario)
                 if entry.algo == "mhddpg":
-                    evaluations.append(Job("trace", f"trace/{name}",
-                                           f"results/{name}/trace.json",
-                                           (("run", name), ("scenario", scenario),
-                                            ("steps", spec.evaluate.trace_steps),
-                                            *_variant_args(entry)),
-                                           (train_key,)))
-                    evaluations += _roles_jobs(spec, name, name, scenario, meta, (train_key,),
-                                               entry.scenario)
-    presets = tuple(dict.fromkeys(p for s in spec.scenarios for p in spec.presets_for(s)))
-    for heuristic in spec.heuristics:
-        meta = {"kind": "heuristic", "algo": heuristic, "train_scenario": None, "seed": None,
-                "checkpoint": None}
-        for preset in presets:
-            evaluations += _evaluations(spec, heuristic, heuristic, preset, meta, (),
-                                        presets=(preset,))
-        if heuristic_has_role_weights(heuristic):
-            for scenario in spec.scenarios:
-                evaluations += _roles_jobs(spec, heuristic, heuristic, scenario, meta, ())
-    jobs += evaluations
+                    jobs.append(Job("trace", f"trace/{name}", f"results/{name}/trace.json",
+                                    (("run", name), ("scenario", scenario),
+                                     ("steps", spec.evaluate.trace_steps),
+                                     *_variant_args(entry)),
+                                    (train_key,)))
+                    jobs += _roles_jobs(spec, name, name, scenario, meta, (train_key,),
+                                        entry.scenario)
     if spec.robustness is not None:
         jobs += _robustness_jobs(spec)
     if "mhddpg" in spec.algos and "grid" in spec.evaluate.backends:
