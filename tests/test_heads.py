@@ -220,3 +220,19 @@ def test_bad_heads_on_the_command_line(tmp_path, arg, pattern):
                           capture_output=True, text=True)
     assert proc.returncode == 2 and pattern in proc.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_explain_gives_the_action_act_maps_bit_for_bit():
+    """The trace checks explain() against act(); with stay_norm 0.5 a last-float difference
+    between the two would flip a pursuer between hold and a move."""
+    from pe_mujoco.algos.common.policy import ActorPolicy
+
+    extra = ("flank", "search")
+    torch.manual_seed(0)
+    actor = MultiHeadActor(observation_dim(True, extra), heads=HEADS[:6],
+                           layout=observation_layout(True, extra))
+    policy = ActorPolicy("six", actor, 0.5, observation_dim(True, extra))
+    obs = np.random.default_rng(0).normal(size=(5000, observation_dim(True, extra)))
+    info = policy.explain(obs.astype(np.float32))
+    assert np.array_equal(info["action"], policy.control(obs))
+    assert np.array_equal(angular_action(info["action"], 0.5), policy.act(obs))

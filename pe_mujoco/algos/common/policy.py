@@ -56,8 +56,11 @@ class ActorPolicy:
         named by ``heads`` (α β γ of F_goal F_coh F_sep by default), or None."""
         if not isinstance(self.actor, MultiHeadActor):
             return None
+        x = _check_obs(obs, self.name, self.obs_dim)
         with torch.inference_mode():
-            action, weights, forces = self.actor.explained(_check_obs(obs, self.name,
-                                                                      self.obs_dim))
+            _, weights, forces = self.actor.explained(x)
+            # The action ``act`` maps, bit for bit: einsum and the forward pass's sum may
+            # differ in the last float, which flips Eq. 19 at a sector edge or at stay_norm.
+            action = self.actor(x)
         return {"weights": weights.double().numpy(), "forces": forces.double().numpy(),
                 "action": action.double().numpy(), "heads": self.actor.head_names}
