@@ -192,3 +192,36 @@ def test_spec_without_required_keys_names_them():
     with pytest.raises(ConfigError, match="lacks the key 'seeds'"):
         parse_spec({"algos": ["mhddpg"], "scenarios": ["paper"], "episodes": 1,
                     "evaluate": {}})
+
+
+def test_workers_end_with_a_killed_sweep(tmp_path):
+    """A sweep process killed outright takes its workers with it, so the resumed sweep is
+    the only one training its runs."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    script = ("import os, time\n"
+              "from pe_mujoco.experiments.sweep import LocalExecutor\n"
+              "ex = LocalExecutor(1)\n"
+              "print(ex.pool.submit(os.getpid).result(), flush=True)\n"
+              "time.sleep(60)\n")
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    worker = int(proc.stdout.readline())
+    os.kill(worker, 0)  # alive while the sweep is
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            return
+        # A dead child stays a zombie until reaped by init; a zombie counts as ended.
+        with open(f"/proc/{worker}/stat") as f:
+            if f.read().split(") ")[-1].startswith("Z"):
+                return
+        time.sleep(0.2)
+    os.kill(worker, signal.SIGKILL)
+    raise AssertionError("the worker outlived its killed sweep")

@@ -251,6 +251,25 @@ class LocalExecutor:
 def _init_worker() -> None:
     # Before any library starts its OpenMP pool (torch's own threads are set per job).
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _die_with_parent()
+
+
+def _die_with_parent() -> None:
+    """On Linux, end this worker when the sweep process ends, however it was killed: a
+    worker left behind would train a run that the resumed sweep trains again beside it."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
+    except (OSError, AttributeError):
+        return
+    if os.getppid() == 1:  # the parent ended before the request took effect
+        os._exit(1)
 
 
 class RayExecutor:
