@@ -35,7 +35,8 @@ A SPEC is a TOML file (``train/protocol-paper.toml``)::
 Every policy is evaluated on its training scenario plus ``presets``; the heuristics on every
 training scenario plus ``presets``. With ``[robustness]`` every trained run and every
 heuristic also gets its robustness curves on the MuJoCo arena (``pe-mujoco robustness``),
-and the section may be added to a finished sweep. Every run of Multi-Head DDPG (or of a
+and the section may be added to a finished sweep. A saved sweep also accepts a SPEC that only
+adds algos, variants, scenarios, seeds or heuristics. Every run of Multi-Head DDPG (or of a
 variant of it) and every heuristic with role weights (``pursuit-only``, ``equal-weights``)
 gets its role weights per situation (``pe-mujoco roles``) over ``roles_episodes`` grid
 episodes of its training preset; 0 turns them off, and a spec.json saved before the key
