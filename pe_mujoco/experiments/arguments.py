@@ -19,6 +19,23 @@ def add_examples(parser: argparse.ArgumentParser, *commands: str) -> None:
     parser.epilog = "examples:\n" + "\n".join(f"  {c}" for c in commands)
 
 
+def add_episode_arguments(parser: argparse.ArgumentParser) -> None:
+    """How evaluation episodes are played: ``--backend``, repeatable ``--backend-option``
+    (``args.backend_options``), ``--seeds`` and ``--num-envs``."""
+    from ..envs.backends import BACKENDS
+    from ..evaluation import SEED_SETS
+
+    parser.add_argument("--backend", default="grid", choices=list(BACKENDS),
+                        help="game backend (default: grid)")
+    parser.add_argument("--backend-option", action="append", metavar="KEY=VALUE",
+                        dest="backend_options", help="an option of the backend (repeatable)")
+    parser.add_argument("--seeds", default="evaluation", choices=list(SEED_SETS),
+                        help="episode seeds: evaluation = 10000+i, validation = 20000+i "
+                             "(default: evaluation)")
+    parser.add_argument("--num-envs", type=positive_int, default=None, metavar="N",
+                        help="games stepped together (default: 1000 on grid, 16 otherwise)")
+
+
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     """``--scenario PRESET`` (default paper) and repeatable ``--set FIELD=VALUE``
     (``args.overrides``)."""

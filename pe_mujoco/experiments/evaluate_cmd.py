@@ -11,9 +11,9 @@ import sys
 import time
 
 from ..config import SCENARIO_FIELDS, ConfigError, make_scenario
-from ..envs.backends import BACKENDS
-from ..evaluation import SEED_SETS, EvalResult, evaluate
+from ..evaluation import EvalResult, evaluate
 from .arguments import (
+    add_episode_arguments,
     add_examples,
     add_scenario_arguments,
     parse_backend_options,
@@ -40,15 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser)
     parser.add_argument("--episodes", type=positive_int, default=1000,
                         help="evaluation episodes per policy (default: 1000)")
-    parser.add_argument("--backend", default="grid", choices=list(BACKENDS),
-                        help="game backend (default: grid)")
-    parser.add_argument("--backend-option", action="append", metavar="KEY=VALUE",
-                        dest="backend_options", help="an option of the backend (repeatable)")
-    parser.add_argument("--seeds", default="evaluation", choices=list(SEED_SETS),
-                        help="episode seeds: evaluation = 10000+i, validation = 20000+i "
-                             "(default: evaluation)")
-    parser.add_argument("--num-envs", type=positive_int, default=None, metavar="N",
-                        help="games stepped together (default: 1000 on grid, 16 otherwise)")
+    add_episode_arguments(parser)
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the random policy's generator and of encircle's wander "
                              "headings (default: 0)")

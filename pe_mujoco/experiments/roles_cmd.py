@@ -14,9 +14,8 @@ import sys
 from typing import Any
 
 from ..config import SCENARIO_FIELDS, ConfigError, make_scenario
-from ..envs.backends import BACKENDS
-from ..evaluation import SEED_SETS
 from .arguments import (
+    add_episode_arguments,
     add_examples,
     add_scenario_arguments,
     parse_backend_options,
@@ -40,15 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser)
     parser.add_argument("--episodes", type=positive_int, default=100,
                         help="evaluation episodes per policy (default: 100)")
-    parser.add_argument("--backend", default="grid", choices=list(BACKENDS),
-                        help="game backend (default: grid)")
-    parser.add_argument("--backend-option", action="append", metavar="KEY=VALUE",
-                        dest="backend_options", help="an option of the backend (repeatable)")
-    parser.add_argument("--seeds", default="evaluation", choices=list(SEED_SETS),
-                        help="episode seeds: evaluation = 10000+i, validation = 20000+i "
-                             "(default: evaluation)")
-    parser.add_argument("--num-envs", type=positive_int, default=None, metavar="N",
-                        help="games stepped together (default: 1000 on grid, 16 otherwise)")
+    add_episode_arguments(parser)
     parser.add_argument("--json", metavar="PATH", default=None,
                         help="also write the results as JSON to PATH ('-' = stdout, then the "
                              "table goes to stderr)")
