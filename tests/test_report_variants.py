@@ -3,6 +3,7 @@ label, in the SPEC's order; byte-identical reruns; role weights per head."""
 
 from __future__ import annotations
 
+import gzip
 import json
 import shutil
 from pathlib import Path
@@ -27,6 +28,10 @@ def report(variant_sweep, tmp_path_factory) -> Path:
 def tree(root: Path) -> dict[str, bytes]:
     return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
             if p.is_file()}
+
+
+def _gz_json(path: Path) -> dict:
+    return json.loads(gzip.decompress(path.read_bytes()))
 
 
 def _table(text: str, heading: str) -> list[str]:
@@ -65,6 +70,34 @@ def test_the_variant_is_a_row_of_every_table_under_its_label(report):
     assert f"| {LABEL} | " in block
 
 
+def test_another_reference_is_the_row_every_test_is_against(report, tmp_path):
+    """With ``reference = "mhddpg-plus"`` the variant's seeds are tested against every other
+    row (Welch against each learner, one-sample against each heuristic), and the headings
+    and sentences name it; without the key the report is as it always was."""
+    from pe_mujoco.experiments.report_stats import one_sample, welch
+
+    data = tmp_path / "data"
+    shutil.copytree(report / "data", data)
+    spec = json.loads((data / "spec.json").read_text())
+    (data / "spec.json").write_text(json.dumps({**spec, "reference": "mhddpg-plus"}))
+    out = tmp_path / "report"
+    build_report(data, out)
+    summary = json.loads((out / "summary.json").read_text())["paper"]
+    t3 = summary["table3"]
+    assert summary["reference"] == "mhddpg-plus" and "p" not in t3["mhddpg-plus"]
+    plus = t3["mhddpg-plus"]["seeds"]
+    assert t3["mhddpg"]["p"] == welch(plus, t3["mhddpg"]["seeds"])
+    assert t3["pursuit-only"]["p"] == one_sample(plus, t3["pursuit-only"]["seeds"][0])
+    assert set(summary["aggregate"]["poi"]) == {"mhddpg", "pursuit-only", "equal-weights"}
+    text = (out / "README.md").read_text()
+    assert f"p vs {LABEL} | Holm |" in text and f"P({LABEL} > policy)" in text
+    assert f"p: Welch's t-test (scipy) of {LABEL}'s seeds" in text
+    assert f"- {LABEL} is " in text and "- Multi-Head DDPG is " not in text
+    default = json.loads((report / "summary.json").read_text())["paper"]
+    assert "reference" not in default and "p" not in default["table3"]["mhddpg"]
+    assert "p vs Multi-Head DDPG | Holm |" in (report / "README.md").read_text()
+
+
 def test_the_variant_has_its_own_figures(report):
     text = (report / "README.md").read_text()
     for figure in ("role-weights-paper", "weight-heatmap-paper", "weights-vs-forces-paper"):
@@ -82,16 +115,37 @@ def test_rerun_and_rebuild_from_data_are_byte_identical(variant_sweep, report, t
     assert tree(tmp_path / "rebuilt") == tree(report)
 
 
+def test_the_data_copy_keeps_each_trace_compact_and_whole(variant_sweep, report, tmp_path):
+    """A report's data/ holds each trace gzipped (the sweep's trace, timing aside), and an
+    older report's plain trace.json is replaced rather than read twice."""
+    sweep_traces = sorted(variant_sweep.glob("results/*/trace.json"))
+    assert sweep_traces
+    for path in sweep_traces:
+        copy = report / "data" / path.parent.name / "trace.json.gz"
+        assert not copy.with_suffix("").exists()
+        original = json.loads(path.read_text())
+        original.pop("timing")
+        assert _gz_json(copy) == original
+        assert copy.stat().st_size * 10 < path.stat().st_size
+    stale = tmp_path / "data"
+    shutil.copytree(report / "data", stale)
+    old = stale / sweep_traces[0].parent.name / "trace.json"
+    old.write_text(json.dumps({**_gz_json(old.with_suffix(".json.gz")), "run": "stale"}))
+    build_report(stale, tmp_path / "rebuilt")
+    assert not (tmp_path / "rebuilt/data" / old.parent.name / "trace.json").exists()
+    assert tree(tmp_path / "rebuilt") == tree(report)
+
+
 def test_traces_with_a_weight_per_head_draw_one_line_per_head(report, tmp_path):
     """A trace that names each head's weight (``w_<head>``, its force ``f_<head>`` where
     there is one) is drawn head by head; the paper's α β γ traces stay as they were."""
     data = tmp_path / "data"
     shutil.copytree(report / "data", data)
-    paper = json.loads((data / "mhddpg-paper-s0/trace.json").read_text())
+    paper = _gz_json(data / "mhddpg-paper-s0/trace.json.gz")
     assert [r[0] for r in roles(paper)] == ["alpha", "beta", "gamma"]
     heads = ["goal", "coh", "sep", "flank", "search", "hold"]
-    for path in sorted(data.glob("mhddpg-plus-paper-s*/trace.json")):
-        trace = json.loads(path.read_text())
+    for path in sorted(data.glob("mhddpg-plus-paper-s*/trace.json.gz")):
+        trace = _gz_json(path)
         weights = {"goal": trace["alpha"], "coh": trace["beta"], "sep": trace["gamma"]}
         # The extra heads' columns: the paper heads' weights in another order (any numbers
         # in [0, 1] draw; the figure only has to place each under its own head).
@@ -102,8 +156,8 @@ def test_traces_with_a_weight_per_head_draw_one_line_per_head(report, tmp_path):
                     if k not in ("alpha", "beta", "gamma", "f_search", "f_hold")}
         per_head.update({f"w_{h}": weights[h] for h in heads})
         per_head["f_flank"] = trace["f_coh"]
-        path.write_text(json.dumps(per_head))
-    trace = json.loads(path.read_text())
+        path.write_bytes(gzip.compress(json.dumps(per_head).encode()))
+    trace = _gz_json(path)
     drawn = roles(trace)
     assert [r[0] for r in drawn] == [f"w_{h}" for h in heads]
     assert [r[1] for r in drawn] == heads  # the legend names the head

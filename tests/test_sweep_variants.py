@@ -69,6 +69,21 @@ def test_a_spec_without_variants_saves_the_spec_json_it_always_did(tmp_path):
     assert "variants" not in load_spec(write_spec(tmp_path)).to_dict()
 
 
+def test_the_reference_is_saved_only_when_set_and_may_change_on_a_saved_sweep(tmp_path):
+    from pe_mujoco.experiments.sweep import prepare
+
+    spec = load_spec(write_spec(tmp_path, VARIANT_SWEEP_SPEC))
+    assert spec.reference == "mhddpg" and "reference" not in spec.to_dict()
+    sweep_dir = tmp_path / "sweep"
+    prepare(spec, sweep_dir)
+    other = load_spec(write_spec(tmp_path, 'reference = "mhddpg-plus"\n' + VARIANT_SWEEP_SPEC))
+    assert other.reference == "mhddpg-plus" and plan(other) == plan(spec)  # no job changes
+    prepare(other, sweep_dir)
+    assert json.loads((sweep_dir / "spec.json").read_text())["reference"] == "mhddpg-plus"
+    prepare(spec, sweep_dir)  # and back
+    assert "reference" not in json.loads((sweep_dir / "spec.json").read_text())
+
+
 def test_the_readme_variant_example_is_a_valid_spec(tmp_path):
     import tomllib
 
@@ -144,6 +159,8 @@ def _with(table: str, algos: str = '["mhddpg", "mhddpg-plus"]') -> str:
     (_with(VARIANT_TABLE.replace("run = {eval_every = 4}", "run = 4")),
      r"\[variants.mhddpg-plus\] run must be a table"),
     ("variants = 3\n" + TINY_SWEEP_SPEC, r"\[variants\] must be a table"),
+    ('reference = "mhddpg-pluss"\n' + _with(VARIANT_TABLE),
+     r"reference must be one of \('mhddpg', 'mhddpg-plus'\), got 'mhddpg-pluss'"),
     (_with(VARIANT_TABLE + VARIANT_TABLE.replace("[variants.mhddpg-plus]", "[variants.twin]"),
            '["mhddpg", "mhddpg-plus", "twin"]'),
      r"\[variants.twin\]: its label 'MH-DDPG \+ flank/search/hold' is "

@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     summary = build_report(args.sweep_dir, out)
     print(f"wrote {out / 'README.md'}, {len(list((out / 'figures').glob('*.png')))} figures, "
-          f"data/ ({sum(1 for _ in (out / 'data').rglob('*.json'))} JSON files)")
+          f"data/ ({sum(1 for p in (out / 'data').rglob('*') if p.is_file())} files)")
     if args.readme:
         name = args.block if args.block is not None else out.name
         link = args.link or (out / "README.md").as_posix()
@@ -165,8 +165,11 @@ def report_markdown(study: Any, summary: dict[str, Any],
         aggregate_markdown,
         findings,
         gap_markdown,
+        labels_of,
+        name,
         paper_table3_markdown,
         paper_table4_markdown,
+        reference_of,
         table3_markdown,
         table4_markdown,
     )
@@ -193,9 +196,10 @@ def report_markdown(study: Any, summary: dict[str, Any],
     for scenario in summary:
         lines += [f"## `{scenario}`", "", "### What the numbers say", ""]
         lines += [f"- {s}" for s in findings(summary, scenario)]
+        ref = name(reference_of(summary, scenario), labels_of(summary, scenario))
         lines += ["", "### Table 3 analog (grid, training preset)", "",
                   table3_markdown(summary, scenario), "",
-                  "p: Welch's t-test (scipy) of Multi-Head DDPG's seeds against each learner's; "
+                  f"p: Welch's t-test (scipy) of {ref}'s seeds against each learner's; "
                   "against a heuristic (deterministic, one value), a one-sample t-test. Holm: "
                   "the same p-values after Holm's step-down correction over the table.", ""]
         if scenario == "paper":

@@ -4,12 +4,15 @@ The report reads nothing but these JSON files, from a SWEEP_DIR's ``results/`` o
 report's own ``data/`` copy (so a committed report can be regenerated and checked without
 the checkpoints). ``copy_data`` writes that copy: every evaluation's metrics as JSON, its
 per-episode numbers as CSV, the learning curves, traces, robustness curves, role weights per
-situation and the episode strip.
+situation and the episode strip. A trace (1,000 steps of every pursuer's weights and force
+norms) is copied as ``trace.json.gz``, compact JSON gzipped with no timestamp: 40-50 KB
+instead of the sweep's 2 MB, and the same bytes for the same trace.
 """
 
 from __future__ import annotations
 
 import csv
+import gzip
 import io
 import json
 import shutil
@@ -17,11 +20,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..files import atomic_write_json, atomic_write_text
+from ..files import atomic_write, atomic_write_json, atomic_write_text
 
 PER_EPISODE = ("episode_success", "episode_steps", "episode_avg_reward")
 TIMING_KEYS = ("timing", "wall_time_s")
 TRACED = "mhddpg"  # the algorithm of a trace without a "variant" key
+TRACE_COPY = "trace.json.gz"  # a trace in a report's data/
 
 
 def entry_of(data: dict[str, Any]) -> str:
@@ -51,6 +55,11 @@ class Study:
     def algos(self) -> list[str]:
         """The SPEC's ``algos``: algorithm names and variant names, in the SPEC's order."""
         return list(self.spec["algos"])
+
+    def reference(self) -> str:
+        """The entry of ``algos`` the report tests every other row against (SPEC
+        ``reference``; Multi-Head DDPG itself by default)."""
+        return self.spec.get("reference", TRACED)
 
     def variants(self) -> dict[str, dict[str, Any]]:
         return dict(self.spec.get("variants", {}))
@@ -123,11 +132,11 @@ def load_study(results: str | Path) -> Study:
     """Read ``results`` (a SWEEP_DIR, its ``results/`` folder, or a report's ``data/``)."""
     root, spec_file = results_root(results)
     study = Study(spec=json.loads(spec_file.read_text()), evaluations=[])
-    for path in sorted(root.glob("*/*.json")):
-        data = json.loads(path.read_text())
+    for path in sorted(root.glob("*/*.json")) + sorted(root.glob(f"*/{TRACE_COPY}")):
+        data = _read_json(path)
         if path.name == "training.json":
             study.training[data["run"]] = _without_timing(data)
-        elif path.name == "trace.json":
+        elif path.name in ("trace.json", TRACE_COPY):
             study.traces[data["run"]] = _without_timing(data)
         elif path.name == "robustness.json":
             study.robustness[data["meta"]["policy_id"]] = _without_timing(data)
@@ -152,10 +161,12 @@ def copy_data(results: str | Path, out: Path) -> None:
     if root.resolve() == out.resolve():
         return
     atomic_write_json(out / "spec.json", json.loads(spec_file.read_text()))
-    for path in sorted(root.glob("*/*.json")):
-        data = json.loads(path.read_text())
+    for path in sorted(root.glob("*/*.json")) + sorted(root.glob(f"*/{TRACE_COPY}")):
+        data = _read_json(path)
         target = out / path.parent.name / path.name
-        if "policy_id" in data:
+        if path.name in ("trace.json", TRACE_COPY):
+            _write_trace_copy(out / path.parent.name, _without_timing(data))
+        elif "policy_id" in data:
             atomic_write_json(target, _metrics(data))
             if all(k in data for k in PER_EPISODE):
                 atomic_write_text(target.with_suffix(".csv"), _episodes_csv(data))
@@ -168,6 +179,21 @@ def copy_data(results: str | Path, out: Path) -> None:
                           _without_timing(json.loads((root / "strip.json").read_text())))
     if (root / "strip.png").is_file():
         shutil.copyfile(root / "strip.png", out / "strip.png")
+
+
+def _read_json(path: Path) -> Any:
+    if path.name.endswith(".gz"):
+        return json.loads(gzip.decompress(path.read_bytes()))
+    return json.loads(path.read_text())
+
+
+def _write_trace_copy(folder: Path, trace: dict[str, Any]) -> None:
+    """``folder/trace.json.gz`` (level 9, mtime 0: deterministic bytes); a stale
+    ``trace.json`` of an older report is removed, so the trace is read once."""
+    text = json.dumps(trace, separators=(",", ":"), allow_nan=False).encode()
+    blob = gzip.compress(text, compresslevel=9, mtime=0)
+    atomic_write(folder / TRACE_COPY, lambda f: f.write(blob))
+    (folder / "trace.json").unlink(missing_ok=True)
 
 
 def _episodes_csv(data: dict[str, Any]) -> str:

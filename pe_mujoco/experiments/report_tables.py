@@ -4,8 +4,9 @@
 gaps, robustness curves, role weights by situation); the markdown functions only format it,
 and ``findings`` turns it into sentences, so a sentence can never disagree with a table.
 Each variant of the SPEC is a policy of its own, printed with its label (the summary's
-``labels``, present only when the SPEC has variants); the tests compare Multi-Head DDPG
-itself with every other policy.
+``labels``, present only when the SPEC has variants); the tests compare the SPEC's
+``reference`` (Multi-Head DDPG itself by default; the summary's ``reference``, present only
+when it is another entry) with every other policy.
 """
 
 from __future__ import annotations
@@ -43,6 +44,11 @@ def labels_of(summary: dict[str, Any], scenario: str) -> dict[str, str]:
     return summary[scenario].get("labels", {})
 
 
+def reference_of(summary: dict[str, Any], scenario: str) -> str:
+    """The policy the tests of ``scenario``'s tables set against every other."""
+    return summary[scenario].get("reference", REFERENCE)
+
+
 def _policies(study: Study) -> list[str]:
     return [*study.algos(), *study.heuristics()]
 
@@ -58,6 +64,7 @@ def _values(study: Study, policy: str, scenario: str, preset: str, backend: str,
 def summarise(study: Study) -> dict[str, Any]:
     """Every number of the report, per training scenario."""
     out: dict[str, Any] = {}
+    ref = study.reference()
     for scenario in study.spec["scenarios"]:
         table3: dict[str, Any] = {}
         for p in _policies(study):
@@ -68,10 +75,10 @@ def summarise(study: Study) -> dict[str, Any]:
                                             ("steps_to_capture_mean", "steps"))}
             table3[p].update({key: seed_summary(v) for key, v in per_seed.items()})
             table3[p]["seeds"] = per_seed["success"]
-        if REFERENCE in table3 and table3[REFERENCE]["success"]["n"]:
+        if ref in table3 and table3[ref]["success"]["n"]:
             others = {p: (v["seeds"] if v["kind"] == "trained" else v["seeds"][0])
-                      for p, v in table3.items() if p != REFERENCE and v["seeds"]}
-            for p, test in compare(table3[REFERENCE]["seeds"], others).items():
+                      for p, v in table3.items() if p != ref and v["seeds"]}
+            for p, test in compare(table3[ref]["seeds"], others).items():
                 table3[p].update(test)
         table4: dict[str, Any] = {}
         for preset in study.presets_for(scenario):
@@ -93,8 +100,10 @@ def summarise(study: Study) -> dict[str, Any]:
             if cols and all(cols) and len({len(c) for c in cols}) == 1:
                 scores[p] = np.asarray(cols, np.float64).T
         out[scenario] = {"table3": table3, "table4": table4, "gaps": gaps,
-                         "aggregate": aggregate(scores, REFERENCE) if scores else None,
+                         "aggregate": aggregate(scores, ref) if scores else None,
                          "presets": presets}
+        if ref != REFERENCE:  # only SPECs with another reference: other reports unchanged
+            out[scenario]["reference"] = ref
         robustness = robustness_summary(study, scenario)
         if robustness is not None:  # only SPECs with [robustness]: other reports unchanged
             out[scenario]["robustness"] = robustness
@@ -132,8 +141,9 @@ def _p(x: float | None) -> str:
 def table3_markdown(summary: dict[str, Any], scenario: str) -> str:
     t3 = summary[scenario]["table3"]
     labels = labels_of(summary, scenario)
+    ref = name(reference_of(summary, scenario), labels)
     lines = ["| policy | seeds | success % (mean ± std) | 95 % interval | avg reward | "
-             "steps to capture | p vs Multi-Head DDPG | Holm |",
+             f"steps to capture | p vs {ref} | Holm |",
              "|---|---|---|---|---|---|---|---|"]
     for p, v in t3.items():
         s = v["success"]
@@ -162,7 +172,8 @@ def aggregate_markdown(summary: dict[str, Any], scenario: str) -> str:
     labels = labels_of(summary, scenario)
     if agg is None:
         return "_No complete score matrix for rliable yet._"
-    lines = ["| policy | IQM success % [95 % CI] | P(Multi-Head DDPG > policy) [95 % CI] |",
+    ref = name(reference_of(summary, scenario), labels)
+    lines = [f"| policy | IQM success % [95 % CI] | P({ref} > policy) [95 % CI] |",
              "|---|---|---|"]
     for p, iqm in agg["iqm"].items():
         lo, hi = agg["iqm_ci95"][p]
@@ -236,16 +247,17 @@ def findings(summary: dict[str, Any], scenario: str) -> list[str]:
         out.append(f"This {verdict} the paper's order (Multi-Head DDPG > DDPG > PPO > DQN, "
                    f"Table 3); the paper's Multi-Head DDPG reaches 85.2 %, ours "
                    f"{pct(trained.get('mhddpg'))} %.")
-    if REFERENCE in trained:
+    ref = reference_of(summary, scenario)
+    if ref in trained:
         for p, v in t3.items():
-            if p == REFERENCE or v.get("p_holm") is None:
+            if p == ref or v.get("p_holm") is None:
                 continue
-            diff = trained[REFERENCE] - v["success"]["mean"]
+            diff = trained[ref] - v["success"]["mean"]
             sig = v["p_holm"] < 0.05
             word = "above" if diff > 0 else "below"
             p_text = _p(v["p_holm"])
             p_text = f"p {p_text}" if p_text.startswith("<") else f"p = {p_text}"
-            out.append(f"Multi-Head DDPG is {pct(abs(diff))} points {word} {name(p, labels)} "
+            out.append(f"{name(ref, labels)} is {pct(abs(diff))} points {word} {name(p, labels)} "
                        f"({'significant' if sig else 'not significant'} at 5 % after Holm, "
                        f"{p_text}).")
     t4 = summary[scenario]["table4"]

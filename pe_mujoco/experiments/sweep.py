@@ -157,9 +157,12 @@ GROWING_KEYS = ("algos", "scenarios", "seeds", "heuristics")
 
 def _grown(old: dict, new: dict) -> bool:
     """Whether ``new`` is ``old`` with entries added to ``GROWING_KEYS`` lists, variants
-    added, a ``[robustness]`` section added and role weights turned on; nothing changed or
-    removed (both with every ``[evaluate]`` key, ``_with_defaults``)."""
+    added, a ``[robustness]`` section added and role weights turned on, its ``reference``
+    (the report's, no job's) set to any entry; nothing changed or removed (both with every
+    ``[evaluate]`` key, ``_with_defaults``)."""
     old, new = dict(old), dict(new)
+    old.pop("reference", None)
+    new.pop("reference", None)
     for key in GROWING_KEYS:
         if not set(old.get(key, [])) <= set(new.get(key, [])):
             return False
@@ -180,8 +183,8 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
 
     A SPEC may grow on a saved sweep: more algorithms, variants, scenarios, seeds or
     heuristics, a ``[robustness]`` section where it had none, or ``roles_episodes`` where
-    it was 0. That only adds jobs, so the finished ones stay valid and ``spec.json`` takes
-    the grown SPEC. Any other change is refused."""
+    it was 0, and it may name another ``reference``. That only adds jobs, so the finished
+    ones stay valid and ``spec.json`` takes the grown SPEC. Any other change is refused."""
     saved = sweep_dir / "spec.json"
     data = spec.to_dict()
     if saved.is_file():
@@ -194,7 +197,8 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
             raise ConfigError(f"SWEEP_DIR {str(sweep_dir)!r} holds a different SPEC (keys "
                               f"{changed} differ; a SPEC may only add algos, variants, "
                               f"scenarios, seeds, heuristics, [robustness] or "
-                              f"roles_episodes); choose another --out or remove it")
+                              f"roles_episodes, or change reference); choose another "
+                              f"--out or remove it")
     else:
         atomic_write_json(saved, data)
 

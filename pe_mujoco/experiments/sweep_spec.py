@@ -7,6 +7,7 @@ A SPEC is a TOML file (``train/protocol-paper.toml``)::
     seeds = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
     episodes = 1000
     heuristics = ["pursuit-only", "equal-weights"]   # optional (this is the default)
+    reference = "mhddpg"     # optional (the default): the row the report tests the others against
 
     [hyperparameters]        # optional: applied to every algorithm that has the field
     noise_sigma = 0.1
@@ -40,7 +41,10 @@ adds algos, variants, scenarios, seeds or heuristics. Every run of Multi-Head DD
 variant of it) and every heuristic with role weights (``pursuit-only``, ``equal-weights``)
 gets its role weights per situation (``pe-mujoco roles``) over ``roles_episodes`` grid
 episodes of its training preset; 0 turns them off, and a spec.json saved before the key
-existed holds its default. Every name is checked here, before any run starts.
+existed holds its default. ``reference`` names the entry of ``algos`` whose seeds the
+report's significance tests and probabilities of improvement set against every other row
+(an ablation tests each variant against its base); it changes no job, so it may change on a
+saved sweep. Every name is checked here, before any run starts.
 
 Variants: one algorithm in several configurations side by side (an ablation table). An
 entry of ``algos`` is an algorithm name or the name of a ``[variants.NAME]`` table::
@@ -80,8 +84,8 @@ from ..config import PRESETS, SCENARIO_FIELDS, make_scenario
 from ..policies import HEURISTICS
 from ..validate import ConfigError, check_choice, check_int, check_names
 
-TOP_KEYS = ("algos", "scenarios", "seeds", "episodes", "heuristics", "hyperparameters", "run",
-            "evaluate", "robustness", "variants")
+TOP_KEYS = ("algos", "scenarios", "seeds", "episodes", "heuristics", "reference",
+            "hyperparameters", "run", "evaluate", "robustness", "variants")
 VARIANT_KEYS = ("algo", "label", "hyperparameters", "run", "scenario")
 # Variant names become directory names and run ids (<variant>-<scenario>-s<seed>).
 VARIANT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
@@ -93,6 +97,7 @@ BACKENDS = ("grid", "mujoco")
 # Run settings a SPEC may not set: the sweep owns them.
 SWEEP_OWNED_RUN_FIELDS = ("algo", "scenario", "seed", "episodes", "progress")
 DEFAULT_HEURISTICS = ("pursuit-only", "equal-weights")
+DEFAULT_REFERENCE = "mhddpg"
 
 
 @dataclass(frozen=True)
@@ -159,6 +164,7 @@ class SweepSpec:
     seeds: tuple[int, ...]
     episodes: int
     heuristics: tuple[str, ...] = DEFAULT_HEURISTICS
+    reference: str = DEFAULT_REFERENCE
     hyperparameters: dict[str, dict[str, Any]] = field(default_factory=dict)
     run: dict[str, Any] = field(default_factory=dict)
     evaluate: EvaluateSpec = EvaluateSpec()
@@ -168,8 +174,10 @@ class SweepSpec:
     def to_dict(self) -> dict[str, Any]:
         """Plain, order-stable data (the SWEEP_DIR's ``spec.json``); a SPEC without
         ``[robustness]`` or variants has no such key, and one with the default
-        ``roles_episodes`` none either, as before they existed."""
+        ``roles_episodes`` or ``reference`` none either, as before they existed."""
         data = json.loads(json.dumps(dataclasses.asdict(self)))
+        if data["reference"] == DEFAULT_REFERENCE:
+            del data["reference"]
         if data["evaluate"]["roles_episodes"] == DEFAULT_ROLES_EPISODES:
             del data["evaluate"]["roles_episodes"]
         if data["robustness"] is None:
@@ -267,6 +275,8 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
     episodes = check_int("episodes", data["episodes"], 1)
     heuristics = (_names("heuristics", data["heuristics"], HEURISTICS)
                   if "heuristics" in data else DEFAULT_HEURISTICS)
+    reference = (check_choice("reference", data["reference"], algos)
+                 if "reference" in data else DEFAULT_REFERENCE)
     run = _run_table(data.get("run", {}), "[run]")
     ev = data["evaluate"]
     if not isinstance(ev, dict):
@@ -287,7 +297,7 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
         raise ConfigError(f"[variants.{clashes[0]}]: a variant may not be named like a "
                           f"heuristic {list(heuristics)}")
     spec = SweepSpec(algos=algos, scenarios=scenarios, seeds=seeds, episodes=episodes,
-                     heuristics=heuristics,
+                     heuristics=heuristics, reference=reference,
                      hyperparameters=_hyperparameters(data.get("hyperparameters", {}), trained),
                      run=dict(run), evaluate=evaluate,
                      robustness=(_robustness(data["robustness"], scenarios)
