@@ -22,7 +22,12 @@ from pe_mujoco.observe import (
     observation_dim,
     observation_layout,
 )
-from pe_mujoco.policies import HEURISTICS, EncirclePolicy, make_heuristic, pursuit_only
+from pe_mujoco.policies import (
+    HEURISTICS,
+    EncirclePolicy,
+    ObservationLayout,
+    make_heuristic,
+)
 
 
 def observe(pursuers, evaders, obstacles=(), memory=False, t=0, observer=None, size=10):
@@ -97,10 +102,40 @@ def test_encircle_searches_toward_the_remembered_evader():
     observer = Observer(1, 1, 5.0, 1.5, memory=True)
     observe([(1, 1)], [(1, 5)], observer=observer, t=0)   # seen 4 up
     obs = observe([(1, 1)], [(8, 9)], observer=observer, t=1)  # gone out of sight
-    assert EncirclePolicy(5.0).act(obs).tolist() == [UP]
+    assert EncirclePolicy(5.0, layout=ObservationLayout(memory=True)).act(obs).tolist() == [UP]
+    assert make_heuristic("encircle", Scenario(memory=True)).layout.memory
     # The same observation without the memory slot wanders instead.
     assert EncirclePolicy(5.0, 0).act(obs[:, :OBS_DIM]).tolist() == [
         int(EncirclePolicy(5.0, 0).rng.integers(0, 4, size=1)[0])]
+
+
+def test_heuristics_read_the_layout_they_are_built_for_not_a_guess_from_the_width():
+    """57 floats are 53 + the memory or 53 + two extra forces: the layout decides, and a row
+    of another width than the layout's is refused with both named."""
+    far = [(9, 9)]  # out of sight: encircle searches, so a memory would steer it
+    forces = ("flank", "search")
+    game = build_game([(2, 2)], far, width=10, height=10)
+    observer = Observer(1, 1, 5.0, 1.5, extra_forces=forces)
+    observer.observe(game.pursuers, game.evaders, game.alive, game.occ, t=np.array([0]))
+    wide = observer.obs[0].copy()
+    plain = observe([(2, 2)], far)
+    assert wide.shape == (1, 57) and np.array_equal(wide[:, :OBS_DIM], plain)
+    # F_search (the wander heading, up for pursuer 0) ends the row: read as the memory's
+    # slot, its y = 1 would be a present memory at offset (F_flank) = (0, 0).
+    assert wide[0, 56] == 1.0 and np.all(wide[0, 53:55] == 0)
+    layout = ObservationLayout(extra_forces=forces)
+    assert (EncirclePolicy(5.0, 0, layout).act(wide).tolist()
+            == EncirclePolicy(5.0, 0).act(plain).tolist() != [STAY])
+    sc = Scenario(extra_forces=forces)
+    assert make_heuristic("encircle", sc).layout.obs_dim == 57
+    for name in ("pursuit-only", "equal-weights", "random"):
+        assert make_heuristic(name, sc).act(wide).shape == (1,)
+    with pytest.raises(ValueError, match=r"encircle: obs must have shape \(N, 53\) .*"
+                                         r"memory = False, extra_forces = \[\]\), got \(1, 57\)"):
+        EncirclePolicy(5.0).act(wide)
+    with pytest.raises(ValueError, match=r"pursuit-only: obs must have shape \(N, 57\) "
+                                         r"\(one row per pursuer: 53 \+ 4 memory, "):
+        make_heuristic("pursuit-only", Scenario(memory=True)).act(plain)
 
 
 def test_encircle_is_registered_and_deterministic_in_evaluation():
@@ -176,7 +211,7 @@ def test_memory_in_an_env_episode_stays_in_bounds_and_clears_on_reset():
     assert low.shape == (57,)
     mem = observation_layout(True)["memory"]
     front.backend.reset(seeds=[1, 2])
-    policy = pursuit_only()
+    policy = make_heuristic("pursuit-only", sc)
     seen_memory = False
     for _ in range(30):
         obs = front.observe()

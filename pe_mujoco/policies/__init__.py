@@ -9,24 +9,33 @@ from __future__ import annotations
 from ..config import Scenario, make_scenario
 from .base import DEFAULT_HEADS, Policy, explained_heads, observed_scenario
 from .encircle import EncirclePolicy
-from .heuristics import HEURISTICS, FixedWeightsPolicy, RandomPolicy, equal_weights, pursuit_only
+from .heuristics import (
+    HEURISTICS,
+    FixedWeightsPolicy,
+    ObservationLayout,
+    RandomPolicy,
+    equal_weights,
+    pursuit_only,
+)
 
-__all__ = ["DEFAULT_HEADS", "HEURISTICS", "EncirclePolicy", "FixedWeightsPolicy", "Policy",
-           "RandomPolicy", "equal_weights", "explained_heads", "make_heuristic",
-           "observed_scenario", "pursuit_only"]
+__all__ = ["DEFAULT_HEADS", "HEURISTICS", "EncirclePolicy", "FixedWeightsPolicy",
+           "ObservationLayout", "Policy", "RandomPolicy", "equal_weights", "explained_heads",
+           "make_heuristic", "observed_scenario", "pursuit_only"]
 
 
 def make_heuristic(name: str, scenario: str | Scenario | dict | None = "paper",
                    seed: int = 0) -> Policy:
     """A heuristic by name: ``pursuit-only``, ``equal-weights``, ``random`` or ``encircle``
-    (the last two seeded)."""
+    (the last two seeded), reading the observation of ``scenario`` (its ``memory`` and
+    ``extra_forces``)."""
     sc = make_scenario(scenario)
+    layout = ObservationLayout(sc.memory, sc.extra_forces)
     if name == "pursuit-only":
-        return pursuit_only(sc.stay_norm)
+        return pursuit_only(sc.stay_norm, layout)
     if name == "equal-weights":
-        return equal_weights(sc.stay_norm)
+        return equal_weights(sc.stay_norm, layout)
     if name == "random":
-        return RandomPolicy(seed)
+        return RandomPolicy(seed, layout)
     if name == "encircle":
-        return EncirclePolicy(sc.r_s, seed)
+        return EncirclePolicy(sc.r_s, seed, layout)
     raise ValueError(f"unknown heuristic {name!r}; allowed: {list(HEURISTICS)}")

@@ -3,7 +3,7 @@
 Each pursuer reads only its own observation. With an evader in sight it heads for its
 ``F_flank`` target (``forces.flank_target_one``: the nearest visible evader's free von
 Neumann cells, allocated nearest pair first among itself and the teammates it sees). With
-none in sight it searches: toward its remembered evader when the observation carries the
+none in sight it searches: toward its remembered evader when its observation layout has the
 memory (Scenario field ``memory``), else along a wander heading of its own, drawn from the
 policy's seed and kept until the next cell that way is blocked.
 
@@ -27,11 +27,10 @@ from ..observe import (
     MEMORY_LAYOUT,
     N_OBS_EVADERS,
     N_OBS_PURSUERS,
-    OBS_DIM,
-    OBS_DIM_MEMORY,
     PATCH_SIDE,
     read_row,
 )
+from .heuristics import ObservationLayout
 
 _SECTOR_TO_ACTION = np.array([3, 0, 2, 1], dtype=np.int64)  # right, up, left, down
 _MEM0 = MEMORY_LAYOUT["memory"].start
@@ -97,28 +96,27 @@ def _encircle_rows(obs, r_s, has_memory, heading, actions, free_dirs):
 
 class EncirclePolicy:
     """The ``encircle`` heuristic (module docstring); deterministic given ``seed`` and the
-    number of observation rows (each row keeps its own wander heading across calls)."""
+    number of observation rows (each row keeps its own wander heading across calls).
+    ``layout``: the observation it reads (the memory is used when the layout has it)."""
 
     name = "encircle"
 
-    def __init__(self, r_s: float, seed: int = 0):
+    def __init__(self, r_s: float, seed: int = 0, layout: ObservationLayout | None = None):
         self.r_s = float(r_s)
         self.seed = seed
         self.rng = np.random.default_rng(seed)
         self.heading = np.zeros(0, np.int64)
+        self.layout = layout or ObservationLayout()
 
     def act(self, obs: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
-        obs = np.asarray(obs)
-        if obs.ndim != 2 or obs.shape[1] not in (OBS_DIM, OBS_DIM_MEMORY):
-            raise ValueError(f"{self.name}: obs must have shape (N, {OBS_DIM}) or "
-                             f"(N, {OBS_DIM_MEMORY}) (one row per pursuer), got {obs.shape}")
+        obs = self.layout.check(obs, self.name)
         n = len(obs)
         if len(self.heading) != n:  # first call: one wander heading per row
             self.heading = self.rng.integers(0, 4, size=n).astype(np.int64)
         actions = np.empty(n, np.int64)
         free_dirs = np.zeros((n, 4), np.bool_)
         _encircle_rows(np.ascontiguousarray(obs, dtype=np.float64), self.r_s,
-                       obs.shape[1] == OBS_DIM_MEMORY, self.heading, actions, free_dirs)
+                       self.layout.memory, self.heading, actions, free_dirs)
         for i in np.flatnonzero(actions < 0):  # heading blocked: redraw among the free ones
             free = np.flatnonzero(free_dirs[i])
             if len(free):

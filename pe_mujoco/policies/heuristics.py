@@ -4,6 +4,10 @@
 the observation (Eq. 18/20) and map the resulting vector to a move with the angular
 mapping of Eq. 19, exactly as a trained Multi-Head actor's output is executed. They read
 nothing but the observation, so they run unchanged on either backend.
+
+Every heuristic is built for one observation layout (Scenario fields ``memory`` and
+``extra_forces``; ``make_heuristic`` takes the scenario's) and refuses rows of another
+width: 57 floats are 53 + the memory or 53 + two extra forces, and only the layout tells.
 """
 
 from __future__ import annotations
@@ -12,21 +16,35 @@ import numpy as np
 
 from ..forces import angular_action, mix_forces
 from ..grid.game import N_ACTIONS
-from ..observe import OBS_DIM, OBS_DIM_MEMORY, observation_forces
+from ..observe import observation_dim, observation_forces
 
 
-def _check_obs(obs: np.ndarray, who: str) -> np.ndarray:
-    obs = np.asarray(obs)
-    if obs.ndim != 2 or obs.shape[1] not in (OBS_DIM, OBS_DIM_MEMORY):
-        raise ValueError(f"{who}: obs must have shape (N, {OBS_DIM}) or (N, {OBS_DIM_MEMORY}) "
-                         f"(one row per pursuer), got {obs.shape}")
-    return obs
+class ObservationLayout:
+    """The observation a heuristic is built for: ``memory`` and ``extra_forces`` (Scenario
+    fields), hence its width; ``check`` refuses rows of any other."""
+
+    def __init__(self, memory: bool = False, extra_forces: tuple[str, ...] = ()):
+        self.memory = bool(memory)
+        self.extra_forces = tuple(extra_forces)
+        self.obs_dim = observation_dim(self.memory, self.extra_forces)
+
+    def check(self, obs: np.ndarray, who: str) -> np.ndarray:
+        obs = np.asarray(obs)
+        if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
+            parts = ["53"] + (["4 memory"] if self.memory else []) + [
+                f"2 f_{f}" for f in self.extra_forces]
+            raise ValueError(f"{who}: obs must have shape (N, {self.obs_dim}) (one row per "
+                             f"pursuer: {' + '.join(parts)}, the scenario's memory = "
+                             f"{self.memory}, extra_forces = {list(self.extra_forces)}), "
+                             f"got {obs.shape}")
+        return obs
 
 
 class FixedWeightsPolicy:
     """Constant role weights (α, β, γ) on F_goal, F_coh, F_sep (Eq. 18-20, then Eq. 19)."""
 
-    def __init__(self, name: str, weights: tuple[float, float, float], stay_norm: float):
+    def __init__(self, name: str, weights: tuple[float, float, float], stay_norm: float,
+                 layout: ObservationLayout | None = None):
         w = np.asarray(weights, dtype=np.float64)
         if w.shape != (3,) or not np.all(np.isfinite(w)):
             raise ValueError(f"{name}: weights must be three finite numbers (α, β, γ), "
@@ -34,13 +52,14 @@ class FixedWeightsPolicy:
         self.name = name
         self.weights = w
         self.stay_norm = float(stay_norm)
+        self.layout = layout or ObservationLayout()
 
     def act(self, obs: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
-        forces = observation_forces(_check_obs(obs, self.name)).astype(np.float64)
+        forces = observation_forces(self.layout.check(obs, self.name)).astype(np.float64)
         return angular_action(mix_forces(self.weights, forces), self.stay_norm)
 
     def explain(self, obs: np.ndarray) -> dict[str, np.ndarray]:
-        obs = _check_obs(obs, self.name)
+        obs = self.layout.check(obs, self.name)
         forces = observation_forces(obs).astype(np.float64)
         return {"weights": np.broadcast_to(self.weights, (len(obs), 3)).copy(),
                 "forces": forces}
@@ -51,26 +70,29 @@ class RandomPolicy:
 
     name = "random"
 
-    def __init__(self, seed: int = 0):
+    def __init__(self, seed: int = 0, layout: ObservationLayout | None = None):
         self.seed = seed
         self.rng = np.random.default_rng(seed)
+        self.layout = layout or ObservationLayout()
 
     def act(self, obs: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
-        return self.rng.integers(0, N_ACTIONS, size=len(_check_obs(obs, self.name)))
+        return self.rng.integers(0, N_ACTIONS, size=len(self.layout.check(obs, self.name)))
 
     def explain(self, obs: np.ndarray) -> None:
         return None
 
 
-def pursuit_only(stay_norm: float = 1e-8) -> FixedWeightsPolicy:
+def pursuit_only(stay_norm: float = 1e-8, layout: ObservationLayout | None = None
+                 ) -> FixedWeightsPolicy:
     """α = 1, β = γ = 0: step towards the nearest sensed evader."""
-    return FixedWeightsPolicy("pursuit-only", (1.0, 0.0, 0.0), stay_norm)
+    return FixedWeightsPolicy("pursuit-only", (1.0, 0.0, 0.0), stay_norm, layout)
 
 
-def equal_weights(stay_norm: float = 1e-8) -> FixedWeightsPolicy:
+def equal_weights(stay_norm: float = 1e-8, layout: ObservationLayout | None = None
+                  ) -> FixedWeightsPolicy:
     """α = β = γ = 1/3."""
     third = 1.0 / 3.0
-    return FixedWeightsPolicy("equal-weights", (third, third, third), stay_norm)
+    return FixedWeightsPolicy("equal-weights", (third, third, third), stay_norm, layout)
 
 
 HEURISTICS = ("pursuit-only", "equal-weights", "random", "encircle")
