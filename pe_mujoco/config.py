@@ -25,7 +25,7 @@ __all__ = ["CAPTURE_MODES", "EXTRA_FORCES", "OBSERVATION_FIELDS", "PRESETS", "SC
            "ConfigError", "Scenario", "UnexpectedKeywordError", "make_scenario", "register_preset"]
 
 CAPTURE_MODES = ("adjacent", "surround")
-EXTRA_FORCES = ("flank", "search", "sep_p")
+EXTRA_FORCES = ("flank", "search", "sep_p", "herd")
 """Coordination forces an observation may carry after the 53 floats (DESIGN §3.1), in the
 order their slots follow."""
 

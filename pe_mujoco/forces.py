@@ -168,7 +168,7 @@ def action_vectors(actions: np.ndarray) -> np.ndarray:
     return MOVES[np.asarray(actions)].astype(np.float64)
 
 
-# --- Coordination primitives (DESIGN §3.1): F_flank, F_search, F_hold, F_sep^P -------------
+# --- Coordination primitives (DESIGN §3.1): F_flank, F_search, F_hold, F_sep^P, F_herd ----
 # ``patch`` is the observation's blocked-cell patch as a (2R+1, 2R+1) array in the same
 # row-major order (row 0 is dy = +R, column 0 is dx = -R; 1 = obstacle or outside the grid).
 # Cells beyond the patch are unknown and treated as free.
@@ -219,6 +219,18 @@ def _nearest_present(rel, pres):
 
 
 @njit(cache=True)
+def _nearest_evader_cell(rel_e, pres_e, out):
+    """Zero the target ``out`` and return (seen, ex, ey): the nearest visible evader's cell
+    offset, or seen False when none is visible."""
+    out[0] = 0.0
+    out[1] = 0.0
+    e = _nearest_present(rel_e, pres_e)
+    if e < 0:
+        return False, 0, 0
+    return True, round(rel_e[e, 0]), round(rel_e[e, 1])
+
+
+@njit(cache=True)
 def _before(ax, ay, bx, by):
     """Pursuer order of the allocation's ties: lower x first, then lower y. Every pursuer
     ranks two cells the same way, because relative offsets keep the absolute order."""
@@ -237,12 +249,9 @@ def flank_target_one(rel_p, pres_p, rel_e, pres_e, patch, out):
     side. This pursuer's target is the side it is allocated. Returns FLANK_SIDE, FLANK_CHASE
     (no side left for it: the target is E itself) or FLANK_NONE (no evader visible: (0, 0)).
     """
-    out[0] = 0.0
-    out[1] = 0.0
-    e = _nearest_present(rel_e, pres_e)
-    if e < 0:
+    seen, ex, ey = _nearest_evader_cell(rel_e, pres_e, out)
+    if not seen:
         return FLANK_NONE
-    ex, ey = round(rel_e[e, 0]), round(rel_e[e, 1])
     n_p = rel_p.shape[0]
     # pursuer 0 is this one, 1.. the present teammates
     px = np.zeros(n_p + 1, np.int64)
@@ -325,6 +334,59 @@ def separation_pursuers_one(rel_p, pres_p, r_rep, out):
 
 
 @njit(cache=True)
+def herd_target_one(rel_p, pres_p, rel_e, pres_e, patch, walls, r_s, out):
+    """The herding cell of one pursuer, as an offset (cells) into ``out`` (2,); returns
+    whether this pursuer is the nearest evader's beater (else ``out`` is (0, 0)).
+
+    ``walls`` are the pursuer's wall distances up, down, left, right in cells (the
+    observation's, capped at ``r_s``: a capped wall is unknown). The nearest visible evader
+    E's distance to a known wall w is ``walls[w] - <E, m_w>``; of the walls at least one cell
+    from E, the nearest (first in Table 1 order on ties) gives the beater cell b = E + m_w,
+    between E and that wall. Unless b is blocked, the beater is the pursuer nearest to b
+    among this one and its visible teammates (ties as ``flank_target_one``): an evader flees
+    from its nearest pursuer, so a beater on its wall side drives it into the open, where
+    every side of it can be taken."""
+    seen, ex, ey = _nearest_evader_cell(rel_e, pres_e, out)
+    if not seen:
+        return False
+    best_d, best_w = 1 << 62, -1
+    for w in range(4):
+        if walls[w] > r_s - 1e-3:  # capped: that wall is r_s or more away, unknown
+            continue
+        d = round(walls[w]) - (ex * MOVES[w, 0] + ey * MOVES[w, 1])
+        if 1 <= d < best_d:
+            best_d, best_w = d, w
+    if best_w < 0:
+        return False
+    bx, by = ex + MOVES[best_w, 0], ey + MOVES[best_w, 1]
+    if patch_blocked(patch, bx, by):
+        return False
+    mine = abs(bx) + abs(by)
+    for j in range(rel_p.shape[0]):
+        if pres_p[j]:
+            px, py = round(rel_p[j, 0]), round(rel_p[j, 1])
+            d = abs(bx - px) + abs(by - py)
+            if d < mine or (d == mine and _before(px, py, 0, 0)):
+                return False
+    out[0], out[1] = float(bx), float(by)
+    return True
+
+
+@njit(cache=True)
+def herd_one(rel_p, pres_p, rel_e, pres_e, patch, walls, r_s, out):
+    """F_herd: unit vector toward the beater cell for the beater; zero for every other
+    pursuer, with no evader or known wall in sight, and on the cell itself."""
+    herd_target_one(rel_p, pres_p, rel_e, pres_e, patch, walls, r_s, out)
+    _unit_into(out[0], out[1], out)
+
+
+@njit(cache=True)
+def _herd_flat(rel_p, pres_p, rel_e, pres_e, patch, walls, r_s, out):
+    for i in range(out.shape[0]):
+        herd_one(rel_p[i], pres_p[i], rel_e[i], pres_e[i], patch[i], walls[i], r_s, out[i])
+
+
+@njit(cache=True)
 def _flank_flat(rel_p, pres_p, rel_e, pres_e, patch, out):
     for i in range(out.shape[0]):
         flank_one(rel_p[i], pres_p[i], rel_e[i], pres_e[i], patch[i], out[i])
@@ -382,4 +444,24 @@ def separation_pursuers_force(rel_pursuers: np.ndarray, present: np.ndarray,
     lead, rp, pp = _flat(rel_pursuers, present)
     out = np.zeros((rp.shape[0], 2))
     _sep_p_flat(rp, pp, float(r_rep), out)
+    return out.reshape(*lead, 2)
+
+
+def herd_force(rel_pursuers: np.ndarray, pursuers_present: np.ndarray,
+               rel_evaders: np.ndarray, evaders_present: np.ndarray, patch: np.ndarray,
+               walls: np.ndarray, r_s: float) -> np.ndarray:
+    """F_herd over a batch: neighbours and ``patch`` as in ``flank_force``, ``walls``
+    (..., 4) wall distances in cells (up, down, left, right; ``r_s`` = unknown) -> (..., 2)."""
+    lead, rp, pp = _flat(rel_pursuers, pursuers_present)
+    lead_e, re, pe = _flat(rel_evaders, evaders_present)
+    patch = np.ascontiguousarray(patch, dtype=np.float64)
+    walls = np.ascontiguousarray(walls, dtype=np.float64)
+    if (lead != lead_e or patch.shape[:-2] != lead or patch.shape[-1] != patch.shape[-2]
+            or walls.shape != (*lead, 4)):
+        raise ValueError(f"batch shapes differ, patch is not square or walls is not (..., 4): "
+                         f"pursuers {lead}, evaders {lead_e}, patch {patch.shape}, walls "
+                         f"{walls.shape}")
+    out = np.zeros((rp.shape[0], 2))
+    _herd_flat(rp, pp, re, pe, patch.reshape(rp.shape[0], *patch.shape[-2:]),
+               walls.reshape(-1, 4), float(r_s), out)
     return out.reshape(*lead, 2)

@@ -15,6 +15,7 @@ from .forces import (
     behaviour_forces,
     flank_one,
     forces_one,
+    herd_one,
     move_free,
     search_one,
     separation_pursuers_one,
@@ -214,16 +215,17 @@ def _fill_memory(pursuers, rel_e, pres_e, t, r_s, cap, mem_pos, mem_t, mem_on, o
 
 @njit(cache=True)
 def _fill_extra(pursuers, rel_p, pres_p, rel_e, pres_e, t, r_s, r_rep, memory, flank,
-                search, sep_p, heading, obs, out, extra):
-    """F_flank, F_search and F_sep^P (DESIGN §3.1) of every pursuer into its slots.
+                search, sep_p, herd, heading, obs, out, extra):
+    """F_flank, F_search, F_sep^P and F_herd (DESIGN §3.1) of every pursuer into its slots.
 
     The wander heading of F_search starts at an episode start (t = 0) as the pursuer's index
     mod 4 (Table 1 order: up, down, left, right) and is kept while the next cell that way is
     free; when it is blocked (patch, or a visible agent on it) the pursuer turns clockwise to
-    the first free way. ``extra`` is the forces' (B, P, 3, 2) float64 copy.
+    the first free way. ``extra`` is the forces' (B, P, 4, 2) float64 copy.
     """
     patch = np.zeros((PATCH_SIDE, PATCH_SIDE))
     mem = np.zeros(3)
+    walls = np.zeros(4)
     f = np.zeros(2)
     for b in range(obs.shape[0]):
         for a in range(obs.shape[1]):
@@ -256,6 +258,14 @@ def _fill_extra(pursuers, rel_p, pres_p, rel_e, pres_e, t, r_s, r_rep, memory, f
                 separation_pursuers_one(rel_p[b, a], pres_p[b, a], r_rep, f)
                 extra[b, a, 2, 0], extra[b, a, 2, 1] = f[0], f[1]
                 row[slot], row[slot + 1] = f[0], f[1]
+                slot += 2
+            if herd:
+                for w in range(4):  # the wall distances of the observation, back in cells
+                    walls[w] = row[18 + w] * r_s
+                herd_one(rel_p[b, a], pres_p[b, a], rel_e[b, a], pres_e[b, a], patch, walls,
+                         r_s, f)
+                extra[b, a, 3, 0], extra[b, a, 3, 1] = f[0], f[1]
+                row[slot], row[slot + 1] = f[0], f[1]
 
 
 # Clockwise turn of a wander heading (Table 1 order): up->right, down->left, left->up,
@@ -268,8 +278,8 @@ class Observer:
 
     With ``memory`` the observations are (B, P, 57): each pursuer's last-seen evader follows
     (``MEMORY_LAYOUT``). Each name of ``extra_forces`` (``config.EXTRA_FORCES``) appends its
-    force, 2 floats, after that (``observation_layout``); ``self.extra`` (B, P, 3, 2) holds
-    F_flank, F_search, F_sep^P in float64. Either needs the envs' step counters ``t``.
+    force, 2 floats, after that (``observation_layout``); ``self.extra`` (B, P, 4, 2) holds
+    F_flank, F_search, F_sep^P, F_herd in float64. Either needs the envs' step counters ``t``.
     """
 
     def __init__(self, num_envs: int, n_pursuers: int, r_s: float, r_rep: float,
@@ -284,9 +294,9 @@ class Observer:
                              f"{list(EXTRA_FORCES)}")
         self.obs = np.zeros((B, P, observation_dim(self.memory, self.extra_forces)),
                             np.float32)
-        # F_flank, F_search, F_sep^P in float64 (rows of the forces left out stay zero), and
-        # each pursuer's wander heading.
-        self.extra = np.zeros((B, P, 3, 2), np.float64)
+        # F_flank, F_search, F_sep^P, F_herd in float64 (rows of the forces left out stay
+        # zero), and each pursuer's wander heading.
+        self.extra = np.zeros((B, P, len(EXTRA_FORCES), 2), np.float64)
         self.heading = np.zeros((B, P), np.int64)
         self.mem_pos = np.zeros((B, P, 2), np.float64)
         self.mem_t = np.zeros((B, P), np.int64)
@@ -323,7 +333,8 @@ class Observer:
             _fill_extra(pursuers, self.rel_p, self.pres_p, self.rel_e, self.pres_e,
                         np.ascontiguousarray(t, dtype=np.int64), self.r_s, self.r_rep,
                         self.memory, "flank" in ef, "search" in ef, "sep_p" in ef,
-                        self.heading, self.obs, observation_dim(self.memory), self.extra)
+                        "herd" in ef, self.heading, self.obs, observation_dim(self.memory),
+                        self.extra)
         return self.obs
 
 

@@ -25,6 +25,7 @@ from pe_mujoco.observe import (
 from pe_mujoco.policies import (
     HEURISTICS,
     EncirclePolicy,
+    HerdPolicy,
     ObservationLayout,
     make_heuristic,
 )
@@ -151,7 +152,7 @@ def test_encircle_is_registered_and_deterministic_in_evaluation():
 
 
 def test_unknown_heuristic_lists_encircle():
-    with pytest.raises(ValueError, match=r"allowed: \[.*'encircle'\]"):
+    with pytest.raises(ValueError, match=r"allowed: \[.*'encircle', 'herd'\]"):
         make_heuristic("circle", "paper")
 
 
@@ -225,3 +226,29 @@ def test_memory_in_an_env_episode_stays_in_bounds_and_clears_on_reset():
     obs = front.observe()
     visible = obs[..., OBS_LAYOUT["evaders"].start + 2] > 0
     np.testing.assert_array_equal(obs[..., mem.stop - 1] > 0, visible)  # fresh: only sightings
+
+
+# ------------------------------------------------------------------ herd
+def test_herd_sends_the_beater_to_the_wall_side_and_the_rest_encircle():
+    # 10x10: the evader at (5, 8) is 1 cell below the top wall; the beater cell is (5, 9).
+    # The pursuer at (5, 7) holds its down side: encircle stays, herd goes round the evader
+    # (up is blocked by it, so the sidestep right).
+    pursuers, evaders = [(5, 7)], [(5, 8)]
+    herd = make_heuristic("herd", "paper")
+    assert isinstance(herd, HerdPolicy) and "herd" in HEURISTICS
+    assert herd.act(observe(pursuers, evaders)).tolist() == [RIGHT]
+    assert act(pursuers, evaders) == [STAY]
+    # With a nearer teammate at (4, 9) beside the beater cell, that one is the beater and
+    # this pursuer encircles (it stays on the down side); the teammate heads right onto it.
+    assert make_heuristic("herd", "paper").act(
+        observe([(5, 7), (4, 9)], evaders)).tolist() == [STAY, RIGHT]
+    # The beater on its cell holds there: the evader at (1, 5), 1 from the left wall.
+    assert make_heuristic("herd", "paper").act(observe([(0, 5)], [(1, 5)])).tolist() == [STAY]
+
+
+def test_herd_is_deterministic_and_observation_only_in_evaluation():
+    kw = dict(episodes=8, num_envs=4, max_steps=40)
+    r1 = evaluate(make_heuristic("herd", "surround-k3"), "surround-k3", **kw)
+    r2 = evaluate("herd", "surround-k3", **kw)
+    np.testing.assert_array_equal(r1.episode_steps, r2.episode_steps)
+    np.testing.assert_array_equal(r1.episode_success, r2.episode_success)

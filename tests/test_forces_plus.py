@@ -1,4 +1,4 @@
-"""The coordination primitives (DESIGN §3.1): F_flank, F_search, F_hold and F_sep^P against
+"""The coordination primitives (DESIGN §3.1): F_flank, F_search, F_hold, F_sep^P and F_herd against
 hand-computed values on hand-built neighbourhoods: ties, walls, every side held, no evader.
 """
 
@@ -14,6 +14,8 @@ from pe_mujoco.forces import (
     angular_action,
     flank_force,
     flank_target_one,
+    herd_force,
+    herd_target_one,
     hold_force,
     search_force,
     separation_force,
@@ -151,3 +153,61 @@ def test_pursuer_only_separation_ignores_evaders():
     f = separation_pursuers_force(rel, pres, 1.5)
     np.testing.assert_allclose(f, [-1 - 0.5, -0.5])
     np.testing.assert_allclose(f, separation_force(rel, pres, 1.5))
+
+
+# ------------------------------------------------------------------ F_herd
+FAR = 5.0  # a wall distance at the r_s cap: unknown
+
+
+def herd(mates, evaders, walls, patch=FREE_PATCH):
+    """(beater?, cell) of the pursuer at (0, 0); ``walls`` up, down, left, right in cells."""
+    rel_p, pres_p = slots(mates, 4)
+    rel_e, pres_e = slots(evaders, 2)
+    out = np.zeros(2)
+    beater = herd_target_one(rel_p, pres_p, rel_e, pres_e, np.asarray(patch, np.float64),
+                             np.asarray(walls, np.float64), 5.0, out)
+    return bool(beater), tuple(int(v) for v in out)
+
+
+def test_the_beater_cell_lies_between_the_evader_and_its_nearest_known_wall():
+    # Pursuer 3 cells from the left wall; the evader 2 left, 1 up: 1 cell from that wall,
+    # so the beater cell is (-3, 1), on the wall's column. Up and down walls are unknown.
+    assert herd([], [(-2, 1)], [FAR, FAR, 3, FAR]) == (True, (-3, 1))
+    # Two known walls: the evader is 2 from the left one, 1 from the bottom one (y: 2 - 1).
+    assert herd([], [(-1, -1)], [FAR, 2, 3, FAR]) == (True, (-1, -2))
+    # Equally near: the earlier wall in Table 1 order (down before left).
+    assert herd([], [(-1, -1)], [FAR, 3, 3, FAR]) == (True, (-1, -2))
+    got = herd_force(*slots([], 4), *slots([(-2, 1)], 2), FREE_PATCH,
+                     np.array([FAR, FAR, 3, FAR]), 5.0)
+    np.testing.assert_allclose(got, np.array([-3, 1]) / np.sqrt(10))
+
+
+def test_an_evader_on_its_wall_or_far_from_known_walls_has_no_beater_cell():
+    # On the left wall (0 cells to it): that wall leaves no cell; the others are unknown.
+    assert herd([], [(-3, 0)], [FAR, FAR, 3, FAR]) == (False, (0, 0))
+    # On it, but a known bottom wall 2 below: the beater goes there instead.
+    assert herd([], [(-3, 0)], [FAR, 2, 3, FAR]) == (True, (-3, -1))
+    assert herd([], [(1, 1)], [FAR] * 4) == (False, (0, 0))  # no wall known
+    assert herd([], [], [0, 0, 0, 0]) == (False, (0, 0))  # no evader visible
+
+
+def test_a_nearer_teammate_is_the_beater_and_ties_go_to_the_lower_x_then_lower_y():
+    walls = [FAR, FAR, 3, FAR]  # beater cell (-3, 1) for the evader at (-2, 1)
+    assert herd([(-3, 3)], [(-2, 1)], walls) == (False, (0, 0))  # the mate is 2 away, we 4
+    # The mate at (-4, 4) is 4 away too, with the lower x: the mate is the beater ...
+    assert herd([(-4, 4)], [(-2, 1)], walls) == (False, (0, 0))
+    # ... while one at (0, 2) ties on x and has the higher y: this pursuer is.
+    assert herd([(0, 2)], [(-2, 1)], walls) == (True, (-3, 1))
+    # A blocked beater cell (inside the patch; beyond it a cell counts as free): nobody
+    # herds that evader.
+    assert herd([], [(-1, 1)], [FAR, FAR, 2, FAR]) == (True, (-2, 1))
+    assert herd([], [(-1, 1)], [FAR, FAR, 2, FAR], blocked((-2, 1))) == (False, (0, 0))
+
+
+def test_the_beater_on_its_cell_feels_no_herd_force():
+    # The pursuer on the left wall, the evader right of it: the pursuer's own cell is the
+    # beater cell (the evader is 1 from that wall).
+    assert herd([], [(1, 0)], [FAR, FAR, 0, FAR]) == (True, (0, 0))
+    got = herd_force(*slots([], 4), *slots([(1, 0)], 2), FREE_PATCH,
+                     np.array([FAR, FAR, 0, FAR]), 5.0)
+    np.testing.assert_array_equal(got, [0.0, 0.0])

@@ -21,7 +21,12 @@ from pe_mujoco.algos.trainer import train
 from pe_mujoco.config import ConfigError, make_scenario
 from pe_mujoco.envs.vector_env import PursuitEvasionVectorEnv
 from pe_mujoco.evaluation import evaluate
-from pe_mujoco.forces import angular_action, flank_force, separation_pursuers_force
+from pe_mujoco.forces import (
+    angular_action,
+    flank_force,
+    herd_force,
+    separation_pursuers_force,
+)
 from pe_mujoco.grid.rules import STAY
 from pe_mujoco.observe import (
     OBS_DIM,
@@ -53,6 +58,7 @@ def test_default_layout_and_dim_are_unchanged():
         slice(53, 57), slice(57, 59), slice(59, 61), slice(61, 63))
     assert observation_layout(False, ("sep_p",))["f_sep_p"] == slice(53, 55)
     assert observation_dim(True, ("flank", "sep_p")) == 61
+    assert observation_layout(True, ("herd", "flank"))["f_herd"] == slice(59, 61)  # last
 
 
 def test_extra_forces_are_stored_in_canonical_order():
@@ -63,10 +69,11 @@ def test_extra_forces_are_stored_in_canonical_order():
 
 def test_extra_force_slots_equal_the_forces_of_the_decoded_neighbours():
     env = PursuitEvasionVectorEnv(4, "surround-k3", memory=True,
-                                  extra_forces=["flank", "search", "sep_p"])
+                                  extra_forces=["flank", "search", "sep_p", "herd"])
     obs, _ = env.reset(seed=[1, 2, 3, 4])
     rng = np.random.default_rng(0)
     lay = observation_layout(True, env.scenario.extra_forces)
+    herding = False
     for _ in range(12):
         obs, *_ = env.step(rng.integers(0, 5, (4, 10)))
         rel_p, pres_p, rel_e, pres_e = decode_neighbours(obs, 5.0)
@@ -75,7 +82,12 @@ def test_extra_force_slots_equal_the_forces_of_the_decoded_neighbours():
                                    flank_force(rel_p, pres_p, rel_e, pres_e, patch), atol=1e-6)
         np.testing.assert_allclose(obs[..., lay["f_sep_p"]],
                                    separation_pursuers_force(rel_p, pres_p, 1.5), atol=1e-6)
+        walls = obs[..., OBS_LAYOUT["walls"]].astype(np.float64) * 5.0
+        herd = herd_force(rel_p, pres_p, rel_e, pres_e, patch, walls, 5.0)
+        np.testing.assert_allclose(obs[..., lay["f_herd"]], herd, atol=1e-6)
+        herding |= bool(np.abs(herd).sum(-1).astype(bool).any())
         assert env.observation_space.contains(obs)
+    assert herding  # some pursuer was a beater
     env.close()
 
 

@@ -35,7 +35,7 @@ class MHDDPGConfig(DDPGConfig):
     """Multi-Head DDPG hyperparameters: DDPG's fields and defaults (Table 2), plus the heads."""
 
     heads: tuple[str, ...] = PAPER_HEADS
-    """Behaviour heads of the actor, comma-separated (goal,coh,sep,flank,search,hold,sep_p);
+    """Behaviour heads of the actor, comma-separated (goal,coh,sep,flank,search,hold,sep_p,herd);
     the paper's goal,coh,sep by default."""
 
     def __post_init__(self) -> None:

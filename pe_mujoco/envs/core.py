@@ -51,7 +51,8 @@ def observation_bounds(scenario: Scenario | None = None) -> tuple[np.ndarray, np
 
     With ``scenario.memory`` the 4 memory floats follow: the remembered cell was within r_s
     when seen and the pursuer moves at most one cell a step until the memory expires. Extra
-    forces follow: unit vectors (F_flank, F_search) and F_sep^P over 4 pursuer slots.
+    forces follow: unit vectors (F_flank, F_search, F_herd) and F_sep^P over 4 pursuer
+    slots.
     """
     memory = scenario is not None and scenario.memory
     extra = () if scenario is None else scenario.extra_forces

@@ -29,7 +29,8 @@ FORCE_OF = {"alpha": "f_goal", "beta": "f_coh", "gamma": "f_sep"}
 ROLE_TICKS = {"alpha": "α", "beta": "β", "gamma": "γ"}
 # Heads beyond the paper's keep the paper's colours for goal, coh and sep.
 HEAD_COLOURS = {"goal": "tab:orange", "coh": "tab:green", "sep": "tab:purple",
-                "flank": "tab:blue", "search": "tab:red", "hold": "0.4", "sep_p": "tab:brown"}
+                "flank": "tab:blue", "search": "tab:red", "hold": "0.4", "sep_p": "tab:brown",
+                "herd": "tab:olive"}
 NAMES = {"mhddpg": "Multi-Head DDPG", "ddpg": "DDPG", "ppo": "PPO", "dqn": "DQN"}
 SMOOTH = 20  # episodes in the moving average of training returns
 

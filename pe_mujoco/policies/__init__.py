@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from ..config import Scenario, make_scenario
 from .base import DEFAULT_HEADS, Policy, explained_heads, observed_scenario
-from .encircle import EncirclePolicy
+from .encircle import EncirclePolicy, HerdPolicy
 from .heuristics import (
     HEURISTICS,
     FixedWeightsPolicy,
@@ -18,15 +18,15 @@ from .heuristics import (
     pursuit_only,
 )
 
-__all__ = ["DEFAULT_HEADS", "HEURISTICS", "EncirclePolicy", "FixedWeightsPolicy",
+__all__ = ["DEFAULT_HEADS", "HEURISTICS", "EncirclePolicy", "FixedWeightsPolicy", "HerdPolicy",
            "ObservationLayout", "Policy", "RandomPolicy", "equal_weights", "explained_heads",
            "make_heuristic", "observed_scenario", "pursuit_only"]
 
 
 def make_heuristic(name: str, scenario: str | Scenario | dict | None = "paper",
                    seed: int = 0) -> Policy:
-    """A heuristic by name: ``pursuit-only``, ``equal-weights``, ``random`` or ``encircle``
-    (the last two seeded), reading the observation of ``scenario`` (its ``memory`` and
+    """A heuristic by name: ``pursuit-only``, ``equal-weights``, ``random``, ``encircle`` or
+    ``herd`` (the last three seeded), reading the observation of ``scenario`` (its ``memory`` and
     ``extra_forces``)."""
     sc = make_scenario(scenario)
     layout = ObservationLayout(sc.memory, sc.extra_forces)
@@ -38,4 +38,6 @@ def make_heuristic(name: str, scenario: str | Scenario | dict | None = "paper",
         return RandomPolicy(seed, layout)
     if name == "encircle":
         return EncirclePolicy(sc.r_s, seed, layout)
+    if name == "herd":
+        return HerdPolicy(sc.r_s, seed, layout)
     raise ValueError(f"unknown heuristic {name!r}; allowed: {list(HEURISTICS)}")

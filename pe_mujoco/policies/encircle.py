@@ -1,4 +1,5 @@
-"""The ``encircle`` heuristic (DESIGN §6): pursuers take the free sides of an evader.
+"""The ``encircle`` and ``herd`` heuristics (DESIGN §6): pursuers take the free sides of an
+evader; with ``herd``, one of them first takes its wall side.
 
 Each pursuer reads only its own observation. With an evader in sight it heads for its
 ``F_flank`` target (``forces.flank_target_one``: the nearest visible evader's free von
@@ -12,6 +13,11 @@ or a visible pursuer or evader on it), the other axis that also shortens the Man
 distance; when the target lies straight along one axis and that way is blocked, a sidestep
 (right then left, or up then down); ``stay`` when nothing is free or the pursuer is on its
 target.
+
+``herd`` is ``encircle`` with a beater: the pursuer that ``forces.herd_target_one`` makes the
+nearest visible evader's beater heads for its cell between the evader and its nearest known
+wall instead (and holds there), so the evader flees into the open rather than along the wall
+into a corner, where walls do not count toward a surround.
 """
 
 from __future__ import annotations
@@ -21,12 +27,13 @@ import math
 import numpy as np
 from numba import njit
 
-from ..forces import FLANK_NONE, flank_target_one, move_free
+from ..forces import FLANK_NONE, flank_target_one, herd_target_one, move_free
 from ..grid.rules import STAY
 from ..observe import (
     MEMORY_LAYOUT,
     N_OBS_EVADERS,
     N_OBS_PURSUERS,
+    OBS_LAYOUT,
     PATCH_SIDE,
     read_row,
 )
@@ -34,6 +41,7 @@ from .heuristics import ObservationLayout
 
 _SECTOR_TO_ACTION = np.array([3, 0, 2, 1], dtype=np.int64)  # right, up, left, down
 _MEM0 = MEMORY_LAYOUT["memory"].start
+_WALLS0 = OBS_LAYOUT["walls"].start
 
 
 @njit(cache=True)
@@ -66,18 +74,26 @@ def step_toward(tx, ty, rel_p, pres_p, rel_e, pres_e, patch):
 
 
 @njit(cache=True)
-def _encircle_rows(obs, r_s, has_memory, heading, actions, free_dirs):
-    """Moves of every row of ``obs``; -1 marks a wanderer whose heading must be redrawn among
-    ``free_dirs`` (N, 4)."""
+def _encircle_rows(obs, r_s, has_memory, herd, heading, actions, free_dirs):
+    """Moves of every row of ``obs`` (``herd``: with a beater); -1 marks a wanderer whose
+    heading must be redrawn among ``free_dirs`` (N, 4)."""
     rel_p = np.zeros((N_OBS_PURSUERS, 2))
     pres_p = np.zeros(N_OBS_PURSUERS, np.bool_)
     rel_e = np.zeros((N_OBS_EVADERS, 2))
     pres_e = np.zeros(N_OBS_EVADERS, np.bool_)
     patch = np.zeros((PATCH_SIDE, PATCH_SIDE))
     target = np.zeros(2)
+    walls = np.zeros(4)
     for i in range(obs.shape[0]):
         row = obs[i]
         read_row(row, r_s, rel_p, pres_p, rel_e, pres_e, patch)
+        if herd:
+            for w in range(4):
+                walls[w] = row[_WALLS0 + w] * r_s
+            if herd_target_one(rel_p, pres_p, rel_e, pres_e, patch, walls, r_s, target):
+                actions[i] = step_toward(round(target[0]), round(target[1]), rel_p, pres_p,
+                                         rel_e, pres_e, patch)
+                continue
         kind = flank_target_one(rel_p, pres_p, rel_e, pres_e, patch, target)
         if kind != FLANK_NONE:
             actions[i] = step_toward(round(target[0]), round(target[1]), rel_p, pres_p, rel_e,
@@ -100,6 +116,7 @@ class EncirclePolicy:
     ``layout``: the observation it reads (the memory is used when the layout has it)."""
 
     name = "encircle"
+    herd = False
 
     def __init__(self, r_s: float, seed: int = 0, layout: ObservationLayout | None = None):
         self.r_s = float(r_s)
@@ -116,7 +133,7 @@ class EncirclePolicy:
         actions = np.empty(n, np.int64)
         free_dirs = np.zeros((n, 4), np.bool_)
         _encircle_rows(np.ascontiguousarray(obs, dtype=np.float64), self.r_s,
-                       self.layout.memory, self.heading, actions, free_dirs)
+                       self.layout.memory, self.herd, self.heading, actions, free_dirs)
         for i in np.flatnonzero(actions < 0):  # heading blocked: redraw among the free ones
             free = np.flatnonzero(free_dirs[i])
             if len(free):
@@ -128,3 +145,11 @@ class EncirclePolicy:
 
     def explain(self, obs: np.ndarray) -> None:
         return None
+
+
+class HerdPolicy(EncirclePolicy):
+    """The ``herd`` heuristic: ``encircle`` with the beater of ``forces.herd_target_one``
+    (module docstring)."""
+
+    name = "herd"
+    herd = True

@@ -95,4 +95,4 @@ def equal_weights(stay_norm: float = 1e-8, layout: ObservationLayout | None = No
     return FixedWeightsPolicy("equal-weights", (third, third, third), stay_norm, layout)
 
 
-HEURISTICS = ("pursuit-only", "equal-weights", "random", "encircle")
+HEURISTICS = ("pursuit-only", "equal-weights", "random", "encircle", "herd")

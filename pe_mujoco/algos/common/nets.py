@@ -23,9 +23,9 @@ from ...observe import OBS_LAYOUT, observation_layout
 
 _FORCES = OBS_LAYOUT["forces"]
 
-HEADS = ("goal", "coh", "sep", "flank", "search", "hold", "sep_p")
+HEADS = ("goal", "coh", "sep", "flank", "search", "hold", "sep_p", "herd")
 """Behaviour heads of the Multi-Head actor and the force each mixes (DESIGN §3.1): F_goal,
-F_coh, F_sep (paper Eq. 9-14), F_flank, F_search, F_hold = 0 and F_sep^P."""
+F_coh, F_sep (paper Eq. 9-14), F_flank, F_search, F_hold = 0, F_sep^P and F_herd."""
 PAPER_HEADS = ("goal", "coh", "sep")
 """The paper's three heads (α, β, γ), the default."""
 

@@ -36,6 +36,7 @@ ROLE_COLOURS: dict[str, tuple[str, tuple[int, int, int]]] = {
     "search": ("search", (225, 50, 165)),
     "hold": ("hold", (225, 205, 0)),
     "sep_p": ("separation from pursuers", (120, 200, 20)),
+    "herd": ("herd", (0, 30, 250)),
 }
 TOTAL_COLOUR = (25, 25, 25)  # F_total, the control vector of Eq. 18/20
 HOLDING_COLOUR = (30, 30, 30)  # the ring of a pursuer that stays this step
