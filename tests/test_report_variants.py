@@ -98,6 +98,22 @@ def test_another_reference_is_the_row_every_test_is_against(report, tmp_path):
     assert "p vs Multi-Head DDPG | Holm |" in (report / "README.md").read_text()
 
 
+def test_the_readme_block_marks_a_row_with_fewer_seeds_than_the_others(report, tmp_path):
+    """A sweep stopped midway: a row with fewer evaluated seeds than the fullest says so in
+    the README block (a complete report's block has no such note)."""
+    data = tmp_path / "data"
+    shutil.copytree(report / "data", data)
+    for path in data.glob("mhddpg-plus-paper-s1/*-grid.*"):
+        path.unlink()
+    out = tmp_path / "partial"
+    build_report(data, out)
+    block = readme_block(json.loads((out / "summary.json").read_text()), "x.md")
+    row = next(line for line in block.splitlines() if line.startswith(f"| {LABEL} |"))
+    assert row.endswith(" % (1 of 2 seeds so far) |"), row
+    full = readme_block(json.loads((report / "summary.json").read_text()), "x.md")
+    assert "seeds so far" not in full
+
+
 def test_the_variant_has_its_own_figures(report):
     text = (report / "README.md").read_text()
     for figure in ("role-weights-paper", "weight-heatmap-paper", "weights-vs-forces-paper"):
