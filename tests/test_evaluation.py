@@ -224,7 +224,7 @@ def test_make_policy_rejects_unknown_specs(tmp_path):
         make_policy("greedy", "paper")
     with pytest.raises(ValueError, match="not a heuristic .*, a run directory or a checkpoint"):
         make_policy(str(tmp_path / "missing-run"), "paper")
-    assert HEURISTICS == ("pursuit-only", "equal-weights", "random", "encircle")
+    assert HEURISTICS == ("pursuit-only", "equal-weights", "random", "encircle", "herd")
     assert pe_mujoco.make_policy is make_policy
 
 
