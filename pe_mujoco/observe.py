@@ -260,8 +260,7 @@ def _fill_extra(pursuers, rel_p, pres_p, rel_e, pres_e, t, r_s, r_rep, memory, f
                 row[slot], row[slot + 1] = f[0], f[1]
                 slot += 2
             if herd:
-                for w in range(4):  # the wall distances of the observation, back in cells
-                    walls[w] = row[18 + w] * r_s
+                read_walls(row, r_s, walls)
                 herd_one(rel_p[b, a], pres_p[b, a], rel_e[b, a], pres_e[b, a], patch, walls,
                          r_s, f)
                 extra[b, a, 3, 0], extra[b, a, 3, 1] = f[0], f[1]
@@ -339,7 +338,8 @@ class Observer:
 
 
 # Slot starts as plain ints: compiled code cannot read the OBS_LAYOUT dict.
-_P0, _E0, _PATCH0 = (OBS_LAYOUT[k].start for k in ("pursuers", "evaders", "patch"))
+_P0, _E0, _WALLS0, _PATCH0 = (OBS_LAYOUT[k].start
+                              for k in ("pursuers", "evaders", "walls", "patch"))
 
 
 @njit(cache=True)
@@ -359,6 +359,13 @@ def read_row(row, r_s, rel_p, pres_p, rel_e, pres_e, patch):
         for c in range(PATCH_SIDE):
             patch[r, c] = row[_PATCH0 + PATCH_SIDE * r + c]
 
+
+@njit(cache=True)
+def read_walls(row, r_s, walls):
+    """The wall distances up, down, left, right of one observation row, back in cells, into
+    ``walls`` (4,): what ``forces.herd_target_one`` takes (``r_s`` where capped)."""
+    for w in range(4):
+        walls[w] = row[_WALLS0 + w] * r_s
 
 
 def decode_neighbours(obs: np.ndarray, r_s: float):

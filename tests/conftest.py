@@ -227,3 +227,19 @@ def variant_sweep(tmp_path_factory):
     run_sweep(load_spec(write_tiny_spec(tmp, VARIANT_SWEEP_SPEC)), tmp / "sweep",
               LocalExecutor(2), progress=False)
     return tmp / "sweep"
+
+
+def rebuilt_without(report, tmp_path, pattern: str):
+    """The report rebuilt from a copy of ``report``'s data less the files matching
+    ``pattern``: a sweep that has not written them (yet)."""
+    import shutil
+
+    from pe_mujoco.experiments.report_cmd import build_report
+
+    data = tmp_path / "data"
+    shutil.copytree(report / "data", data)
+    for path in data.glob(pattern):
+        path.unlink()
+    out = tmp_path / "rebuilt"
+    build_report(data, out)
+    return out

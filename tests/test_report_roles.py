@@ -6,14 +6,13 @@ figure; no such section without roles results."""
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import rebuilt_without
 
 from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.report_cmd import build_report
 from pe_mujoco.experiments.report_roles import row_finding
 
 LABEL = "MH-DDPG + flank/search/hold"
@@ -100,12 +99,7 @@ def test_the_section_shows_each_row_with_its_dominant_heads(variant_sweep, repor
 
 
 def test_without_roles_results_the_report_has_no_such_section(report, tmp_path):
-    data = tmp_path / "data"
-    shutil.copytree(report / "data", data)
-    for path in data.glob("*/roles*.json"):
-        path.unlink()
-    out = tmp_path / "out"
-    build_report(data, out)
+    out = rebuilt_without(report, tmp_path, "*/roles*.json")
     assert "Role weights by situation" not in (out / "README.md").read_text()
     assert "roles" not in json.loads((out / "summary.json").read_text())["paper"]
     assert not (out / "figures/role-situations-paper.png").exists()

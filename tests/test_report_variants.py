@@ -9,6 +9,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from conftest import rebuilt_without
 
 from pe_mujoco.experiments import cli
 from pe_mujoco.experiments.report_cmd import build_report, readme_block
@@ -101,12 +102,7 @@ def test_another_reference_is_the_row_every_test_is_against(report, tmp_path):
 def test_the_readme_block_marks_a_row_with_fewer_seeds_than_the_others(report, tmp_path):
     """A sweep stopped midway: a row with fewer evaluated seeds than the fullest says so in
     the README block (a complete report's block has no such note)."""
-    data = tmp_path / "data"
-    shutil.copytree(report / "data", data)
-    for path in data.glob("mhddpg-plus-paper-s1/*-grid.*"):
-        path.unlink()
-    out = tmp_path / "partial"
-    build_report(data, out)
+    out = rebuilt_without(report, tmp_path, "mhddpg-plus-paper-s1/*-grid.*")
     block = readme_block(json.loads((out / "summary.json").read_text()), "x.md")
     row = next(line for line in block.splitlines() if line.startswith(f"| {LABEL} |"))
     assert row.endswith(" % (1 of 2 seeds so far) |"), row

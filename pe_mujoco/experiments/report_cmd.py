@@ -265,16 +265,16 @@ def readme_block(summary: dict[str, Any], link: str, name: str = "") -> str:
         head = " | ".join("grid" if b == "grid" else "MuJoCo (physics)" for b in backends)
         lines += [f"| `{scenario}` | {head} |", "|---|" + "---|" * len(backends)]
         trained = [p for p, v in s["table3"].items() if v["kind"] == "trained"]
+        most = {b: max((t4[b][q]["n"] for q in trained), default=0) for b in backends}
         for p in s["table3"]:
             cells = []
             for b in backends:
                 v = t4[b][p]
-                most = max((t4[b][q]["n"] for q in trained), default=0)
                 cells.append("–" if v["mean"] is None else (
                     f"{100 * v['mean']:.1f} %" if v["n"] == 1 else
                     f"{100 * v['mean']:.1f} ± {100 * v['std']:.1f} %"))
-                if p in trained and v["mean"] is not None and v["n"] < most:
-                    cells[-1] += f" ({v['n']} of {most} seeds so far)"
+                if p in trained and v["mean"] is not None and v["n"] < most[b]:
+                    cells[-1] += f" ({v['n']} of {most[b]} seeds so far)"
             lines.append(f"| {policy_name(p, s.get('labels'))} | " + " | ".join(cells) + " |")
         lines += [""] + [f"- {f}" for f in findings(summary, scenario)] + [""]
     lines.append(end)

@@ -132,7 +132,7 @@ def load_study(results: str | Path) -> Study:
     """Read ``results`` (a SWEEP_DIR, its ``results/`` folder, or a report's ``data/``)."""
     root, spec_file = results_root(results)
     study = Study(spec=json.loads(spec_file.read_text()), evaluations=[])
-    for path in sorted(root.glob("*/*.json")) + sorted(root.glob(f"*/{TRACE_COPY}")):
+    for path in _result_files(root):
         data = _read_json(path)
         if path.name == "training.json":
             study.training[data["run"]] = _without_timing(data)
@@ -161,7 +161,7 @@ def copy_data(results: str | Path, out: Path) -> None:
     if root.resolve() == out.resolve():
         return
     atomic_write_json(out / "spec.json", json.loads(spec_file.read_text()))
-    for path in sorted(root.glob("*/*.json")) + sorted(root.glob(f"*/{TRACE_COPY}")):
+    for path in _result_files(root):
         data = _read_json(path)
         target = out / path.parent.name / path.name
         if path.name in ("trace.json", TRACE_COPY):
@@ -179,6 +179,11 @@ def copy_data(results: str | Path, out: Path) -> None:
                           _without_timing(json.loads((root / "strip.json").read_text())))
     if (root / "strip.png").is_file():
         shutil.copyfile(root / "strip.png", out / "strip.png")
+
+
+def _result_files(root: Path) -> list[Path]:
+    """Every per-run result file under ``root``: the JSON files, then the gzipped traces."""
+    return sorted(root.glob("*/*.json")) + sorted(root.glob(f"*/{TRACE_COPY}"))
 
 
 def _read_json(path: Path) -> Any:

@@ -33,15 +33,14 @@ from ..observe import (
     MEMORY_LAYOUT,
     N_OBS_EVADERS,
     N_OBS_PURSUERS,
-    OBS_LAYOUT,
     PATCH_SIDE,
     read_row,
+    read_walls,
 )
 from .heuristics import ObservationLayout
 
 _SECTOR_TO_ACTION = np.array([3, 0, 2, 1], dtype=np.int64)  # right, up, left, down
 _MEM0 = MEMORY_LAYOUT["memory"].start
-_WALLS0 = OBS_LAYOUT["walls"].start
 
 
 @njit(cache=True)
@@ -88,8 +87,7 @@ def _encircle_rows(obs, r_s, has_memory, herd, heading, actions, free_dirs):
         row = obs[i]
         read_row(row, r_s, rel_p, pres_p, rel_e, pres_e, patch)
         if herd:
-            for w in range(4):
-                walls[w] = row[_WALLS0 + w] * r_s
+            read_walls(row, r_s, walls)
             if herd_target_one(rel_p, pres_p, rel_e, pres_e, patch, walls, r_s, target):
                 actions[i] = step_toward(round(target[0]), round(target[1]), rel_p, pres_p,
                                          rel_e, pres_e, patch)
