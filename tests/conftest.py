@@ -229,6 +229,19 @@ def variant_sweep(tmp_path_factory):
     return tmp / "sweep"
 
 
+def cli_error(argv: list[str], capsys) -> str:
+    """What ``pe-mujoco ARGV`` prints on stderr, asserting that it fails with exit code 2
+    (an error of ours or argparse's)."""
+    from pe_mujoco.experiments.cli import main
+
+    try:
+        rc = main(argv)
+    except SystemExit as exit_info:
+        rc = exit_info.code
+    assert rc == 2
+    return capsys.readouterr().err
+
+
 def rebuilt_without(report, tmp_path, pattern: str):
     """The report rebuilt from a copy of ``report``'s data less the files matching
     ``pattern``: a sweep that has not written them (yet)."""

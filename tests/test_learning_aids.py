@@ -71,10 +71,11 @@ def _assert_same_training(a: Path, b: Path) -> None:
 
 # --- Φ on hand-built observations -----------------------------------------------------------
 
-def _row(evader=None, teammates=(), blocked=()) -> np.ndarray:
+def _row(evader=None, teammates=(), blocked=(), walls=(5, 5, 5, 5)) -> np.ndarray:
     """One observation row (r_s = 5): an evader and teammates at cell offsets, patch cells
-    blocked at the given offsets."""
+    blocked at the given offsets, the wall distances up, down, left, right (5: unknown)."""
     row = np.zeros(OBS_DIM, np.float32)
+    row[OBS_LAYOUT["walls"]] = np.minimum(walls, R_S) / R_S
     p0, e0, patch0 = (OBS_LAYOUT[k].start for k in ("pursuers", "evaders", "patch"))
     if evader is not None:
         row[e0:e0 + 3] = evader[0] / R_S, evader[1] / R_S, 1.0
@@ -103,6 +104,35 @@ HAND_BUILT = {
     # Nothing visible: √2 r_s + 1, more than any evader within r_s can give.
     "no evader": (_row(teammates=[(1, 1)]), math.sqrt(2) * 5 + 1),
 }
+
+
+# (row, herd distance in cells): the beater measures to its beater cell b, every other
+# pursuer to its flank target.
+HERD_HAND_BUILT = {
+    # Evader at (2, 0), the right wall 3 cells away: 1 cell from the evader, so b = (3, 0)
+    # and this lone pursuer is its beater, 3 cells from b (its flank target is 1 away).
+    "the beater": (_row(evader=(2, 0), walls=(5, 5, 5, 3)), 3.0),
+    # A teammate at (3, 1) is 1 cell from b: it is the beater; this one flanks, 1 cell away.
+    "a nearer beater": (_row(evader=(2, 0), teammates=[(3, 1)], walls=(5, 5, 5, 3)), 1.0),
+    # Every wall unknown (capped at r_s): no beater, the flank target.
+    "no known wall": (_row(evader=(2, 0)), 1.0),
+    "no evader": (_row(walls=(1, 5, 5, 3)), math.sqrt(2) * 5 + 1),
+}
+
+
+@pytest.mark.parametrize("case", list(HERD_HAND_BUILT))
+def test_herd_potential_on_hand_built_observations(case):
+    row, distance = HERD_HAND_BUILT[case]
+    phi = flank_potential(row[None], R_S, 0.5, target="herd")
+    np.testing.assert_allclose(phi, [-0.5 * distance / R_S], rtol=1e-12)
+    assert flank_potential(row[None], R_S, 0.5)[0] >= -0.5 * (math.sqrt(2) * 5 + 1) / R_S
+
+
+def test_an_unknown_shaping_target_is_an_error():
+    with pytest.raises(ValueError, match="target must be one of"):
+        flank_potential(HAND_BUILT["tie"][0][None], R_S, 1.0, target="wall")
+    with pytest.raises(ConfigError, match=r"--shaping-target must be one of \('flank', 'herd'\)"):
+        _run(shaping=1.0, shaping_target="wall")
 
 
 @pytest.mark.parametrize("case", list(HAND_BUILT))
@@ -140,15 +170,20 @@ def test_every_aid_off_passes_the_env_transition_through():
 
 # --- shaping on real training -----------------------------------------------------------------
 
-def test_learner_records_the_shaped_reward_and_no_potential_after_termination(tmp_path):
+@pytest.mark.parametrize("target", ["flank", "herd"])
+def test_learner_records_the_shaped_reward_and_no_potential_after_termination(tmp_path,
+                                                                               target):
     coef = 0.5
     train(_run(episodes=8), NO_UPDATES, tmp_path / "plain")
-    train(_run(episodes=8, shaping=coef), NO_UPDATES, tmp_path / "shaped")
+    train(_run(episodes=8, shaping=coef, shaping_target=target), NO_UPDATES,
+          tmp_path / "shaped")
     plain, shaped = _buffer(tmp_path / "plain"), _buffer(tmp_path / "shaped")
     for key in ("obs", "next_obs", "action", "terminated"):
         np.testing.assert_array_equal(plain[key], shaped[key])
-    phi = flank_potential(shaped["obs"], R_S, coef)
-    phi_next = flank_potential(shaped["next_obs"], R_S, coef)
+    phi = flank_potential(shaped["obs"], R_S, coef, target)
+    phi_next = flank_potential(shaped["next_obs"], R_S, coef, target)
+    if target == "herd":  # some pursuer-steps are a beater's: the two potentials differ
+        assert (phi != flank_potential(shaped["obs"], R_S, coef)).any()
     terminated = shaped["terminated"] > 0.5
     gamma = NO_UPDATES.gamma
     expected = plain["reward"] + gamma * phi_next * ~terminated - phi

@@ -15,7 +15,7 @@ from pe_mujoco.envs.core import GameFront
 from pe_mujoco.experiments.cli import main
 from pe_mujoco.policies import make_heuristic, observed_scenario
 from pe_mujoco.role_situations import SITUATIONS, situation_weights, situations
-from tests.conftest import SIX_HEADS, scenario_for, state_options
+from tests.conftest import SIX_HEADS, cli_error, scenario_for, state_options
 
 # r_s = 5. Evader A at (10, 10), evader B at (2, 2).
 #   p0 (10, 11): beside A                      -> adjacent
@@ -180,13 +180,8 @@ def test_roles_command_prints_a_row_per_policy_and_situation(six_head_run, tmp_p
     ([], "POLICY"),
 ])
 def test_roles_bad_input_names_the_flag(argv, message, capsys):
-    try:
-        rc = main(["roles", *argv, "--episodes", "2"] if "--episodes" not in argv
-                  else ["roles", *argv])
-    except SystemExit as exit_info:
-        rc = exit_info.code
-    assert rc == 2
-    assert message in capsys.readouterr().err
+    extra = [] if "--episodes" in argv else ["--episodes", "2"]
+    assert message in cli_error(["roles", *argv, *extra], capsys)
 
 
 def test_the_arena_in_reserve_mode_counts_as_the_grid():

@@ -6,7 +6,10 @@
   nearest visible evader, or the evader itself when no side is left to it) and, with no evader
   visible, ``d = NO_EVADER_DISTANCE(r_s) = √2 r_s + 1``: no visible evader gives a larger
   distance than any evader within r_s can (``‖e‖₁ ≤ √2 ‖e‖₂ ≤ √2 r_s``, and a side is one cell
-  further), so seeing one never lowers Φ. The learner's reward is
+  further), so seeing one never lowers Φ. With ``RunConfig.shaping_target = "herd"``, ``d``
+  is the Manhattan length of the ``herd`` heuristic's target offset instead: the beater cell
+  b (``forces.herd_target_one``) for the pursuer that F_herd makes the beater, the flank
+  target for every other. The learner's reward is
   ``r + γ Φ(o') - Φ(o)``, with ``Φ(o') = 0`` when the episode terminated (truncation
   bootstraps, so it keeps ``Φ(o')``).
 - **Penalty warm-up** (``RunConfig.penalty_warmup`` = N > 0): while fewer than N training
@@ -25,9 +28,10 @@ import numpy as np
 from numba import njit
 
 from ..config import Scenario
-from ..forces import FLANK_NONE, flank_target_one
-from ..observe import N_OBS_EVADERS, N_OBS_PURSUERS, PATCH_SIDE, read_row
+from ..forces import FLANK_NONE, flank_target_one, herd_target_one
+from ..observe import N_OBS_EVADERS, N_OBS_PURSUERS, PATCH_SIDE, read_row, read_walls
 from .common.learner import Transition
+from .run_config import SHAPING_TARGETS
 
 
 def no_evader_distance(r_s: float) -> float:
@@ -36,42 +40,55 @@ def no_evader_distance(r_s: float) -> float:
 
 
 @njit(cache=True)
-def _flank_distances(obs, r_s, none_distance, out):
-    """``out[i]`` = Manhattan length of row i's flank target offset (``none_distance`` when
-    the row sees no evader); ``obs`` (N, D)."""
+def _flank_distances(obs, r_s, none_distance, herd, out):
+    """``out[i]`` = Manhattan length of row i's flank target offset (``herd``: its beater
+    cell's when row i is the beater; ``none_distance`` when the row sees no evader);
+    ``obs`` (N, D)."""
     rel_p = np.zeros((N_OBS_PURSUERS, 2))
     pres_p = np.zeros(N_OBS_PURSUERS, np.bool_)
     rel_e = np.zeros((N_OBS_EVADERS, 2))
     pres_e = np.zeros(N_OBS_EVADERS, np.bool_)
     patch = np.zeros((PATCH_SIDE, PATCH_SIDE))
     target = np.zeros(2)
+    walls = np.zeros(4)
     for i in range(obs.shape[0]):
         read_row(obs[i], r_s, rel_p, pres_p, rel_e, pres_e, patch)
+        if herd:
+            read_walls(obs[i], r_s, walls)
+            if herd_target_one(rel_p, pres_p, rel_e, pres_e, patch, walls, r_s, target):
+                out[i] = abs(target[0]) + abs(target[1])
+                continue
         if flank_target_one(rel_p, pres_p, rel_e, pres_e, patch, target) == FLANK_NONE:
             out[i] = none_distance
         else:
             out[i] = abs(target[0]) + abs(target[1])
 
 
-def flank_distance(obs: np.ndarray, r_s: float) -> np.ndarray:
-    """The flank distance ``d`` (cells) of every observation row: (..., D) -> (...)."""
+def flank_distance(obs: np.ndarray, r_s: float, target: str = "flank") -> np.ndarray:
+    """The shaping distance ``d`` (cells) of every observation row to its ``target`` cell
+    (``flank`` or ``herd``, module docstring): (..., D) -> (...)."""
+    if target not in SHAPING_TARGETS:
+        raise ValueError(f"target must be one of {SHAPING_TARGETS}, got {target!r}")
     obs = np.asarray(obs)
     flat = np.ascontiguousarray(obs.reshape(-1, obs.shape[-1]))
     out = np.empty(len(flat), np.float64)
-    _flank_distances(flat, float(r_s), no_evader_distance(r_s), out)
+    _flank_distances(flat, float(r_s), no_evader_distance(r_s), target == "herd", out)
     return out.reshape(obs.shape[:-1])
 
 
-def flank_potential(obs: np.ndarray, r_s: float, coef: float) -> np.ndarray:
+def flank_potential(obs: np.ndarray, r_s: float, coef: float,
+                    target: str = "flank") -> np.ndarray:
     """``Φ(o) = -coef d(o) / r_s`` of every observation row (module docstring)."""
-    return -float(coef) * flank_distance(obs, r_s) / float(r_s)
+    return -float(coef) * flank_distance(obs, r_s, target) / float(r_s)
 
 
 class LearnerReward:
     """Turns the env's transition into the one the learner records (module docstring)."""
 
-    def __init__(self, shaping: float, penalty_warmup: int, gamma: float):
+    def __init__(self, shaping: float, penalty_warmup: int, gamma: float,
+                 shaping_target: str = "flank"):
         self.shaping = float(shaping)
+        self.target = shaping_target
         self.penalty_warmup = int(penalty_warmup)
         self.gamma = float(gamma)
 
@@ -98,8 +115,9 @@ class LearnerReward:
                 invalid, dtype)
         shaping = None
         if self.shaped:
-            phi = flank_potential(transition.obs, scenario.r_s, self.shaping)
-            phi_next = flank_potential(transition.next_obs, scenario.r_s, self.shaping)
+            phi = flank_potential(transition.obs, scenario.r_s, self.shaping, self.target)
+            phi_next = flank_potential(transition.next_obs, scenario.r_s, self.shaping,
+                                       self.target)
             alive = ~np.asarray(transition.terminated, np.bool_)
             shaping = self.gamma * phi_next * alive[:, None] - phi
             reward = (reward + shaping).astype(transition.reward.dtype)

@@ -14,6 +14,7 @@ from ..config import SCENARIO_FIELDS, ConfigError, Scenario, make_scenario
 from ..envs.backends import BACKENDS
 from ..validate import check_bool, check_choice, check_int, check_names, check_number, flag
 
+SHAPING_TARGETS = ("flank", "herd")  # whose target cell the shaping distance d measures
 STAGE_KEEPS = ("n_pursuers", "n_evaders", "memory", "extra_forces", "stay_norm")
 """Scenario fields a curriculum stage keeps: they fix the observation layout, the global
 state's size and Eq. 19 of the learner built for the run's scenario."""
@@ -55,6 +56,10 @@ class RunConfig:
     Φ = -c d / r_s, d the Manhattan length of the pursuer's encircle target offset, or
     √2 r_s + 1 with no evader in sight. Logged returns and evaluations stay Eq. 6; the
     episode's shaping sum is the ``shaping`` column."""
+    shaping_target: str = "flank"
+    """Whose target cell d measures (DESIGN §6): ``flank``, the encircle target; ``herd``, the
+    herd heuristic's, i.e. the beater cell b for the pursuer F_herd makes the beater and the
+    encircle target for every other."""
     curriculum: dict[str, Any] = field(default_factory=dict)
     """Scenario fields of the curriculum stage (FIELD=VALUE, repeatable; a [curriculum] table
     in files), applied over the run's scenario for the first --curriculum-episodes, e.g. k=2
@@ -84,6 +89,7 @@ class RunConfig:
         for name in ("progress", "tensorboard"):
             check_bool(flag(name), getattr(self, name))
         object.__setattr__(self, "shaping", check_number(flag("shaping"), self.shaping, 0.0))
+        check_choice(flag("shaping_target"), self.shaping_target, SHAPING_TARGETS)
         check_int(flag("penalty_warmup"), self.penalty_warmup, 0)
         self._check_curriculum()
 

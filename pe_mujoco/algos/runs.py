@@ -24,6 +24,11 @@ POLICY_FILES = {"best": ("best.pt", "final.pt", "checkpoint.pt"),
                 "final": ("final.pt", "checkpoint.pt")}
 
 
+def has_policy(run_dir: Path, which: str = "best") -> bool:
+    """Whether the run directory holds a file the ``which`` policy loads from."""
+    return any((run_dir / name).is_file() for name in POLICY_FILES[which])
+
+
 def _policy_file(path: Path, which: str) -> Path:
     if which not in POLICY_FILES:
         raise ValueError(f"which must be one of {list(POLICY_FILES)}, got {which!r}")

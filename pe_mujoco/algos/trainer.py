@@ -264,7 +264,8 @@ def _loop(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, envs: CurriculumEn
 
     B = run.num_envs
     total = run.episodes
-    reward_aids = LearnerReward(run.shaping, run.penalty_warmup, algo_cfg.gamma)
+    reward_aids = LearnerReward(run.shaping, run.penalty_warmup, algo_cfg.gamma,
+                                run.shaping_target)
     stats = EpisodeStats(B, run.scenario_value().n_pursuers,
                          heads=getattr(algo_cfg, "heads", None), shaping=reward_aids.shaped)
     goal = OBS_LAYOUT["f_goal"]

@@ -8,7 +8,7 @@ import dataclasses
 from collections.abc import Callable
 from typing import Any
 
-from ..config import PRESETS, SCENARIO_FIELDS, ConfigError, Scenario
+from ..config import PRESETS, SCENARIO_FIELDS, ConfigError, Scenario, make_scenario
 
 _FIELD_TYPES = {f.name: f.type for f in dataclasses.fields(Scenario)}
 
@@ -116,3 +116,42 @@ def parse_backend_options(items: list[str] | None) -> dict[str, Any]:
         except (ValueError, SyntaxError):
             out[key.strip()] = text
     return out
+
+
+def add_per_policy_arguments(parser: argparse.ArgumentParser, policy_help: str) -> None:
+    """POLICY... (help ``policy_help``), the scenario, ``--episodes`` (default 100), the
+    episode options and ``--json``: the arguments of ``roles`` and ``evaders``."""
+    parser.add_argument("policies", nargs="+", metavar="POLICY", help=policy_help)
+    add_scenario_arguments(parser)
+    parser.add_argument("--episodes", type=positive_int, default=100,
+                        help="evaluation episodes per policy (default: 100)")
+    add_episode_arguments(parser)
+    parser.add_argument("--json", metavar="PATH", default=None,
+                        help="also write the results as JSON to PATH ('-' = stdout, then the "
+                             "table goes to stderr)")
+
+
+def played_scenario(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any], Scenario]:
+    """``(overrides, backend options, scenario)`` of a command that plays episodes: its
+    ``--scenario``, ``--set`` and ``--backend-option`` (scenario fields there are refused)."""
+    overrides = parse_set_overrides(args.overrides)
+    options = parse_backend_options(args.backend_options)
+    clash = sorted(set(options) & set(SCENARIO_FIELDS))
+    if clash:
+        raise ConfigError(f"--backend-option {clash}: scenario fields go through --set")
+    return overrides, options, make_scenario(args.scenario, **overrides)
+
+
+def load_policies(specs: list[str], scenario: Scenario, flag: str = "POLICY",
+                  **kwargs: Any) -> list[Any]:
+    """``make_policy`` of every spec (run directory, checkpoint or heuristic) for
+    ``scenario``; a spec that cannot be loaded is an error naming ``flag`` and the spec."""
+    from ..algos import make_policy
+
+    policies = []
+    for spec in specs:
+        try:
+            policies.append(make_policy(spec, scenario, **kwargs))
+        except (ValueError, FileNotFoundError) as err:
+            raise ValueError(f"{flag} {spec}: {err}") from err
+    return policies

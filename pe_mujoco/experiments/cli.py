@@ -21,6 +21,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "roles": ("pe_mujoco.experiments.roles_cmd",
               "which head's weight dominates with no evader in range, one visible, one "
               "adjacent"),
+    "evaders": ("pe_mujoco.experiments.evaders_cmd",
+                "where the evaders spend their steps: in the open, on a wall, in a corner"),
     "render": ("pe_mujoco.experiments.render_cmd", "render an episode to MP4 or GIF"),
     "export-xml": ("pe_mujoco.experiments.export_xml_cmd", "write a scenario's arena as MJCF"),
     "bench": ("pe_mujoco.experiments.bench_cmd", "throughput benchmarks (env, physics, train)"),

@@ -10,14 +10,13 @@ import argparse
 import sys
 import time
 
-from ..config import SCENARIO_FIELDS, ConfigError, make_scenario
 from ..evaluation import EvalResult, evaluate
 from .arguments import (
     add_episode_arguments,
     add_examples,
     add_scenario_arguments,
-    parse_backend_options,
-    parse_set_overrides,
+    load_policies,
+    played_scenario,
     positive_int,
 )
 from .output import format_table, write_json
@@ -73,26 +72,15 @@ def results_table(results: list[EvalResult]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..algos import make_policy
-
     specs = list(args.policy or [])
     if args.run_dir:
         specs.append(args.run_dir)
     if not specs:
         specs = list(DEFAULT_POLICIES)
-    overrides = parse_set_overrides(args.overrides)
-    options = parse_backend_options(args.backend_options)
-    clash = sorted(set(options) & set(SCENARIO_FIELDS))
-    if clash:
-        raise ConfigError(f"--backend-option {clash}: scenario fields go through --set")
-    scenario = make_scenario(args.scenario, **overrides)
+    overrides, options, scenario = played_scenario(args)
     results = []
     start = time.perf_counter()
-    for spec in specs:
-        try:
-            policy = make_policy(spec, scenario, seed=args.seed)
-        except (ValueError, FileNotFoundError) as err:
-            raise ValueError(f"--policy {spec}: {err}") from err
+    for policy in load_policies(specs, scenario, "--policy", seed=args.seed):
         results.append(evaluate(policy, scenario, episodes=args.episodes, backend=args.backend,
                                 seeds=args.seeds, num_envs=args.num_envs,
                                 progress=not args.no_progress, **options))

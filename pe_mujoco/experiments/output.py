@@ -38,3 +38,19 @@ def format_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
     rule = "  ".join("-" * w for w in widths)
     return "\n".join([line(header), rule, *(line(r) for r in rows)])
+
+
+def print_per_policy(args: Any, overrides: dict[str, Any], what: str, table: str,
+                     results: list[dict[str, Any]]) -> None:
+    """The table of a command that plays each POLICY's episodes (``roles``, ``evaders``)
+    under a line naming the scenario, backend, episodes and ``what`` the table shows; with
+    ``--json``, the same results as JSON (``-``: stdout, the table then goes to stderr)."""
+    out = sys.stderr if args.json == "-" else sys.stdout
+    print(f"scenario {args.scenario}" + (f" {overrides}" if overrides else "")
+          + f", backend {args.backend}, {args.episodes} {args.seeds} episodes per policy; "
+          + what, file=out)
+    print(table, file=out)
+    if args.json:
+        write_json(args.json, {"scenario_preset": args.scenario, "overrides": overrides,
+                               "backend": args.backend, "seeds": args.seeds,
+                               "episodes": args.episodes, "results": results})

@@ -133,7 +133,7 @@ def load_study(results: str | Path) -> Study:
     root, spec_file = results_root(results)
     study = Study(spec=json.loads(spec_file.read_text()), evaluations=[])
     for path in _result_files(root):
-        data = _read_json(path)
+        data = read_result(path)
         if path.name == "training.json":
             study.training[data["run"]] = _without_timing(data)
         elif path.name in ("trace.json", TRACE_COPY):
@@ -162,7 +162,7 @@ def copy_data(results: str | Path, out: Path) -> None:
         return
     atomic_write_json(out / "spec.json", json.loads(spec_file.read_text()))
     for path in _result_files(root):
-        data = _read_json(path)
+        data = read_result(path)
         target = out / path.parent.name / path.name
         if path.name in ("trace.json", TRACE_COPY):
             _write_trace_copy(out / path.parent.name, _without_timing(data))
@@ -186,7 +186,8 @@ def _result_files(root: Path) -> list[Path]:
     return sorted(root.glob("*/*.json")) + sorted(root.glob(f"*/{TRACE_COPY}"))
 
 
-def _read_json(path: Path) -> Any:
+def read_result(path: Path) -> Any:
+    """A result file's data: JSON, or gzipped JSON (a report's ``trace.json.gz``)."""
     if path.name.endswith(".gz"):
         return json.loads(gzip.decompress(path.read_bytes()))
     return json.loads(path.read_text())

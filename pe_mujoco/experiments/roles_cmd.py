@@ -10,19 +10,10 @@ how often. ``--json`` writes the same numbers with every head's share of largest
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
-from ..config import SCENARIO_FIELDS, ConfigError, make_scenario
-from .arguments import (
-    add_episode_arguments,
-    add_examples,
-    add_scenario_arguments,
-    parse_backend_options,
-    parse_set_overrides,
-    positive_int,
-)
-from .output import format_table, write_json
+from .arguments import add_examples, add_per_policy_arguments, load_policies, played_scenario
+from .output import format_table, print_per_policy
 
 ROWS = ("none", "visible", "adjacent", "all")
 
@@ -32,17 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         parser,
         "pe-mujoco roles runs/mh-s0 pursuit-only --scenario paper --episodes 200",
         "pe-mujoco roles runs/mh-plus-s0 runs/mh-s0 --scenario surround-k3 --json roles.json")
-    parser.add_argument("policies", nargs="+", metavar="POLICY",
-                        help="a trained run directory, a checkpoint or a heuristic "
-                             "(pursuit-only, equal-weights; policies without role weights "
-                             "get no rows)")
-    add_scenario_arguments(parser)
-    parser.add_argument("--episodes", type=positive_int, default=100,
-                        help="evaluation episodes per policy (default: 100)")
-    add_episode_arguments(parser)
-    parser.add_argument("--json", metavar="PATH", default=None,
-                        help="also write the results as JSON to PATH ('-' = stdout, then the "
-                             "table goes to stderr)")
+    add_per_policy_arguments(parser, "a trained run directory, a checkpoint or a heuristic "
+                                     "(pursuit-only, equal-weights; policies without role "
+                                     "weights get no rows)")
 
 
 def roles_table(results: list[dict[str, Any]]) -> str:
@@ -77,34 +60,15 @@ def roles_table(results: list[dict[str, Any]]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..algos import make_policy
     from ..role_situations import situation_weights
 
-    overrides = parse_set_overrides(args.overrides)
-    options = parse_backend_options(args.backend_options)
-    clash = sorted(set(options) & set(SCENARIO_FIELDS))
-    if clash:
-        raise ConfigError(f"--backend-option {clash}: scenario fields go through --set")
-    scenario = make_scenario(args.scenario, **overrides)
-    policies = []
-    for spec in args.policies:
-        try:
-            policies.append(make_policy(spec, scenario))
-        except (ValueError, FileNotFoundError) as err:
-            raise ValueError(f"POLICY {spec}: {err}") from err
+    overrides, options, scenario = played_scenario(args)
     results = []
-    for policy in policies:
+    for policy in load_policies(args.policies, scenario):
         found = situation_weights(policy, scenario, episodes=args.episodes, seeds=args.seeds,
                                   backend=args.backend, num_envs=args.num_envs, **options)
         results.append(found if found is not None else
                        {"policy": policy.name, "heads": None, "situations": None})
-    out = sys.stderr if args.json == "-" else sys.stdout
-    print(f"scenario {args.scenario}" + (f" {overrides}" if overrides else "")
-          + f", backend {args.backend}, {args.episodes} {args.seeds} episodes per policy; "
-            "mean weight per head (* the dominant head)", file=out)
-    print(roles_table(results), file=out)
-    if args.json:
-        write_json(args.json, {"scenario_preset": args.scenario, "overrides": overrides,
-                               "backend": args.backend, "seeds": args.seeds,
-                               "episodes": args.episodes, "results": results})
+    print_per_policy(args, overrides, "mean weight per head (* the dominant head)",
+                     roles_table(results), results)
     return 0

@@ -203,6 +203,12 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
         atomic_write_json(saved, data)
 
 
+def same_or_grown(old: dict[str, Any], new: dict[str, Any]) -> bool:
+    """Whether the SPEC data ``new`` is the saved ``old`` or ``old`` grown (``prepare``)."""
+    old, new = _with_defaults(old), _with_defaults(new)
+    return old == new or _grown(old, new)
+
+
 def _with_defaults(data: dict[str, Any]) -> dict[str, Any]:
     """A ``spec.json``'s data with every ``[evaluate]`` key: one saved before a key existed,
     or left out because it holds the default (``SweepSpec.to_dict``), holds the default."""

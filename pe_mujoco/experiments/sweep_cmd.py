@@ -14,8 +14,12 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .arguments import add_examples, positive_int
+
+if TYPE_CHECKING:
+    from .sweep_spec import SweepSpec
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,7 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                  "pe-mujoco sweep train/protocol-paper.toml --out runs/protocol-paper",
                  "pe-mujoco sweep train/protocol-k3.toml --out runs/protocol-k3 --executor ray",
                  "pe-mujoco report runs/protocol-paper --out docs/results/paper "
-                 "--readme README.md")
+                 "--readme README.md",
+                 "pe-mujoco sweep train/ablation.toml --out runs/ablation "
+                 "--from-report docs/results/ablation")
     parser.add_argument("spec", metavar="SPEC.toml", help="the sweep specification")
     parser.add_argument("--out", required=True, metavar="SWEEP_DIR",
                         help="sweep directory (created, or resumed if it holds this SPEC)")
@@ -40,6 +46,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dry-run", action="store_true",
                         help="list the jobs still to run, the worker time of the finished "
                              "ones, and exit")
+    parser.add_argument("--from-report", metavar="REPORT_DIR", default=None,
+                        help="first write into SWEEP_DIR every result that this report's "
+                             "data/ holds and SWEEP_DIR lacks (a lost SWEEP_DIR resumes "
+                             "from its committed report; checkpoints are not restored)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -49,6 +59,8 @@ def run(args: argparse.Namespace) -> int:
 
     spec = load_spec(args.spec)
     out = Path(args.out)
+    if args.from_report is not None:
+        restore_report(spec, out, args.from_report)
     if args.dry_run:
         jobs = plan(spec)
         todo = [j for j in jobs if not j.done(out)]
@@ -69,6 +81,20 @@ def run(args: argparse.Namespace) -> int:
     print_breakdown(timing_breakdown(spec, out), wall if counts["ran"] else None, workers)
     print(f"next: pe-mujoco report {out} --out docs/results/{spec.scenarios[0]}")
     return 0
+
+
+def restore_report(spec: SweepSpec, out: Path, report: str) -> None:
+    """``--from-report``: seed SWEEP_DIR from a report and say what it wrote."""
+    from .sweep_restore import restore
+
+    restored = restore(spec, out, report)
+    kinds = ", ".join(f"{n} {kind}" for kind, n in sorted(restored.by_kind.items()))
+    print(f"restored {restored.total} job results from {report} into {out}"
+          + (f" ({kinds})" if kinds else ""), file=sys.stderr)
+    if restored.retrain:
+        print(f"{len(restored.retrain)} runs train again (the report holds their training "
+              f"but not all their results, and no checkpoint): {', '.join(restored.retrain)}",
+              file=sys.stderr)
 
 
 def print_breakdown(rows: dict[str, dict[str, float]], wall: float | None,

@@ -195,16 +195,23 @@ def strip_job(sweep_dir: Path, candidates: list[str], scenario: str) -> dict[str
 
     The run with the highest grid success on ``scenario`` (ties: the first listed) plays
     the first evaluation seed on which it captures every evader; reserve mode equals the
-    grid, so that seed is read from the grid evaluation."""
+    grid, so that seed is read from the grid evaluation. Runs without a checkpoint (a
+    SWEEP_DIR restored from a report keeps none) are passed over."""
     import imageio.v3 as iio
 
     from ..algos import make_policy
+    from ..algos.runs import has_policy
     from ..envs.gym_env import PursuitEvasionEnv
     from ..files import atomic_path
 
     start = time.perf_counter()
     best, best_success, seed = None, -1.0, None
-    for run in candidates:
+    runs = [r for r in candidates if has_policy(sweep_dir / r)]
+    if not runs:
+        atomic_write_json(sweep_dir / "results" / "strip.json",
+                          {"run": None, "reason": "no candidate run has a checkpoint"})
+        return {"run": None}
+    for run in runs:
         data = json.loads((sweep_dir / "results" / run / f"{scenario}-grid.json").read_text())
         if data["success_rate"] > best_success and any(data["episode_success"]):
             best, best_success = run, data["success_rate"]

@@ -227,7 +227,7 @@ def _aids_text(run_cfg: Any) -> str:
         stage = run_cfg.curriculum_segments() * run_cfg.checkpoint_every
         aids.append(f"curriculum {run_cfg.curriculum} for the first {stage} episodes")
     if run_cfg.shaping:
-        aids.append(f"flank shaping c={run_cfg.shaping:g}")
+        aids.append(f"{run_cfg.shaping_target} shaping c={run_cfg.shaping:g}")
     if run_cfg.penalty_warmup:
         aids.append(f"no invalid-move penalty for the first {run_cfg.penalty_warmup} episodes")
     return f", {', '.join(aids)}" if aids else ""

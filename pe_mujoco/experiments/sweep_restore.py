@@ -1,0 +1,127 @@
+"""Seed a SWEEP_DIR from a report's ``data/``, so a sweep whose directory is gone resumes.
+
+A committed report keeps every finished job's result (``report_data.copy_data``), but no
+checkpoint. ``restore`` writes each result that the SPEC's plan asks for and the SWEEP_DIR
+lacks back under ``results/`` in the sweep's own layout: an evaluation's per-episode lists
+are read back from its CSV, a ``trace.json.gz`` is unpacked to ``trace.json``. Those jobs
+are then done, and ``pe-mujoco sweep`` runs only the others. Nothing in the SWEEP_DIR is
+overwritten.
+
+What a report cannot give back: the timings (so ``--dry-run`` counts the restored jobs at
+0 worker seconds) and the run directories. A run whose later results the report lacks (it
+was copied between the run's training and its evaluation, or the SPEC grew) would need its
+``best.pt`` for them, so such a run is not restored: it trains again.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..algos.runs import has_policy
+from ..files import atomic_write_json
+from ..validate import ConfigError
+from .report_data import TRACE_COPY, read_result, results_root
+from .sweep import plan, same_or_grown
+from .sweep_jobs import Job
+from .sweep_spec import SweepSpec
+
+
+@dataclass
+class Restored:
+    """What ``restore`` wrote (job counts by kind), and the runs it left to train again."""
+
+    by_kind: dict[str, int] = field(default_factory=dict)
+    retrain: list[str] = field(default_factory=list)
+    """Runs the report has a ``training.json`` of but not every later result: without a
+    checkpoint those results cannot be made, so the run trains again, whole."""
+
+    @property
+    def total(self) -> int:
+        return sum(self.by_kind.values())
+
+
+def restore(spec: SweepSpec, sweep_dir: str | Path, report: str | Path) -> Restored:
+    """Write into ``sweep_dir`` every result of ``spec``'s plan that ``report`` (a report
+    folder or its ``data/``) holds and ``sweep_dir`` lacks; start ``sweep_dir/spec.json``
+    from the report's SPEC. ``spec`` must be that SPEC, or that SPEC grown (``prepare``).
+
+    A training is restored only with every job that needs it (or beside a checkpoint that
+    lets those jobs run): a run the report holds in part trains again."""
+    report = Path(report)
+    if (report / "data").is_dir():
+        report = report / "data"
+    root, spec_file = results_root(report)
+    sweep_dir = Path(sweep_dir)
+    saved = json.loads(spec_file.read_text())
+    if not same_or_grown(saved, spec.to_dict()):
+        new = spec.to_dict()
+        changed = sorted(k for k in set(saved) | set(new) if saved.get(k) != new.get(k))
+        raise ConfigError(f"--from-report {str(report)!r} holds results of a different SPEC "
+                          f"(keys {changed} differ; the SPEC may only grow the report's)")
+    if not (sweep_dir / "spec.json").is_file():
+        atomic_write_json(sweep_dir / "spec.json", saved)
+
+    jobs = plan(spec)
+    missing = [j for j in jobs if not j.done(sweep_dir)]
+    kept = {j.key for j in missing if _source(j, root) is not None}
+    done = {j.key for j in jobs if j.done(sweep_dir)}
+    out = Restored()
+    for train in (j for j in missing if j.kind == "train" and j.key in kept):
+        later = [j for j in jobs if train.key in j.needs]
+        complete = all(j.key in done or j.key in kept for j in later)
+        if not complete and not has_policy(_run_dir(train, sweep_dir)):
+            kept -= {train.key, *(j.key for j in later)}
+            out.retrain.append(Path(train.output).parent.name)
+    for job in missing:
+        if job.key in kept:
+            _restore_one(job, _source(job, root), sweep_dir)
+            out.by_kind[job.kind] = out.by_kind.get(job.kind, 0) + 1
+    return out
+
+
+def _run_dir(train: Job, sweep_dir: Path) -> Path:
+    """A training job's run directory (its output is ``results/<run>/training.json``)."""
+    return sweep_dir / Path(train.output).parent.name
+
+
+def _source(job: Job, root: Path) -> Path | None:
+    """The report's copy of ``job``'s output, if it has one (an evaluation needs its CSV
+    of per-episode numbers too)."""
+    if job.kind == "strip":
+        source = root / "strip.json"
+    else:
+        source = root / Path(job.output).relative_to("results")
+    if job.kind == "trace" and not source.is_file():
+        source = source.with_name(TRACE_COPY)  # a sweep's trace, gzipped in the report
+    if not source.is_file():
+        return None
+    if job.kind == "evaluate" and not source.with_suffix(".csv").is_file():
+        return None
+    return source
+
+
+def _restore_one(job: Job, source: Path, sweep_dir: Path) -> None:
+    """Write ``job``'s output, in the sweep's layout, from the report's copy ``source``."""
+    target = sweep_dir / job.output
+    data = read_result(source)
+    if job.kind == "strip" and source.with_suffix(".png").is_file():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(source.with_suffix(".png"), target.with_suffix(".png"))
+    if job.kind == "evaluate":
+        data.update(_per_episode(source.with_suffix(".csv")))
+    atomic_write_json(target, data)
+
+
+def _per_episode(path: Path) -> dict[str, Any]:
+    """An evaluation's per-episode lists (``Evaluation.to_dict(per_episode=True)``) from
+    the report's CSV of it."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return {"episode_success": [r["success"] == "1" for r in rows],
+            "episode_steps": [int(r["steps"]) for r in rows],
+            "episode_avg_reward": [float(r["avg_reward"]) for r in rows]}
