@@ -22,7 +22,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("physics",),
     ("envs",),
     ("policies",),
-    ("evaluation", "role_situations"),
+    ("evaluation", "role_situations", "evader_sides"),
     ("algos",),
     ("experiments",),
 ]
