@@ -188,25 +188,27 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
     saved = sweep_dir / "spec.json"
     data = spec.to_dict()
     if saved.is_file():
-        old, new = _with_defaults(json.loads(saved.read_text())), _with_defaults(data)
-        if old != new and _grown(old, new):
-            atomic_write_json(saved, data)
-            old = new
-        if old != new:
-            changed = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        old = json.loads(saved.read_text())
+        changed = spec_changes(old, data)
+        if changed:
             raise ConfigError(f"SWEEP_DIR {str(sweep_dir)!r} holds a different SPEC (keys "
                               f"{changed} differ; a SPEC may only add algos, variants, "
                               f"scenarios, seeds, heuristics, [robustness] or "
                               f"roles_episodes, or change reference); choose another "
                               f"--out or remove it")
+        if _with_defaults(old) != _with_defaults(data):  # grown
+            atomic_write_json(saved, data)
     else:
         atomic_write_json(saved, data)
 
 
-def same_or_grown(old: dict[str, Any], new: dict[str, Any]) -> bool:
-    """Whether the SPEC data ``new`` is the saved ``old`` or ``old`` grown (``prepare``)."""
+def spec_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """The keys in which the SPEC data ``new`` differs from the saved ``old`` (both with
+    every ``[evaluate]`` key); none when it is ``old`` or ``old`` grown (``prepare``)."""
     old, new = _with_defaults(old), _with_defaults(new)
-    return old == new or _grown(old, new)
+    if old == new or _grown(old, new):
+        return []
+    return sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
 
 
 def _with_defaults(data: dict[str, Any]) -> dict[str, Any]:

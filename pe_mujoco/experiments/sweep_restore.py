@@ -26,7 +26,7 @@ from ..algos.runs import has_policy
 from ..files import atomic_write_json
 from ..validate import ConfigError
 from .report_data import TRACE_COPY, read_result, results_root
-from .sweep import plan, same_or_grown
+from .sweep import plan, spec_changes
 from .sweep_jobs import Job
 from .sweep_spec import SweepSpec
 
@@ -58,35 +58,34 @@ def restore(spec: SweepSpec, sweep_dir: str | Path, report: str | Path) -> Resto
     root, spec_file = results_root(report)
     sweep_dir = Path(sweep_dir)
     saved = json.loads(spec_file.read_text())
-    if not same_or_grown(saved, spec.to_dict()):
-        new = spec.to_dict()
-        changed = sorted(k for k in set(saved) | set(new) if saved.get(k) != new.get(k))
+    changed = spec_changes(saved, spec.to_dict())
+    if changed:
         raise ConfigError(f"--from-report {str(report)!r} holds results of a different SPEC "
                           f"(keys {changed} differ; the SPEC may only grow the report's)")
     if not (sweep_dir / "spec.json").is_file():
         atomic_write_json(sweep_dir / "spec.json", saved)
 
     jobs = plan(spec)
-    missing = [j for j in jobs if not j.done(sweep_dir)]
-    kept = {j.key for j in missing if _source(j, root) is not None}
     done = {j.key for j in jobs if j.done(sweep_dir)}
+    missing = [j for j in jobs if j.key not in done]
+    sources = {j.key: src for j in missing if (src := _source(j, root)) is not None}
+    later: dict[str, list[str]] = {}  # a training's key -> the keys of the jobs it unlocks
+    for job in jobs:
+        for need in job.needs:
+            later.setdefault(need, []).append(job.key)
     out = Restored()
-    for train in (j for j in missing if j.kind == "train" and j.key in kept):
-        later = [j for j in jobs if train.key in j.needs]
-        complete = all(j.key in done or j.key in kept for j in later)
-        if not complete and not has_policy(_run_dir(train, sweep_dir)):
-            kept -= {train.key, *(j.key for j in later)}
-            out.retrain.append(Path(train.output).parent.name)
+    for train in (j for j in missing if j.kind == "train" and j.key in sources):
+        run = Path(train.output).parent.name  # results/<run>/training.json
+        complete = all(k in done or k in sources for k in later.get(train.key, ()))
+        if not complete and not has_policy(sweep_dir / run):
+            for key in (train.key, *later.get(train.key, ())):
+                sources.pop(key, None)
+            out.retrain.append(run)
     for job in missing:
-        if job.key in kept:
-            _restore_one(job, _source(job, root), sweep_dir)
+        if job.key in sources:
+            _restore_one(job, sources[job.key], sweep_dir)
             out.by_kind[job.kind] = out.by_kind.get(job.kind, 0) + 1
     return out
-
-
-def _run_dir(train: Job, sweep_dir: Path) -> Path:
-    """A training job's run directory (its output is ``results/<run>/training.json``)."""
-    return sweep_dir / Path(train.output).parent.name
 
 
 def _source(job: Job, root: Path) -> Path | None:
