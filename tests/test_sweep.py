@@ -106,6 +106,18 @@ def test_killed_sweep_resumes_and_equals_a_straight_one(straight, tmp_path):
     assert results(out) == results(straight)
 
 
+def test_one_worker_runs_the_jobs_in_plan_order(straight, tmp_path):
+    """No job is queued ahead: a training's evaluations, trace and roles run before the next
+    training, so a sweep stopped between runs leaves none of them trained but unevaluated."""
+    spec = load_spec(write_spec(tmp_path))
+    order = []
+    run_sweep(spec, tmp_path / "sweep", LocalExecutor(1), progress=False,
+              on_done=lambda job, _: order.append(job.key))
+    assert order == [job.key for job in plan(spec)]
+    assert order.index("train/mhddpg-paper-s1") > order.index("roles/mhddpg-paper-s0")
+    assert results(tmp_path / "sweep") == results(straight)
+
+
 def test_ray_executor_gives_the_local_results(straight, tmp_path):
     import ray
 

@@ -345,7 +345,10 @@ def run_sweep(spec: SweepSpec, sweep_dir: str | Path, executor: Any,
     try:
         while todo or pending:
             ready = [j for j in todo if all(n in finished for n in j.needs)]
-            for job in ready[: max(0, 2 * executor.workers - len(pending))]:
+            # No job waits in a queue: each free worker takes the first ready job in plan
+            # order, so a finished training's evaluations run before the next training and a
+            # sweep stopped at any time leaves at most one run per worker unevaluated.
+            for job in ready[: max(0, executor.workers - len(pending))]:
                 pending[executor.submit(sweep_dir, job)] = job
                 todo.remove(job)
             if not pending:
