@@ -3,12 +3,15 @@
 A file is written to a temporary name in its own directory, flushed to disk, given the
 permissions the umask allows (``mkstemp`` would leave 0600), then renamed over the target.
 A reader, or a job resumed after a kill, sees the old file or the new one, never half of it.
+A directory of many files (the report's figures) is built the same way: in a temporary
+directory beside it, swapped in by rename when it is whole.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -40,6 +43,32 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+@contextmanager
+def atomic_directory(path: str | Path) -> Iterator[Path]:
+    """Yield an empty temporary directory beside ``path``; when the block ends without error
+    it takes the place of ``path`` (whose old contents go), and on error it is removed and
+    ``path`` is left as it was. A kill inside the block leaves ``path`` untouched and a
+    ``.NAME.*`` directory that the next call removes."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    for stale in path.parent.glob(f".{path.name}.*"):
+        if stale.is_dir():
+            shutil.rmtree(stale)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    os.chmod(tmp, 0o777 & ~_umask())
+    try:
+        yield tmp
+        old = path.parent / f"{tmp.name}-old"
+        if path.exists():
+            os.replace(path, old)  # two renames: the window without ``path`` is that short
+        os.replace(tmp, path)
+        if old.exists():
+            shutil.rmtree(old)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp)
 
 
 def atomic_write(path: str | Path, write: Callable[[IO[bytes]], Any]) -> None:

@@ -67,7 +67,11 @@ def test_report_has_every_table_and_figure(report):
 def test_rerun_and_rebuild_from_data_are_byte_identical(sweep, report, tmp_path):
     again = tmp_path / "again"
     build_report(sweep, again)
+    (again / "figures" / "from-an-older-study.png").write_bytes(b"stale")
+    build_report(sweep, again)  # over its own output: stale figures go, no temp dir stays
     assert tree(again) == tree(report)
+    assert sorted(p.name for p in again.iterdir()) == ["README.md", "data", "figures",
+                                                       "summary.json"]
     rebuilt = tmp_path / "rebuilt"
     build_report(report / "data", rebuilt)
     assert tree(rebuilt) == tree(report)
