@@ -61,10 +61,7 @@ def run(args: argparse.Namespace) -> int:
 
 def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
     """Write the whole report; returns its summary (what ``summary.json`` holds)."""
-    from . import report_figures as fig
     from .report_data import copy_data, load_study
-    from .report_robustness import robustness_figures
-    from .report_roles import roles_figure
     from .report_tables import summarise
 
     data = out / "data"
@@ -72,39 +69,53 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
     study = load_study(data)  # the report is built from its own copy: rebuildable from it
     summary = summarise(study)
     with atomic_directory(out / "figures") as figures:  # a killed report keeps the old ones
-        shown: dict[str, list[tuple[str, str]]] = {}
-        robustness: dict[str, dict[str, str]] = {}
-        roles: dict[str, str] = {}
-        labels, colour_of = study.labels(), fig.colours(study)
-        for scenario, s in summary.items():
-            if "robustness" in s:
-                robustness[scenario] = robustness_figures(s["robustness"], scenario, figures,
-                                                          labels, colour_of)
-            if "roles" in s:
-                roles[scenario] = f"role-situations-{scenario}.png"
-                roles_figure(s["roles"], scenario, figures / roles[scenario], labels)
-            items = shown.setdefault(scenario, [])
-            if fig.learning_curves(study, scenario, figures / f"learning-curves-{scenario}.png"):
-                items.append(("Learning curves (Fig. 6): mean and 95 % band over seeds",
-                              f"learning-curves-{scenario}.png"))
-            if s["aggregate"] is not None:
-                fig.performance_profile(s["aggregate"], figures / f"profile-{scenario}.png",
-                                        f"performance profile, grid, {scenario} + OOD presets",
-                                        labels, colour_of)
-                items.append(("Performance profile (rliable score distributions, grid)",
-                              f"profile-{scenario}.png"))
-            for entry in study.algos():
-                items += _role_figures(study, scenario, entry, figures)
-        if study.strip_png is not None and study.strip and study.strip.get("run"):
-            shutil.copyfile(study.strip_png, figures / "episode-strip.png")
-            st = study.strip
-            shown.setdefault(st["scenario"], []).append((
-                f"An episode on the MuJoCo arena (Fig. 10): {st['run']}, seed {st['seed']}, "
-                f"steps {', '.join(map(str, st['steps']))}", "episode-strip.png"))
+        shown, robustness, roles = _draw_figures(study, summary, figures)
     atomic_write_json(out / "summary.json", _plain(summary))
     atomic_write_text(out / "README.md",
                       report_markdown(study, summary, shown, robustness, roles))
     return summary
+
+
+def _draw_figures(study: Any, summary: dict[str, Any], figures: Path
+                  ) -> tuple[dict[str, list[tuple[str, str]]], dict[str, dict[str, str]],
+                             dict[str, str]]:
+    """Every figure of the report into ``figures``; returns what the README shows: the
+    (caption, file) items per scenario, the robustness figures and the role-situation
+    figure of each scenario."""
+    from . import report_figures as fig
+    from .report_robustness import robustness_figures
+    from .report_roles import roles_figure
+
+    shown: dict[str, list[tuple[str, str]]] = {}
+    robustness: dict[str, dict[str, str]] = {}
+    roles: dict[str, str] = {}
+    labels, colour_of = study.labels(), fig.colours(study)
+    for scenario, s in summary.items():
+        if "robustness" in s:
+            robustness[scenario] = robustness_figures(s["robustness"], scenario, figures,
+                                                      labels, colour_of)
+        if "roles" in s:
+            roles[scenario] = f"role-situations-{scenario}.png"
+            roles_figure(s["roles"], scenario, figures / roles[scenario], labels)
+        items = shown.setdefault(scenario, [])
+        if fig.learning_curves(study, scenario, figures / f"learning-curves-{scenario}.png"):
+            items.append(("Learning curves (Fig. 6): mean and 95 % band over seeds",
+                          f"learning-curves-{scenario}.png"))
+        if s["aggregate"] is not None:
+            fig.performance_profile(s["aggregate"], figures / f"profile-{scenario}.png",
+                                    f"performance profile, grid, {scenario} + OOD presets",
+                                    labels, colour_of)
+            items.append(("Performance profile (rliable score distributions, grid)",
+                          f"profile-{scenario}.png"))
+        for entry in study.algos():
+            items += _role_figures(study, scenario, entry, figures)
+    if study.strip_png is not None and study.strip and study.strip.get("run"):
+        shutil.copyfile(study.strip_png, figures / "episode-strip.png")
+        st = study.strip
+        shown.setdefault(st["scenario"], []).append((
+            f"An episode on the MuJoCo arena (Fig. 10): {st['run']}, seed {st['seed']}, "
+            f"steps {', '.join(map(str, st['steps']))}", "episode-strip.png"))
+    return shown, robustness, roles
 
 
 def _role_figures(study: Any, scenario: str, entry: str, figures: Path
