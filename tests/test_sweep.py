@@ -237,3 +237,17 @@ def test_workers_end_with_a_killed_sweep(tmp_path):
         time.sleep(0.2)
     os.kill(worker, signal.SIGKILL)
     raise AssertionError("the worker outlived its killed sweep")
+
+
+@pytest.mark.parametrize("spec_file, report_dir", [
+    ("protocol-k3.toml", "docs/results/surround-k3"),
+    ("protocol-paper.toml", "docs/results/paper"),
+    ("ablation.toml", "docs/results/ablation"),  # four presets: not the first one's report
+])
+def test_the_suggested_report_dir_is_the_committed_one(spec_file, report_dir):
+    from pe_mujoco.experiments.sweep_cmd import report_dir_hint
+
+    root = Path(__file__).resolve().parents[1]
+    spec_path = root / "train" / spec_file
+    assert report_dir_hint(spec_path, load_spec(spec_path)) == report_dir
+    assert (root / report_dir / "README.md").is_file()

@@ -79,8 +79,16 @@ def run(args: argparse.Namespace) -> int:
     print(f"sweep {out}: {counts['ran']} jobs run, {counts['skipped']} already done, "
           f"{counts['planned']} planned, {wall:.0f} s wall with {workers} workers")
     print_breakdown(timing_breakdown(spec, out), wall if counts["ran"] else None, workers)
-    print(f"next: pe-mujoco report {out} --out docs/results/{spec.scenarios[0]}")
+    print(f"next: pe-mujoco report {out} --out {report_dir_hint(args.spec, spec)}")
     return 0
+
+
+def report_dir_hint(spec_path: str | Path, spec: SweepSpec) -> str:
+    """Where the report of this SPEC belongs: ``docs/results/<scenario>`` for a one-scenario
+    study, else ``docs/results/<SPEC file stem>``, so that a study over several presets does
+    not suggest overwriting the report of its first one."""
+    name = spec.scenarios[0] if len(spec.scenarios) == 1 else Path(spec_path).stem
+    return f"docs/results/{name}"
 
 
 def restore_report(spec: SweepSpec, out: Path, report: str) -> None:
