@@ -89,7 +89,8 @@ def test_the_readme_variant_example_is_a_valid_spec(tmp_path):
 
     from pe_mujoco.experiments.sweep_spec import parse_spec
 
-    block = re.search(r"```toml\n(.*?)```", (ROOT / "README.md").read_text(), re.S).group(1)
+    page = (ROOT / "docs" / "sweeps.md").read_text()
+    block = re.search(r"```toml\n(.*?)```", page, re.S).group(1)
     example = tomllib.loads(block)
     data = {**tomllib.loads(TINY_SWEEP_SPEC), **example}
     spec = parse_spec(data)
