@@ -153,15 +153,24 @@ def test_python_example_runs_and_prints_what_it_says(name, monkeypatch, tmp_path
     CHECKS[name](namespace, out)
 
 
+def _shell_lines() -> list[tuple[str, list[str]]]:
+    """Every command of every ``bash`` block of the pages: (page, argv)."""
+    lines = []
+    for page in PAGES:
+        for block in _fenced(page, "bash"):
+            for line in block.replace("\\\n", " ").splitlines():
+                argv = shlex.split(line, comments=True)
+                if argv:
+                    lines.append((page.relative_to(ROOT).as_posix(), argv))
+    return lines
+
+
 def _command(page: str, start: str) -> list[str]:
     """The arguments after ``pe-mujoco`` of the command of ``page`` that starts with
-    ``start``, continuation lines joined."""
-    for block in _fenced(ROOT / page, "bash"):
-        for line in block.replace("\\\n", " ").splitlines():
-            if line.strip().startswith(start):
-                argv = shlex.split(line, comments=True)
-                assert argv[0] == "pe-mujoco"
-                return argv[1:]
+    ``start``."""
+    for name, argv in _shell_lines():
+        if name == page and shlex.join(argv).startswith(start):
+            return argv[1:]
     raise AssertionError(f"{page} has no command that starts with {start!r}")
 
 
@@ -277,6 +286,25 @@ def test_the_export_xml_example(monkeypatch, tmp_path, capsys):
     names = {model.body(i).name for i in range(model.nbody)}
     for i in range(scenario.n_pursuers):
         assert f"pursuer_{i}/agent" in names
+
+
+def test_every_documented_command_parses(capsys):
+    """Each ``pe-mujoco`` line of the pages is accepted by the command's own parser, and each
+    script a page runs exists."""
+    from pe_mujoco.experiments.cli import build_parser
+
+    commands = _shell_lines()
+    pages = {page for page, argv in commands if argv[0] == "pe-mujoco"}
+    assert pages >= {"docs/cli.md", "docs/robustness.md"}
+    for page, argv in commands:
+        if argv[0] == "bash":
+            assert (ROOT / argv[1]).is_file(), f"{page}: {argv[1]} does not exist"
+            continue
+        assert argv[0] == "pe-mujoco", f"{page}: {shlex.join(argv)}"
+        try:
+            build_parser(argv[1:]).parse_args(argv[1:])
+        except SystemExit:
+            pytest.fail(f"{page}: {shlex.join(argv)} is refused: {capsys.readouterr().err}")
 
 
 def _links(page: Path) -> list[str]:
