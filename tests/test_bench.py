@@ -9,14 +9,14 @@ import re
 
 import pytest
 
-from pe_mujoco.experiments.bench_cmd import (
+from pe_mujoco.experiments.bench_env import PURSUIT_MODULES, pursuit_module
+from pe_mujoco.experiments.bench_goals import (
     goal,
     goal_table,
     machine_header,
     machine_now,
     verdict,
 )
-from pe_mujoco.experiments.bench_env import PURSUIT_MODULES, pursuit_module
 from pe_mujoco.experiments.cli import main
 from pe_mujoco.physics.parallel import available_cores
 

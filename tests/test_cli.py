@@ -118,8 +118,7 @@ def test_help_of_every_command(capsys):
             main([name, "--help"])
         assert exit_info.value.code == 0, name
         assert f"pe-mujoco {name}" in capsys.readouterr().out
-    for what, (module, _) in BENCHMARKS.items():
-        importlib.import_module(module)
+    for what in BENCHMARKS:
         with pytest.raises(SystemExit) as exit_info:
             main(["bench", what, "--help"])
         assert exit_info.value.code == 0, what

@@ -1,8 +1,10 @@
-"""Imports flow one way (DESIGN §1): no module imports a layer above its own.
+"""Imports flow one way (DESIGN §1): no module imports a layer above its own, and no
+modules of one layer import each other in a circle.
 
 Every import counts: top-level or inside a function, absolute or relative, and any string
 literal naming a module of the package (``import_module("pe_mujoco.algos")``, lazy
-``"module:attribute"`` tables, entry points).
+``"module:attribute"`` tables, entry points), so a circle hidden behind a module loaded by
+string is still a circle.
 """
 
 from __future__ import annotations
@@ -107,6 +109,89 @@ def test_every_kind_of_import_is_seen():
     assert any("pe_mujoco.algos" in f for f in found)
     assert any("pe_mujoco.experiments.cli" in f for f in found)
     assert any("pe_mujoco.evaluation" in f for f in found)
+
+
+def import_graph(sources: dict[str, tuple[str, bool]]) -> dict[str, set[str]]:
+    """Module -> the modules of the package it imports, for ``{module: (source,
+    is_package)}``. A name that is no module (``from . import attribute``) counts as its
+    module; the facade is left out, as it imports every layer lazily by design."""
+    graph: dict[str, set[str]] = {}
+    for name, (source, is_package) in sources.items():
+        if name == FACADE:
+            continue
+        targets = set()
+        for _, target in imported_modules(source, name, is_package):
+            while target not in sources and "." in target:
+                target = target.rpartition(".")[0]
+            if target not in (name, FACADE):
+                targets.add(target)
+        graph[name] = targets
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles of ``graph``: its strongly connected parts of two or more modules
+    (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for target in sorted(graph.get(node, ())):
+            if target not in index:
+                visit(target)
+                low[node] = min(low[node], low[target])
+            elif target in on_stack:
+                low[node] = min(low[node], index[target])
+        if low[node] == index[node]:
+            part = []
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                part.append(member)
+                if member == node:
+                    break
+            if len(part) > 1:
+                found.append(sorted(part))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return found
+
+
+def test_no_import_circle():
+    sources = {module_name(p): (p.read_text(), p.name == "__init__.py") for p in SOURCES}
+    assert circles(import_graph(sources)) == []
+
+
+def test_circles_are_seen():
+    """The checker itself: a circle of two modules of one folder, and one closed through a
+    module loaded by string (a lazy table naming ``module:attribute``), are both reported; an
+    import of a lower module alone is not."""
+    sources = {
+        "pe_mujoco.envs": ("", True),
+        "pe_mujoco.envs.front": ("from .physics_probe import World\n", False),
+        "pe_mujoco.envs.physics_probe": ("def f():\n    from .front import Task\n", False),
+        "pe_mujoco.envs.lower": ("from .. import config\n", False),
+        "pe_mujoco.config": ("", False),
+        "pe_mujoco.experiments.bench": (
+            "import importlib\n"
+            "TABLE = {'env': 'pe_mujoco.experiments.bench_env:run'}\n", False),
+        "pe_mujoco.experiments.bench_env": (
+            "from .bench import goal\nfrom ..envs import lower\n", False),
+    }
+    found = circles(import_graph(sources))
+    assert found == [["pe_mujoco.envs.front", "pe_mujoco.envs.physics_probe"],
+                     ["pe_mujoco.experiments.bench", "pe_mujoco.experiments.bench_env"]], found
+    del sources["pe_mujoco.experiments.bench"]
+    sources["pe_mujoco.envs.front"] = ("from . import lower\n", False)
+    assert circles(import_graph(sources)) == []
 
 
 def test_design_document_states_the_same_order():

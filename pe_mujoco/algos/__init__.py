@@ -10,12 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-ALGORITHMS: dict[str, tuple[str, str, str]] = {
-    "mhddpg": ("pe_mujoco.algos.mhddpg", "MultiHeadDDPG", "MHDDPGConfig"),
-    "ddpg": ("pe_mujoco.algos.ddpg", "DDPG", "DDPGConfig"),
-    "ppo": ("pe_mujoco.algos.ppo", "PPO", "PPOConfig"),
-    "dqn": ("pe_mujoco.algos.dqn", "DQN", "DQNConfig"),
-}
+from .registry import ALGORITHMS
 
 __all__ = ["ALGORITHMS", "load_run_learner", "load_run_policy", "make_policy"]
 

@@ -40,6 +40,7 @@ from .common.config import AlgoConfig
 from .common.learner import EnvSpec, Transition
 from .curriculum import CurriculumEnvs
 from .learner_reward import LearnerReward
+from .registry import ALGORITHMS
 from .run_config import RESUMABLE_CHANGES, RunConfig
 from .run_log import RunLog
 from .trainer_stats import EpisodeStats
@@ -74,8 +75,6 @@ def segment_seeds(seed: int, segment: int, num_envs: int) -> list[int]:
 
 def resolve_algorithm(name: str) -> tuple[type, type]:
     """``(LearnerClass, ConfigClass)`` of a registered algorithm; errors name ``--algo``."""
-    from . import ALGORITHMS
-
     if name not in ALGORITHMS:
         raise ConfigError(f"--algo must be one of {sorted(ALGORITHMS)}, got {name!r}")
     module_name, cls_name, cfg_name = ALGORITHMS[name]

@@ -42,7 +42,7 @@ from dm_control import mujoco as dm_mujoco  # noqa: E402
 from dm_control.mujoco import wrapper  # noqa: E402
 
 from ..physics.backend import MujocoBackend  # noqa: E402
-from .dm_env_front import GameWorld  # noqa: E402
+from .game_world import GameWorld  # noqa: E402
 
 
 class ArenaPhysics(GameWorld, dm_mujoco.Physics):

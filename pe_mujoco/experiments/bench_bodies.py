@@ -39,7 +39,7 @@ from ..grid.rules import FREE
 from ..physics.backend import MujocoBackend
 from ..physics.config import BODIES, CONFLICT_MODES, DEFAULT_SUBSTEPS, PhysicsConfig
 from ..physics.profiles import PHYSICS_PROFILES
-from .bench_cmd import goal, goal_table, machine_header, machine_now
+from .bench_goals import goal, goal_table, machine_header, machine_now
 from .bench_physics import time_grid_steps
 from .bench_realism import bench_crowd, crowd_goals, shared_cells
 from .output import format_table, write_json

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from .arguments import positive_int
-from .bench_cmd import goal, goal_table, machine_header, machine_now
+from .bench_goals import goal, goal_table, machine_header, machine_now
 from .output import format_table, write_json
 
 GOAL_SINGLE_VS_PURSUIT = 50.0

@@ -29,7 +29,7 @@ import numpy as np
 from ..config import make_scenario
 from ..physics.backend import MujocoBackend
 from ..physics.config import CONFLICT_MODES
-from .bench_cmd import goal, goal_table, machine_header, machine_now
+from .bench_goals import goal, goal_table, machine_header, machine_now
 from .bench_video import GOAL_OVERLAY_RATIO, bench_video
 from .output import format_table, write_json
 

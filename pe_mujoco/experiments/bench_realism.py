@@ -24,7 +24,7 @@ from ..envs.core import GameFront
 from ..grid.rules import is_obstacle
 from ..physics.config import CONFLICT_MODES
 from ..physics.profiles import PROFILES, REALISM_FIELDS
-from .bench_cmd import goal, goal_table, machine_header, machine_now
+from .bench_goals import goal, goal_table, machine_header, machine_now
 from .bench_physics import time_grid_steps
 from .output import format_table, write_json
 

@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     from ..algos import ALGORITHMS
-    from .bench_cmd import goal, goal_table, machine_header, machine_now
+    from .bench_goals import goal, goal_table, machine_header, machine_now
     from .output import format_table
 
     torch.set_num_threads(args.threads)
