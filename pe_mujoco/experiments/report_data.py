@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from ..files import atomic_write, atomic_write_json, atomic_write_text
+from .result_paths import ROBUSTNESS, STRIP, STRIP_PNG, TRACE, TRAINING, is_roles_file
 
 PER_EPISODE = ("episode_success", "episode_steps", "episode_avg_reward")
 TIMING_KEYS = ("timing", "wall_time_s")
@@ -100,12 +101,6 @@ class Study:
         return None
 
 
-def is_roles_file(path: Path) -> bool:
-    """A run's ``roles.json`` or a heuristic's ``roles-<preset>.json``."""
-    return path.name == "roles.json" or (path.name.startswith("roles-")
-                                         and path.suffix == ".json")
-
-
 def _without_timing(data: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in data.items() if k not in TIMING_KEYS}
 
@@ -134,21 +129,21 @@ def load_study(results: str | Path) -> Study:
     study = Study(spec=json.loads(spec_file.read_text()), evaluations=[])
     for path in _result_files(root):
         data = read_result(path)
-        if path.name == "training.json":
+        if path.name == TRAINING:
             study.training[data["run"]] = _without_timing(data)
-        elif path.name in ("trace.json", TRACE_COPY):
+        elif path.name in (TRACE, TRACE_COPY):
             study.traces[data["run"]] = _without_timing(data)
-        elif path.name == "robustness.json":
+        elif path.name == ROBUSTNESS:
             study.robustness[data["meta"]["policy_id"]] = _without_timing(data)
         elif is_roles_file(path):
             study.roles.append(_without_timing(data))
         elif "policy_id" in data:
             study.evaluations.append(_metrics(data))
     study.evaluations.sort(key=lambda e: (e["policy_id"], e["preset"], e["backend"]))
-    if (root / "strip.json").is_file():
-        study.strip = _without_timing(json.loads((root / "strip.json").read_text()))
-        if (root / "strip.png").is_file():
-            study.strip_png = root / "strip.png"
+    if (root / STRIP).is_file():
+        study.strip = _without_timing(json.loads((root / STRIP).read_text()))
+        if (root / STRIP_PNG).is_file():
+            study.strip_png = root / STRIP_PNG
     if not study.evaluations:
         raise FileNotFoundError(f"{str(results)!r} holds no evaluation results yet")
     return study
@@ -164,7 +159,7 @@ def copy_data(results: str | Path, out: Path) -> None:
     for path in _result_files(root):
         data = read_result(path)
         target = out / path.parent.name / path.name
-        if path.name in ("trace.json", TRACE_COPY):
+        if path.name in (TRACE, TRACE_COPY):
             _write_trace_copy(out / path.parent.name, _without_timing(data))
         elif "policy_id" in data:
             atomic_write_json(target, _metrics(data))
@@ -174,11 +169,11 @@ def copy_data(results: str | Path, out: Path) -> None:
                 shutil.copyfile(path.with_suffix(".csv"), target.with_suffix(".csv"))
         else:
             atomic_write_json(target, _without_timing(data))
-    if (root / "strip.json").is_file():
-        atomic_write_json(out / "strip.json",
-                          _without_timing(json.loads((root / "strip.json").read_text())))
-    if (root / "strip.png").is_file():
-        shutil.copyfile(root / "strip.png", out / "strip.png")
+    if (root / STRIP).is_file():
+        atomic_write_json(out / STRIP,
+                          _without_timing(json.loads((root / STRIP).read_text())))
+    if (root / STRIP_PNG).is_file():
+        shutil.copyfile(root / STRIP_PNG, out / STRIP_PNG)
 
 
 def _result_files(root: Path) -> list[Path]:
@@ -199,7 +194,7 @@ def _write_trace_copy(folder: Path, trace: dict[str, Any]) -> None:
     text = json.dumps(trace, separators=(",", ":"), allow_nan=False).encode()
     blob = gzip.compress(text, compresslevel=9, mtime=0)
     atomic_write(folder / TRACE_COPY, lambda f: f.write(blob))
-    (folder / "trace.json").unlink(missing_ok=True)
+    (folder / TRACE).unlink(missing_ok=True)
 
 
 def _episodes_csv(data: dict[str, Any]) -> str:

@@ -26,8 +26,9 @@ from ..files import atomic_write_json
 from ..physics.config import PhysicsConfig
 from ..physics.profiles import PHYSICS_PROFILES
 from ..validate import ConfigError, check_int, check_names
+from .result_paths import ROBUSTNESS
 
-ROBUSTNESS_JSON = "robustness.json"
+ROBUSTNESS_JSON = ROBUSTNESS  # the file of the points as they are measured
 DEFAULT_EPISODES = 100
 DEFAULT_BODIES = ("holonomic", "diffdrive")
 HOLONOMIC = "holonomic"  # the arena's own bodies: no ``body`` option is passed for it

@@ -27,7 +27,15 @@ from typing import Any
 
 from ..files import atomic_write_json
 from ..validate import ConfigError
-from .sweep_jobs import Job, roles_file, run_id, run_job
+from .result_paths import (
+    evaluation_output,
+    robustness_output,
+    roles_output,
+    strip_output,
+    trace_output,
+    training_output,
+)
+from .sweep_jobs import Job, run_id, run_job
 from .sweep_spec import Entry, EvaluateSpec, SweepSpec
 
 EXECUTORS = ("local", "ray")
@@ -56,7 +64,7 @@ def plan(spec: SweepSpec) -> list[Job]:
             for seed in spec.seeds:
                 name = run_id(entry.name, scenario, seed)
                 train_key = f"train/{name}"
-                jobs.append(Job("train", train_key, f"results/{name}/training.json", (
+                jobs.append(Job("train", train_key, training_output(name), (
                     ("algo", entry.algo), ("scenario", scenario), ("seed", seed),
                     ("episodes", spec.episodes), ("run", dict(entry.run)),
                     ("hyperparameters", dict(entry.hyperparameters)),
@@ -65,7 +73,7 @@ def plan(spec: SweepSpec) -> list[Job]:
                 jobs += _evaluations(spec, name, name, scenario, meta, (train_key,),
                                      overrides=entry.scenario)
                 if entry.algo == "mhddpg":
-                    jobs.append(Job("trace", f"trace/{name}", f"results/{name}/trace.json",
+                    jobs.append(Job("trace", f"trace/{name}", trace_output(name),
                                     (("run", name), ("scenario", scenario),
                                      ("steps", spec.evaluate.trace_steps),
                                      *_variant_args(entry)),
@@ -77,7 +85,7 @@ def plan(spec: SweepSpec) -> list[Job]:
     if "mhddpg" in spec.algos and "grid" in spec.evaluate.backends:
         scenario = spec.scenarios[0]
         runs = [run_id("mhddpg", scenario, s) for s in spec.seeds]
-        jobs.append(Job("strip", "strip", "results/strip.json",
+        jobs.append(Job("strip", "strip", strip_output(),
                         (("candidates", runs), ("scenario", scenario)),
                         tuple(f"evaluate/{r}/{scenario}-grid" for r in runs)))
     return jobs
@@ -99,7 +107,7 @@ def _evaluations(spec: SweepSpec, policy_id: str, policy: str, scenario: str,
     for preset in presets or spec.presets_for(scenario):
         for backend in spec.evaluate.backends:
             key = f"evaluate/{policy_id}/{preset}-{backend}"
-            out.append(Job("evaluate", key, f"results/{policy_id}/{preset}-{backend}.json", (
+            out.append(Job("evaluate", key, evaluation_output(policy_id, preset, backend), (
                 ("policy_id", policy_id), ("policy", policy), ("preset", preset),
                 ("backend", backend), ("episodes", spec.episodes_for(backend)),
                 ("meta", dict(meta)), *extra), needs))
@@ -115,11 +123,10 @@ def _roles_jobs(spec: SweepSpec, policy_id: str, policy: str, preset: str,
     episodes = spec.evaluate.roles_episodes
     if not episodes:
         return []
-    file = roles_file(meta, preset)
     extra = (("overrides", dict(overrides)),) if overrides else ()
     key = (f"roles/{policy_id}" if meta["kind"] == "trained" else
            f"roles/{policy_id}/{preset}")
-    return [Job("roles", key, f"results/{policy_id}/{file}", (
+    return [Job("roles", key, roles_output(policy_id, meta["kind"], preset), (
         ("policy_id", policy_id), ("policy", policy), ("preset", preset),
         ("episodes", episodes), ("meta", dict(meta)), *extra), needs)]
 
@@ -137,7 +144,7 @@ def _robustness_jobs(spec: SweepSpec) -> list[Job]:
             for seed in spec.seeds:
                 name = run_id(entry.name, scenario, seed)
                 jobs.append(Job("robustness", f"robustness/{name}",
-                                f"results/{name}/robustness.json",
+                                robustness_output(name),
                                 (("policy_id", name), ("policy", name),
                                  ("meta", entry.meta(scenario, seed)), *settings, *extra),
                                 (f"train/{name}",)))
@@ -145,7 +152,7 @@ def _robustness_jobs(spec: SweepSpec) -> list[Job]:
         meta = {"kind": "heuristic", "algo": heuristic, "train_scenario": None, "seed": None,
                 "checkpoint": None}
         jobs.append(Job("robustness", f"robustness/{heuristic}",
-                        f"results/{heuristic}/robustness.json",
+                        robustness_output(heuristic),
                         (("policy_id", heuristic), ("policy", heuristic), ("meta", meta),
                          *settings)))
     return jobs

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..files import atomic_write_json
+from .result_paths import STRIP_PNG, evaluation_output
 
 # The MuJoCo evaluations let collisions decide (DESIGN §5): reserve mode equals the grid
 # step for step, so running it again would only repeat the grid numbers.
@@ -71,7 +72,7 @@ def _timing(start: float) -> dict[str, float]:
     return {"wall_time_s": round(time.perf_counter() - start, 3)}
 
 
-def train_job(sweep_dir: Path, algo: str, scenario: str, seed: int, episodes: int,
+def train_job(sweep_dir: Path, output: Path, algo: str, scenario: str, seed: int, episodes: int,
               run: dict[str, Any], hyperparameters: dict[str, Any],
               variant: str | None = None, overrides: dict[str, Any] | None = None
               ) -> dict[str, Any]:
@@ -87,7 +88,7 @@ def train_job(sweep_dir: Path, algo: str, scenario: str, seed: int, episodes: in
     run_cfg, algo_cfg = run_configs(algo, scenario, seed, episodes, run, hyperparameters)
     result = train(run_cfg, algo_cfg, out, resume=(out / CHECKPOINT).is_file())
     curves = learning_curves(out)
-    atomic_write_json(sweep_dir / "results" / name / "training.json", {
+    atomic_write_json(output, {
         "run": name, "algo": algo, **_variant_fields(variant, overrides), "scenario": scenario,
         "seed": seed, "episodes": episodes,
         "env_steps": result.env_steps, "updates": result.updates,
@@ -112,8 +113,8 @@ def learning_curves(run_dir: Path) -> dict[str, list]:
             "eval_success": [float(r["success_rate"]) for r in evaluations]}
 
 
-def evaluate_job(sweep_dir: Path, policy_id: str, policy: str, preset: str, backend: str,
-                 episodes: int, meta: dict[str, Any],
+def evaluate_job(sweep_dir: Path, output: Path, policy_id: str, policy: str, preset: str,
+                 backend: str, episodes: int, meta: dict[str, Any],
                  overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """Noise-free evaluation of a run's ``best.pt`` or a heuristic on one preset (with a
     variant's scenario ``overrides``: its policy is executed under them)."""
@@ -129,13 +130,13 @@ def evaluate_job(sweep_dir: Path, policy_id: str, policy: str, preset: str, back
                       episodes=episodes, seeds="evaluation", **options)
     data = result.to_dict(per_episode=True)
     data.pop("wall_time_s")  # the job's own time, policy loading included, is the timing
-    atomic_write_json(sweep_dir / "results" / policy_id / f"{preset}-{backend}.json", {
+    atomic_write_json(output, {
         "policy_id": policy_id, "preset": preset, **meta, "backend_options": options,
         **data, "timing": _timing(start)})
     return {"policy": policy_id, "preset": preset, "backend": backend}
 
 
-def trace_job(sweep_dir: Path, run: str, scenario: str, steps: int = 1000,
+def trace_job(sweep_dir: Path, output: Path, run: str, scenario: str, steps: int = 1000,
               variant: str | None = None, overrides: dict[str, Any] | None = None
               ) -> dict[str, Any]:
     """Role weights and force norms of the noise-free policy over ``steps`` steps (a
@@ -151,21 +152,15 @@ def trace_job(sweep_dir: Path, run: str, scenario: str, steps: int = 1000,
     sc = make_scenario(scenario, **(overrides or {}))
     trace = record_trace(make_policy(str(sweep_dir / run), sc), sc, steps, 10_000)
     keys = [k for k in trace if k in TRACE_WEIGHTS or k.startswith(("w_", "f_"))]
-    atomic_write_json(sweep_dir / "results" / run / "trace.json", {
+    atomic_write_json(output, {
         "run": run, **_variant_fields(variant, overrides), "scenario": scenario,
         "steps": steps, "first_seed": 10_000, "episode": trace["episode"].tolist(),
         **{k: np.round(trace[k], 4).tolist() for k in keys}, "timing": _timing(start)})
     return {"run": run}
 
 
-def roles_file(meta: dict[str, Any], preset: str) -> str:
-    """The name of a roles result: a run plays its training preset only, a heuristic every
-    training preset of the SPEC."""
-    return "roles.json" if meta["kind"] == "trained" else f"roles-{preset}.json"
-
-
-def roles_job(sweep_dir: Path, policy_id: str, policy: str, preset: str, episodes: int,
-              meta: dict[str, Any], overrides: dict[str, Any] | None = None
+def roles_job(sweep_dir: Path, output: Path, policy_id: str, policy: str, preset: str,
+              episodes: int, meta: dict[str, Any], overrides: dict[str, Any] | None = None
               ) -> dict[str, Any]:
     """Role weights per situation (``role_situations.situation_weights``) of a run's
     ``best.pt`` or a heuristic over ``episodes`` noise-free grid episodes of the evaluation
@@ -184,13 +179,14 @@ def roles_job(sweep_dir: Path, policy_id: str, policy: str, preset: str, episode
     if found is None:
         found = {"policy": loaded.name, "episodes": episodes, "heads": None,
                  "situations": None}
-    atomic_write_json(sweep_dir / "results" / policy_id / roles_file(meta, preset), {
+    atomic_write_json(output, {
         "meta": {"policy_id": policy_id, "preset": preset, **meta}, **found,
         "timing": _timing(start)})
     return {"policy": policy_id, "preset": preset}
 
 
-def strip_job(sweep_dir: Path, candidates: list[str], scenario: str) -> dict[str, Any]:
+def strip_job(sweep_dir: Path, output: Path, candidates: list[str], scenario: str
+              ) -> dict[str, Any]:
     """Fig. 10: frames of one episode of the best Multi-Head DDPG run on the MuJoCo arena.
 
     The run with the highest grid success on ``scenario`` (ties: the first listed) plays
@@ -208,17 +204,15 @@ def strip_job(sweep_dir: Path, candidates: list[str], scenario: str) -> dict[str
     best, best_success, seed = None, -1.0, None
     runs = [r for r in candidates if has_policy(sweep_dir / r)]
     if not runs:
-        atomic_write_json(sweep_dir / "results" / "strip.json",
-                          {"run": None, "reason": "no candidate run has a checkpoint"})
+        atomic_write_json(output, {"run": None, "reason": "no candidate run has a checkpoint"})
         return {"run": None}
     for run in runs:
-        data = json.loads((sweep_dir / "results" / run / f"{scenario}-grid.json").read_text())
+        data = json.loads((sweep_dir / evaluation_output(run, scenario, "grid")).read_text())
         if data["success_rate"] > best_success and any(data["episode_success"]):
             best, best_success = run, data["success_rate"]
             seed = data["first_seed"] + data["episode_success"].index(True)
     if best is None:
-        atomic_write_json(sweep_dir / "results" / "strip.json",
-                          {"run": None, "reason": "no run captured every evader"})
+        atomic_write_json(output, {"run": None, "reason": "no run captured every evader"})
         return {"run": None}
     env = PursuitEvasionEnv(scenario=scenario, backend="mujoco", render_mode="rgb_array",
                             camera="top", frame_width=320, frame_height=320)
@@ -237,15 +231,15 @@ def strip_job(sweep_dir: Path, candidates: list[str], scenario: str) -> dict[str
     env.close()
     pick = np.unique(np.linspace(0, len(frames) - 1, STRIP_FRAMES).round().astype(int))
     strip = np.concatenate([frames[i] for i in pick], axis=1)
-    with atomic_path(sweep_dir / "results" / "strip.png") as tmp:
+    with atomic_path(output.with_name(STRIP_PNG)) as tmp:
         iio.imwrite(tmp, strip, extension=".png")
-    atomic_write_json(sweep_dir / "results" / "strip.json", {
+    atomic_write_json(output, {
         "run": best, "scenario": scenario, "seed": seed, "steps": [steps[i] for i in pick],
         "success_rate": best_success, "timing": _timing(start)})
     return {"run": best}
 
 
-def robustness_job(sweep_dir: Path, policy_id: str, policy: str, meta: dict[str, Any],
+def robustness_job(sweep_dir: Path, output: Path, policy_id: str, policy: str, meta: dict[str, Any],
                    scenario: str, perturbations: list[str], levels: int | None, episodes: int,
                    bodies: list[str], overrides: dict[str, Any] | None = None
                    ) -> dict[str, Any]:
@@ -259,8 +253,7 @@ def robustness_job(sweep_dir: Path, policy_id: str, policy: str, meta: dict[str,
                    overrides=overrides, perturbations=perturbations, levels=levels,
                    bodies=bodies, episodes=episodes)
     # The timing is the evaluations' own, summed over the attempts of a resumed job.
-    atomic_write_json(sweep_dir / "results" / policy_id / "robustness.json",
-                      {"meta": {"policy_id": policy_id, **meta}, **data})
+    atomic_write_json(output, {"meta": {"policy_id": policy_id, **meta}, **data})
     return {"policy": policy_id}
 
 
@@ -274,4 +267,4 @@ def run_job(sweep_dir: str, job: Job) -> dict[str, Any]:
     import torch
 
     torch.set_num_threads(1)
-    return RUNNERS[job.kind](Path(sweep_dir), **job.arguments())
+    return RUNNERS[job.kind](Path(sweep_dir), Path(sweep_dir) / job.output, **job.arguments())

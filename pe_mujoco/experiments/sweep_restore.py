@@ -26,6 +26,7 @@ from ..algos.runs import has_policy
 from ..files import atomic_write_json
 from ..validate import ConfigError
 from .report_data import TRACE_COPY, read_result, results_root
+from .result_paths import RESULTS
 from .sweep import plan, spec_changes
 from .sweep_jobs import Job
 from .sweep_spec import SweepSpec
@@ -91,10 +92,7 @@ def restore(spec: SweepSpec, sweep_dir: str | Path, report: str | Path) -> Resto
 def _source(job: Job, root: Path) -> Path | None:
     """The report's copy of ``job``'s output, if it has one (an evaluation needs its CSV
     of per-episode numbers too)."""
-    if job.kind == "strip":
-        source = root / "strip.json"
-    else:
-        source = root / Path(job.output).relative_to("results")
+    source = root / Path(job.output).relative_to(RESULTS)
     if job.kind == "trace" and not source.is_file():
         source = source.with_name(TRACE_COPY)  # a sweep's trace, gzipped in the report
     if not source.is_file():

@@ -1,0 +1,50 @@
+"""Where a sweep's results live, named once: ``plan()`` gives each job its output from here,
+the job writes exactly that path, and the report recognises the files by these names.
+
+Paths are relative to SWEEP_DIR; a report's ``data/`` copy keeps the part below
+``results/``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+RESULTS = "results"
+TRAINING = "training.json"
+TRACE = "trace.json"
+ROBUSTNESS = "robustness.json"
+STRIP = "strip.json"
+STRIP_PNG = "strip.png"
+
+
+def training_output(run: str) -> str:
+    return f"{RESULTS}/{run}/{TRAINING}"
+
+
+def evaluation_output(policy_id: str, preset: str, backend: str) -> str:
+    return f"{RESULTS}/{policy_id}/{preset}-{backend}.json"
+
+
+def trace_output(run: str) -> str:
+    return f"{RESULTS}/{run}/{TRACE}"
+
+
+def roles_output(policy_id: str, kind: str, preset: str) -> str:
+    """A run plays its training preset only (``roles.json``); a heuristic plays every
+    training preset of the SPEC (``roles-<preset>.json``)."""
+    name = "roles.json" if kind == "trained" else f"roles-{preset}.json"
+    return f"{RESULTS}/{policy_id}/{name}"
+
+
+def robustness_output(policy_id: str) -> str:
+    return f"{RESULTS}/{policy_id}/{ROBUSTNESS}"
+
+
+def strip_output() -> str:
+    return f"{RESULTS}/{STRIP}"
+
+
+def is_roles_file(path: Path) -> bool:
+    """A run's ``roles.json`` or a heuristic's ``roles-<preset>.json``."""
+    return path.name == "roles.json" or (path.name.startswith("roles-")
+                                         and path.suffix == ".json")
