@@ -19,7 +19,6 @@ from typing import Any
 import numpy as np
 
 from .config import Scenario
-from .envs.core import resolve_arguments
 from .evaluation import evaluate
 from .policies import Policy
 
@@ -59,7 +58,7 @@ class SidesTally:
         self.count += np.bincount(sides[game.alive[live]], minlength=5)
 
 
-def evader_sides(policy: Policy | str, scenario: str | Scenario | dict | None = "paper",
+def evader_sides(policy: Policy | str, scenario: Scenario,
                  episodes: int = 100, seeds: str = "evaluation", backend: str = "grid",
                  num_envs: int | None = None, reset_options: dict | None = None,
                  **backend_options: Any) -> dict[str, Any]:
@@ -72,11 +71,11 @@ def evader_sides(policy: Policy | str, scenario: str | Scenario | dict | None = 
     the share with at least ``k`` takeable sides under ``capture = "surround"`` without
     ``walls_count`` (None otherwise: one pursuer on any side, or the walls, make up the
     rest)."""
-    sc, options = resolve_arguments(scenario, backend_options)
+    sc = scenario
     tally = SidesTally(sc)  # evaluate checks the episodes, seeds and policy
     result = evaluate(policy, sc, episodes=episodes, backend=backend, seeds=seeds,
                       num_envs=num_envs, reset_options=reset_options, watch=tally.watch,
-                      **options)
+                      **backend_options)
     total = int(tally.count.sum())
     share = (tally.count / max(total, 1)).tolist()
     catchable = (float(sum(share[sc.k:])) if sc.capture == "surround" and not sc.walls_count

@@ -20,7 +20,6 @@ from typing import Any
 import numpy as np
 
 from .config import Scenario
-from .envs.core import resolve_arguments
 from .evaluation import SEED_SETS, evaluate
 from .observe import OBS_DIM
 from .policies import Policy, explained_heads, make_heuristic
@@ -119,7 +118,7 @@ def _row(heads: tuple[str, ...], n: int, weight_sum: np.ndarray, largest: np.nda
             "largest_share": {h: float(c) / n for h, c in zip(heads, largest, strict=True)}}
 
 
-def situation_weights(policy: Policy | str, scenario: str | Scenario | dict | None = "paper",
+def situation_weights(policy: Policy | str, scenario: Scenario,
                       episodes: int = 100, seeds: str = "evaluation", backend: str = "grid",
                       num_envs: int | None = None, reset_options: dict | None = None,
                       **backend_options: Any) -> dict[str, Any] | None:
@@ -139,14 +138,13 @@ def situation_weights(policy: Policy | str, scenario: str | Scenario | dict | No
         raise ValueError(f"episodes must be an int >= 1, got {episodes!r}")
     if seeds not in SEED_SETS:
         raise ValueError(f"seeds must be one of {list(SEED_SETS)}, got {seeds!r}")
-    sc, options = resolve_arguments(scenario, backend_options)
     if isinstance(policy, str):
-        policy = make_heuristic(policy, sc)
-    tally = SituationTally(policy, sc.r_s)
+        policy = make_heuristic(policy, scenario)
+    tally = SituationTally(policy, scenario.r_s)
     try:
-        result = evaluate(policy, sc, episodes=episodes, backend=backend, seeds=seeds,
+        result = evaluate(policy, scenario, episodes=episodes, backend=backend, seeds=seeds,
                           num_envs=num_envs, reset_options=reset_options, watch=tally.watch,
-                          **options)
+                          **backend_options)
     except _NoRoleWeightsError:
         return None
     return {"policy": policy.name, "scenario": result.scenario, "backend": backend,

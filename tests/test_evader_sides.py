@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 
+from pe_mujoco.config import make_scenario
 from pe_mujoco.evader_sides import evader_sides, takeable_sides
 from pe_mujoco.evaluation import evaluate
 from pe_mujoco.experiments.cli import main
@@ -42,18 +43,21 @@ def test_the_start_state_is_counted_once_per_episode():
 
 
 def test_shares_success_and_catchable_on_a_preset():
-    found = evader_sides("encircle", "surround-k4", episodes=20)
+    found = evader_sides("encircle", make_scenario("surround-k4"), episodes=20)
     assert sum(found["share_by_sides"]) == pytest.approx(1.0)
     assert found["catchable_share"] == pytest.approx(found["share_by_sides"][4])
     plain = evaluate("encircle", "surround-k4", episodes=20)
     assert found["success_rate"] == plain.success_rate
-    assert evader_sides("encircle", "surround-k4", episodes=20) == found  # deterministic
-    assert evader_sides("pursuit-only", "paper", episodes=2)["catchable_share"] is None
+    # deterministic
+    assert evader_sides("encircle", make_scenario("surround-k4"), episodes=20) == found
+    assert evader_sides("pursuit-only", make_scenario("paper"),
+                        episodes=2)["catchable_share"] is None
 
 
 def test_the_arena_in_reserve_mode_counts_as_the_grid():
-    grid = evader_sides("pursuit-only", "surround-k3", episodes=2)
-    arena = evader_sides("pursuit-only", "surround-k3", episodes=2, backend="mujoco")
+    sc = make_scenario("surround-k3")
+    grid = evader_sides("pursuit-only", sc, episodes=2)
+    arena = evader_sides("pursuit-only", sc, episodes=2, backend="mujoco")
     assert {k: v for k, v in arena.items() if k != "backend"} == \
         {k: v for k, v in grid.items() if k != "backend"}
 

@@ -112,7 +112,7 @@ def test_means_are_weighted_by_pursuer_steps(six_head_run):
 
 
 def test_pursuit_only_weighs_goal_fully_in_every_situation():
-    found = situation_weights("pursuit-only", "surround-k3", episodes=20)
+    found = situation_weights("pursuit-only", make_scenario("surround-k3"), episodes=20)
     assert found["heads"] == ["goal", "coh", "sep"] and found["policy"] == "pursuit-only"
     for name in (*SITUATIONS, "all"):
         row = found["situations"][name]
@@ -125,7 +125,8 @@ def test_pursuit_only_weighs_goal_fully_in_every_situation():
 
 @pytest.mark.parametrize("name", ["encircle", "random"])
 def test_policies_without_role_weights_give_none(name):
-    assert situation_weights(make_heuristic(name, "paper"), "paper", episodes=2) is None
+    assert situation_weights(make_heuristic(name, "paper"), make_scenario("paper"),
+                             episodes=2) is None
 
 
 @pytest.mark.parametrize("kwargs,message", [
@@ -136,7 +137,7 @@ def test_policies_without_role_weights_give_none(name):
 ])
 def test_bad_arguments_are_errors(kwargs, message):
     with pytest.raises(ValueError, match=message):
-        situation_weights("pursuit-only", "paper", **kwargs)
+        situation_weights("pursuit-only", make_scenario("paper"), **kwargs)
 
 
 # ------------------------------------------------------------------------ the command
@@ -187,6 +188,7 @@ def test_roles_bad_input_names_the_flag(argv, message, capsys):
 def test_the_arena_in_reserve_mode_counts_as_the_grid():
     """The situations are read from the backend's cells, so the MuJoCo arena, whose cells
     equal the grid's step for step in reserve mode, gives the same tallies."""
-    grid = situation_weights("equal-weights", "surround-k3", episodes=2)
-    arena = situation_weights("equal-weights", "surround-k3", episodes=2, backend="mujoco")
+    sc = make_scenario("surround-k3")
+    grid = situation_weights("equal-weights", sc, episodes=2)
+    arena = situation_weights("equal-weights", sc, episodes=2, backend="mujoco")
     assert arena["situations"] == grid["situations"]

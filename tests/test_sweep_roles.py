@@ -14,7 +14,7 @@ import pytest
 from conftest import TINY_SWEEP_SPEC
 from conftest import write_tiny_spec as write_spec
 
-from pe_mujoco.config import ConfigError
+from pe_mujoco.config import ConfigError, make_scenario
 from pe_mujoco.experiments import cli
 from pe_mujoco.experiments.sweep import LocalExecutor, plan, prepare, run_sweep
 from pe_mujoco.experiments.sweep_spec import load_spec
@@ -176,4 +176,5 @@ def test_heuristic_roles_equal_a_direct_call(variant_sweep):
         assert found.pop("meta") == {"policy_id": name, "preset": "paper", "kind": "heuristic",
                                      "algo": name, "train_scenario": None, "seed": None,
                                      "checkpoint": None}
-        assert found == json.loads(json.dumps(situation_weights(name, "paper", episodes=200)))
+        assert found == json.loads(json.dumps(situation_weights(name, make_scenario("paper"),
+                                                                 episodes=200)))

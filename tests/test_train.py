@@ -22,7 +22,7 @@ from pe_mujoco.algos.ddpg import DDPGConfig
 from pe_mujoco.algos.mhddpg import MHDDPGConfig, MultiHeadDDPG
 from pe_mujoco.algos.run_config import RunConfig
 from pe_mujoco.algos.trainer import TrainingDivergedError, env_spec, train
-from pe_mujoco.config import ConfigError
+from pe_mujoco.config import ConfigError, make_scenario
 from pe_mujoco.evaluation import evaluate
 from pe_mujoco.experiments import cli
 
@@ -291,7 +291,8 @@ def test_make_policy_takes_a_run_directory_or_one_of_its_policy_files(tmp_path):
                          (run_dir / "final.pt", "final.pt")):
         policy = make_policy(spec, "paper")
         assert policy.name.endswith(expect)
-        reference = load_run_policy(run_dir, "paper", which=expect.removesuffix(".pt"))
+        reference = load_run_policy(run_dir, make_scenario("paper"),
+                                    which=expect.removesuffix(".pt"))
         np.testing.assert_array_equal(policy.act(obs), reference.act(obs))
     with pytest.raises(CheckpointError, match="not a pe-mujoco checkpoint"):
         make_policy(run_dir / "episodes.csv", "paper")

@@ -63,7 +63,7 @@ def load_run_learner(path: str | Path, which: str = "best") -> tuple[Any, dict[s
     return learner, content
 
 
-def load_run_policy(path: str | Path, scenario: str | Scenario | dict | None = None,
+def load_run_policy(path: str | Path, scenario: Scenario | None = None,
                     which: str = "best") -> Any:
     """The noise-free policy of a run directory (``best.pt`` by validation success, else
     ``final.pt``, else ``checkpoint.pt``) or of one checkpoint file (the observation layout
@@ -74,7 +74,7 @@ def load_run_policy(path: str | Path, scenario: str | Scenario | dict | None = N
     learner, content = load_run_learner(path, which)
     policy = learner.policy()
     if scenario is not None and hasattr(policy, "stay_norm"):
-        chosen = make_scenario(scenario).stay_norm
+        chosen = scenario.stay_norm
         if chosen != DEFAULT_STAY_NORM:
             policy.stay_norm = chosen
     file = Path(content["path"])
@@ -87,6 +87,7 @@ def make_policy(spec: str | Path, scenario: str | Scenario | dict | None = "pape
     """A heuristic by name (``pursuit-only``, ``equal-weights``, ``random`` or ``encircle``,
     the last two seeded by ``seed``), a trained run directory (its ``best.pt``) or any
     checkpoint file."""
+    scenario = make_scenario(scenario)
     if isinstance(spec, str) and spec in HEURISTICS:
         return make_heuristic(spec, scenario, seed)
     if not isinstance(spec, (str, Path)):

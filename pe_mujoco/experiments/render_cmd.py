@@ -305,7 +305,7 @@ def run(args: argparse.Namespace) -> int:
     steps = args.steps or scenario.max_steps
     if search:
         # Searched within the rendered steps, so the video shows the last capture.
-        limited = make_scenario(scenario, max_steps=min(steps, scenario.max_steps))
+        limited = scenario.replace(max_steps=min(steps, scenario.max_steps))
         seed = first_success_seed(policies[0], limited, sides[0].backend, sides[0].options,
                                   args.search)
         print(f"{FIRST_SUCCESS}: seed {seed}, the first evaluation seed on which "

@@ -218,8 +218,8 @@ def _record(body: str, point: Point, policy: str, result: Any) -> dict[str, Any]
             "invalid_move_rate": result.invalid_move_rate}
 
 
-def measure(policies: Sequence[str], preset: str, path: str | Path, *,
-            overrides: dict[str, Any] | None = None, perturbations: Sequence[str] | None = None,
+def measure(policies: Sequence[str], scenario: Scenario, preset: str, path: str | Path, *,
+            perturbations: Sequence[str] | None = None,
             levels: int | None = None, bodies: Sequence[str] = DEFAULT_BODIES,
             episodes: int = DEFAULT_EPISODES, num_envs: int | None = None,
             progress: bool = False) -> dict[str, Any]:
@@ -229,11 +229,9 @@ def measure(policies: Sequence[str], preset: str, path: str | Path, *,
     from tqdm import tqdm
 
     from ..algos import make_policy
-    from ..config import make_scenario
     from ..evaluation import evaluate
 
     path = Path(path)
-    scenario = make_scenario(preset, **(overrides or {}))
     perturbations = check_perturbations(perturbations)
     levels = check_levels(levels)
     bodies = check_bodies(bodies)

@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..config import ConfigError
+from ..config import ConfigError, make_scenario
 from .arguments import (
     add_examples,
     add_scenario_arguments,
@@ -101,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {str(out)!r} is a file; give a folder")
     start = time.perf_counter()
-    data = measure(args.policies, args.scenario, out / ROBUSTNESS_JSON, overrides=overrides,
+    scenario = make_scenario(args.scenario, **overrides)
+    data = measure(args.policies, scenario, args.scenario, out / ROBUSTNESS_JSON,
                    perturbations=perturbations, levels=args.levels, bodies=bodies,
                    episodes=args.episodes, num_envs=args.num_envs,
                    progress=not args.no_progress)

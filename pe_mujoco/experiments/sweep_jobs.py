@@ -239,19 +239,21 @@ def strip_job(sweep_dir: Path, output: Path, candidates: list[str], scenario: st
     return {"run": best}
 
 
-def robustness_job(sweep_dir: Path, output: Path, policy_id: str, policy: str, meta: dict[str, Any],
-                   scenario: str, perturbations: list[str], levels: int | None, episodes: int,
-                   bodies: list[str], overrides: dict[str, Any] | None = None
-                   ) -> dict[str, Any]:
+def robustness_job(sweep_dir: Path, output: Path, policy_id: str, policy: str,
+                   meta: dict[str, Any], scenario: str, perturbations: list[str],
+                   levels: int | None, episodes: int, bodies: list[str],
+                   overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """The robustness curves of one policy (``pe-mujoco robustness``; a variant's under its
     scenario ``overrides``). The points accumulate in ``robustness/<policy>/`` (a killed
     job resumes from them); the result file appears once every point is measured."""
+    from ..config import make_scenario
     from .robustness import ROBUSTNESS_JSON, measure
 
     spec = str(sweep_dir / policy) if meta.get("kind") == "trained" else policy
-    data = measure([spec], scenario, sweep_dir / "robustness" / policy_id / ROBUSTNESS_JSON,
-                   overrides=overrides, perturbations=perturbations, levels=levels,
-                   bodies=bodies, episodes=episodes)
+    data = measure([spec], make_scenario(scenario, **(overrides or {})), scenario,
+                   sweep_dir / "robustness" / policy_id / ROBUSTNESS_JSON,
+                   perturbations=perturbations, levels=levels, bodies=bodies,
+                   episodes=episodes)
     # The timing is the evaluations' own, summed over the attempts of a resumed job.
     atomic_write_json(output, {"meta": {"policy_id": policy_id, **meta}, **data})
     return {"policy": policy_id}

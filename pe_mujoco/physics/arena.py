@@ -249,7 +249,7 @@ def _place_robots(spec: mujoco.MjSpec, sc: Scenario, cfg: PhysicsConfig,
     floor = spec.geom("floor")
     floor.contype, floor.conaffinity = FLOOR_BIT, 0
     # Tyre friction in elliptic cones: three rows per contact instead of the pyramid's four,
-    # a fifth less time per step on `paper` (measured with MuJoCo 4.0.1).
+    # so a step costs less (`pe-mujoco bench physics` measures it).
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     for kind, cells in (("pursuer", layout.pursuers), ("evader", layout.evaders)):
         for i in range(len(cells)):

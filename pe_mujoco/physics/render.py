@@ -264,7 +264,7 @@ class ArenaRenderer:
         if renderer is None:
             # The MjrContext reads these when it is made: anti-aliasing samples, the
             # tessellation of spheres and cylinders, the size of the off-screen buffer
-            # (clearing a 1920^2 buffer for a 480^2 frame cost a third of the frame).
+            # (clearing a buffer much larger than the frame costs time on every frame).
             quality = model.vis.quality
             quality.offsamples = 4 if high else 0
             quality.numslices, quality.numstacks = (28, 16) if high else (12, 6)
