@@ -17,7 +17,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "pe_mujoco"
 
-# DESIGN §1, lowest first; modules of one layer may import each other.
+# layers:start (DESIGN §1, lowest first; modules of one layer may import each other)
 LAYERS: list[tuple[str, ...]] = [
     ("config", "files", "validate", "jit_cache", "assets"),
     ("grid", "forces", "observe"),
@@ -28,6 +28,10 @@ LAYERS: list[tuple[str, ...]] = [
     ("algos",),
     ("experiments",),
 ]
+# The order as DESIGN §1 states it.
+DESIGN_ORDER = [("config",), ("grid", "forces", "observe"), ("physics",), ("envs",),
+                ("policies",), ("evaluation",), ("algos",), ("experiments",)]
+# layers:end
 # The package root is a facade of lazy names over every layer.
 FACADE = "pe_mujoco"
 MODULE_STRING = re.compile(r"^pe_mujoco(\.[A-Za-z_]\w*)+(:[A-Za-z_]\w*)?$")
@@ -180,23 +184,22 @@ def test_circles_are_seen():
         "pe_mujoco.envs.physics_probe": ("def f():\n    from .front import Task\n", False),
         "pe_mujoco.envs.lower": ("from .. import config\n", False),
         "pe_mujoco.config": ("", False),
-        "pe_mujoco.experiments.bench": (
+        "pe_mujoco.experiments.probe_table": (
             "import importlib\n"
-            "TABLE = {'env': 'pe_mujoco.experiments.bench_env:run'}\n", False),
-        "pe_mujoco.experiments.bench_env": (
-            "from .bench import goal\nfrom ..envs import lower\n", False),
+            "TABLE = {'env': 'pe_mujoco.experiments.probe_job:run'}\n", False),
+        "pe_mujoco.experiments.probe_job": (
+            "from .probe_table import goal\nfrom ..envs import lower\n", False),
     }
     found = circles(import_graph(sources))
     assert found == [["pe_mujoco.envs.front", "pe_mujoco.envs.physics_probe"],
-                     ["pe_mujoco.experiments.bench", "pe_mujoco.experiments.bench_env"]], found
-    del sources["pe_mujoco.experiments.bench"]
+                     ["pe_mujoco.experiments.probe_job", "pe_mujoco.experiments.probe_table"]
+                     ], found
+    del sources["pe_mujoco.experiments.probe_table"]
     sources["pe_mujoco.envs.front"] = ("from . import lower\n", False)
     assert circles(import_graph(sources)) == []
 
 
 def test_design_document_states_the_same_order():
     design = (PACKAGE.parent / "docs" / "DESIGN.md").read_text()
-    order = " → ".join(", ".join(names) for names in
-                       [("config",), ("grid", "forces", "observe"), ("physics",), ("envs",),
-                        ("policies",), ("evaluation",), ("algos",), ("experiments",)])
+    order = " → ".join(", ".join(names) for names in DESIGN_ORDER)
     assert order in design
