@@ -106,13 +106,12 @@ def test_every_kind_of_import_is_seen():
               "from .base import Policy\n"
               "def f():\n"
               "    from ..algos import trainer\n"
-              "    importlib.import_module('pe_mujoco.experiments.cli')\n"
+              "    importlib.import_module('pe_mujoco.algos.runs')\n"
               "from .. import evaluation\n")
     found = upward_imports(source, "pe_mujoco.policies.probe")
     assert len(found) == 3, found
-    assert any("pe_mujoco.algos" in f for f in found)
-    assert any("pe_mujoco.experiments.cli" in f for f in found)
-    assert any("pe_mujoco.evaluation" in f for f in found)
+    for target in ("pe_mujoco.algos", "pe_mujoco.algos.runs", "pe_mujoco.evaluation"):
+        assert any(f" imports {target} (" in f for f in found), (target, found)
 
 
 def import_graph(sources: dict[str, tuple[str, bool]]) -> dict[str, set[str]]:
