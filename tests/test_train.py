@@ -28,7 +28,7 @@ from pe_mujoco.experiments import cli
 
 torch.set_num_threads(1)
 # 10x10, 3 pursuers, 1 evader, 30 steps: the untrained Multi-Head actor (about equal
-# weights) catches the evader in ~60 % of episodes, pursuit-only in 99 %.
+# weights) catches the evader far less often than pursuit-only, so learning shows.
 TINY = {"width": 10, "height": 10, "n_pursuers": 3, "n_evaders": 1, "max_steps": 30}
 TINY_FLAGS = [f"--set={k}={v}" for k, v in TINY.items()]
 
@@ -256,7 +256,7 @@ def test_mhddpg_learns_the_tiny_preset(tmp_path):
 def test_ddpg_learns_the_tiny_preset(tmp_path):
     from pe_mujoco.algos.ddpg import DDPG
 
-    # The plain actor starts far from pursuit (~20 % success on 8x8); a 10x larger actor
+    # The plain actor starts far from pursuit; a 10x larger actor
     # step than Table 2's 1e-4 makes the short budget of a test enough.
     small = {**TINY, "width": 8, "height": 8}
     run = _run(episodes=60, checkpoint_every=60, algo="ddpg", scenario_overrides=small)
