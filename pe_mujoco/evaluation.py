@@ -2,7 +2,9 @@
 
 Episodes run batched: B games step together, and a game that finishes takes the next
 episode's seed at once, so episode ``i`` always starts from seed ``first_seed + i`` whatever
-B is (a deterministic policy gives the same numbers for every B).
+B is. The policy is told of every episode it starts (``policies.start_episodes``), so one that
+draws (a wander heading, random moves) draws from the episode's seed: every policy gives the
+same episodes for every B.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from scipy.stats import binomtest
 
 from .config import Scenario
 from .envs.core import GameFront, resolve_arguments
-from .policies import Policy, make_heuristic, observed_scenario
+from .policies import Policy, make_heuristic, observed_scenario, start_episodes
 
 # DESIGN §2: evaluation never uses a training seed; validation has its own block.
 SEED_SETS: dict[str, int] = {"evaluation": 10_000, "validation": 20_000}
@@ -184,6 +186,7 @@ def _run_episodes(front: GameFront, policy: Policy, seed_list: np.ndarray, B: in
     backend = front.backend
     episode_of = np.arange(B, dtype=np.int64)  # which episode each game is playing
     backend.reset(seeds=seed_list[:B].tolist(), options=[reset_options] * B)
+    start_episodes(policy, seed_list[:B], P)
     next_episode = B
     active = np.ones(B, np.bool_)
     bar = tqdm(total=n, disable=not progress, file=sys.stderr, desc=policy.name, unit="ep",
@@ -217,6 +220,7 @@ def _run_episodes(front: GameFront, policy: Policy, seed_list: np.ndarray, B: in
                 next_episode += len(restart)
                 backend.reset(seeds=seed_list[new_eps].tolist(), envs=restart,
                               options=[reset_options] * len(restart))
+                start_episodes(policy, seed_list[new_eps], P, restart)
                 episode_of[restart] = new_eps
     finally:
         bar.close()

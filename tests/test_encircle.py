@@ -28,6 +28,7 @@ from pe_mujoco.policies import (
     HerdPolicy,
     ObservationLayout,
     make_heuristic,
+    start_episodes,
 )
 
 
@@ -90,7 +91,8 @@ def test_wander_heading_is_seeded_kept_and_redrawn_when_blocked():
     # In the corner (0,0) a left or down heading is blocked: redrawn to up or right, kept.
     corner = observe([(0, 0)], far)
     p = EncirclePolicy(5.0, 3)
-    p.heading = np.array([LEFT])
+    p.act(corner)
+    p.heading[:] = LEFT
     move = p.act(corner)[0]
     assert move in (UP, RIGHT) and p.heading[0] == move
     assert p.act(corner)[0] == move
@@ -105,9 +107,37 @@ def test_encircle_searches_toward_the_remembered_evader():
     obs = observe([(1, 1)], [(8, 9)], observer=observer, t=1)  # gone out of sight
     assert EncirclePolicy(5.0, layout=ObservationLayout(memory=True)).act(obs).tolist() == [UP]
     assert make_heuristic("encircle", Scenario(memory=True)).layout.memory
-    # The same observation without the memory slot wanders instead.
-    assert EncirclePolicy(5.0, 0).act(obs[:, :OBS_DIM]).tolist() == [
-        int(EncirclePolicy(5.0, 0).rng.integers(0, 4, size=1)[0])]
+    # The same observation without the memory slot wanders instead, each seed its own way.
+    wanderers = [EncirclePolicy(5.0, seed) for seed in range(8)]
+    moves = [int(w.act(obs[:, :OBS_DIM])[0]) for w in wanderers]
+    assert moves == [int(w.heading[0]) for w in wanderers] and len(set(moves)) > 1
+
+
+def test_a_wander_heading_follows_its_episode_not_its_row():
+    """The evaluator starts each episode's rows (``start_episodes``): a pursuer's heading and
+    its redraws come from its episode's seed and its index, wherever the episode sits in the
+    batch, and a row that starts a new episode draws afresh."""
+    far = [(9, 9)]
+    one = observe([(0, 0), (4, 4)], far)  # pursuer 0 in a corner: its redraws matter
+    alone, batched = EncirclePolicy(5.0, 1), EncirclePolicy(5.0, 1)
+    start_episodes(alone, [10_007], 2)
+    start_episodes(batched, [10_003, 10_005, 10_007], 2)
+    wide = np.concatenate([observe([(3, 3), (6, 6)], far), observe([(1, 1), (2, 7)], far), one])
+    for _ in range(4):
+        np.testing.assert_array_equal(batched.act(wide)[4:], alone.act(one))
+        np.testing.assert_array_equal(batched.heading[4:], alone.heading)
+    start_episodes(batched, [10_007], 2, envs=[0])  # env 0 now plays the same episode
+    fresh = EncirclePolicy(5.0, 1)
+    start_episodes(fresh, [10_007], 2)
+    np.testing.assert_array_equal(batched.act(np.concatenate([one, one, one]))[:2],
+                                  fresh.act(one))
+    other = EncirclePolicy(5.0, 1)
+    start_episodes(other, [10_008], 2)
+    starts = [other.heading.copy()]
+    for seed in range(10_009, 10_040):
+        start_episodes(other, [seed], 2)
+        starts.append(other.heading.copy())
+    assert len({tuple(h) for h in starts}) > 4  # the seed decides, not the row
 
 
 def test_heuristics_read_the_layout_they_are_built_for_not_a_guess_from_the_width():

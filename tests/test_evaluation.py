@@ -14,7 +14,7 @@ from pe_mujoco.envs.gym_env import PursuitEvasionEnv
 from pe_mujoco.evaluation import evaluate, summarise, wilson_interval
 from pe_mujoco.forces import angular_action
 from pe_mujoco.observe import OBS_DIM, OBS_LAYOUT
-from pe_mujoco.policies import HEURISTICS, RandomPolicy
+from pe_mujoco.policies import HEURISTICS, RandomPolicy, start_episodes
 
 UP, DOWN, LEFT, RIGHT, STAY = 0, 1, 2, 3, 4
 
@@ -99,6 +99,7 @@ def _replay(policy_name: str, seed: int, scenario: str = "paper"):
     env = PursuitEvasionEnv(scenario)
     policy = make_policy(policy_name, scenario)
     obs, _ = env.reset(seed=seed)
+    start_episodes(policy, [seed], env.scenario.n_pursuers)
     returns = np.zeros(env.scenario.n_pursuers)
     invalid = 0
     while True:
@@ -109,12 +110,15 @@ def _replay(policy_name: str, seed: int, scenario: str = "paper"):
             return term, info["step"], returns.mean(), invalid
 
 
-@pytest.mark.parametrize("seeds,first", [("evaluation", 10_000), ("validation", 20_000)])
-def test_episodes_use_the_named_seed_block(seeds, first):
-    result = evaluate("equal-weights", "paper", episodes=5, seeds=seeds, num_envs=2)
+@pytest.mark.parametrize("seeds,first,policy", [("evaluation", 10_000, "equal-weights"),
+                                                 ("validation", 20_000, "herd")])
+def test_episodes_use_the_named_seed_block(seeds, first, policy):
+    """Each episode replays alone on the gymnasium env from its seed (``herd``: its wander
+    headings too, once told of the episode)."""
+    result = evaluate(policy, "paper", episodes=5, seeds=seeds, num_envs=2)
     assert result.seeds == seeds and result.first_seed == first
     for i in range(5):
-        success, steps, mean_return, _ = _replay("equal-weights", first + i)
+        success, steps, mean_return, _ = _replay(policy, first + i)
         assert result.episode_success[i] == success
         assert result.episode_steps[i] == steps
         assert result.episode_avg_reward[i] == pytest.approx(mean_return, abs=1e-4)
@@ -122,20 +126,12 @@ def test_episodes_use_the_named_seed_block(seeds, first):
         evaluate("equal-weights", "paper", episodes=2, seeds="training")
 
 
-def test_results_do_not_depend_on_the_batch_size():
-    runs = [evaluate("pursuit-only", "fast-evaders", episodes=9, num_envs=b) for b in (1, 4, 9)]
-    for other in runs[1:]:
-        np.testing.assert_array_equal(other.episode_success, runs[0].episode_success)
-        np.testing.assert_array_equal(other.episode_steps, runs[0].episode_steps)
-        np.testing.assert_array_equal(other.episode_avg_reward, runs[0].episode_avg_reward)
-    assert runs[0].success_rate == runs[2].success_rate
-
-
 def test_invalid_move_rate_matches_a_replay():
     result = evaluate("random", "paper", episodes=1, num_envs=1)
     env = PursuitEvasionEnv("paper")
     obs, _ = env.reset(seed=10_000)
     policy = RandomPolicy(0)
+    start_episodes(policy, [10_000], env.scenario.n_pursuers)
     invalid = steps = 0
     while True:
         obs, _, term, trunc, info = env.step(policy.act(obs))

@@ -7,7 +7,7 @@ live above this layer).
 from __future__ import annotations
 
 from ..config import Scenario, make_scenario
-from .base import DEFAULT_HEADS, Policy, explained_heads, observed_scenario
+from .base import DEFAULT_HEADS, Policy, explained_heads, observed_scenario, start_episodes
 from .encircle import EncirclePolicy, HerdPolicy
 from .heuristics import (
     HEURISTICS,
@@ -20,7 +20,7 @@ from .heuristics import (
 
 __all__ = ["DEFAULT_HEADS", "HEURISTICS", "EncirclePolicy", "FixedWeightsPolicy", "HerdPolicy",
            "ObservationLayout", "Policy", "RandomPolicy", "equal_weights", "explained_heads",
-           "make_heuristic", "observed_scenario", "pursuit_only"]
+           "make_heuristic", "observed_scenario", "pursuit_only", "start_episodes"]
 
 
 def make_heuristic(name: str, scenario: str | Scenario | dict | None = "paper",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -21,6 +22,12 @@ class Policy(Protocol):
     role weights (N, K) and forces (N, K, 2) behind the actions, and the K head names
     under ``"heads"`` (``DEFAULT_HEADS``, α β γ of F_goal F_coh F_sep, when it names none),
     or None.
+
+    A policy with per-row state (a wander heading, a random stream) also has
+    ``reset_rows(rows, seeds, agents)``: rows ``rows`` of the next ``act`` batch begin pursuer
+    ``agents[i]`` of the episode of seed ``seeds[i]``, and restart their state from those, so
+    an episode plays the same whatever the batch and whichever row it lands in. Whoever
+    starts episodes tells it through ``start_episodes``.
     """
 
     name: str
@@ -28,6 +35,24 @@ class Policy(Protocol):
     def act(self, obs: np.ndarray, state: np.ndarray | None = None) -> np.ndarray: ...
 
     def explain(self, obs: np.ndarray) -> dict[str, np.ndarray] | None: ...
+
+
+def start_episodes(policy: object, seeds: Sequence[int] | np.ndarray, n_agents: int,
+                   envs: Sequence[int] | np.ndarray | None = None) -> None:
+    """Tell ``policy`` that envs ``envs`` (default 0, 1, ...) of its batch begin the episodes
+    of ``seeds``; env ``e`` owns the ``n_agents`` observation rows from ``e * n_agents``, one
+    per pursuer. Nothing happens for a policy without ``reset_rows``."""
+    reset_rows = getattr(policy, "reset_rows", None)
+    if reset_rows is None:
+        return
+    seeds = np.asarray(seeds, np.int64)
+    envs = np.arange(len(seeds)) if envs is None else np.asarray(envs, np.int64)
+    if envs.shape != seeds.shape:
+        raise ValueError(f"start_episodes: one seed per env, got {len(seeds)} seeds for "
+                         f"{len(envs)} envs")
+    agents = np.arange(n_agents, dtype=np.int64)
+    reset_rows((envs[:, None] * n_agents + agents).ravel(), np.repeat(seeds, n_agents),
+               np.tile(agents, len(envs)))
 
 
 def explained_heads(info: dict) -> tuple[str, ...]:

@@ -5,8 +5,10 @@ Each pursuer reads only its own observation. With an evader in sight it heads fo
 ``F_flank`` target (``forces.flank_target_one``: the nearest visible evader's free von
 Neumann cells, allocated nearest pair first among itself and the teammates it sees). With
 none in sight it searches: toward its remembered evader when its observation layout has the
-memory (Scenario field ``memory``), else along a wander heading of its own, drawn from the
-policy's seed and kept until the next cell that way is blocked.
+memory (Scenario field ``memory``), else along a wander heading of its own, kept until the
+next cell that way is blocked. The heading and its redraws come from the row's stream
+(``streams.RowStreams``: the policy's seed, the episode's seed and the pursuer's index), so an
+episode plays the same whatever the batch it is evaluated in.
 
 Moves (``step_toward``): Eq. 19 on the vector to the target; if that cell is blocked (patch,
 or a visible pursuer or evader on it), the other axis that also shortens the Manhattan
@@ -38,6 +40,7 @@ from ..observe import (
     read_walls,
 )
 from .heuristics import ObservationLayout
+from .streams import RowStreams
 
 _SECTOR_TO_ACTION = np.array([3, 0, 2, 1], dtype=np.int64)  # right, up, left, down
 _MEM0 = MEMORY_LAYOUT["memory"].start
@@ -109,9 +112,10 @@ def _encircle_rows(obs, r_s, has_memory, herd, heading, actions, free_dirs):
 
 
 class EncirclePolicy:
-    """The ``encircle`` heuristic (module docstring); deterministic given ``seed`` and the
-    number of observation rows (each row keeps its own wander heading across calls).
-    ``layout``: the observation it reads (the memory is used when the layout has it)."""
+    """The ``encircle`` heuristic (module docstring). Each observation row keeps its own
+    wander heading across calls, drawn from its stream (``reset_rows`` starts a row's episode;
+    without it a row is keyed by ``seed`` and its index). ``layout``: the observation it
+    reads (the memory is used when the layout has it)."""
 
     name = "encircle"
     herd = False
@@ -119,26 +123,41 @@ class EncirclePolicy:
     def __init__(self, r_s: float, seed: int = 0, layout: ObservationLayout | None = None):
         self.r_s = float(r_s)
         self.seed = seed
-        self.rng = np.random.default_rng(seed)
+        self.streams = RowStreams(seed)
         self.heading = np.zeros(0, np.int64)
         self.layout = layout or ObservationLayout()
+
+    def reset_rows(self, rows: np.ndarray, seeds: np.ndarray, agents: np.ndarray) -> None:
+        """Rows ``rows`` begin pursuer ``agents[i]`` of the episode of seed ``seeds[i]``: a
+        fresh wander heading from that episode's stream (``policies.base.Policy``)."""
+        old = len(self.heading)
+        self.streams.reset(rows, seeds, agents)
+        self.heading = np.concatenate([self.heading,
+                                       np.zeros(len(self.streams) - old, np.int64)])
+        added = np.setdiff1d(np.arange(old, len(self.streams)), rows)  # keyed by index
+        self.heading[added] = self.streams.draw(added, 4)
+        self.heading[rows] = self.streams.draw(rows, 4)
 
     def act(self, obs: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
         obs = self.layout.check(obs, self.name)
         n = len(obs)
-        if len(self.heading) != n:  # first call: one wander heading per row
-            self.heading = self.rng.integers(0, 4, size=n).astype(np.int64)
+        if self.streams.fit(n) or len(self.heading) != n:  # rows no episode was announced for
+            self.heading = self.streams.draw(np.arange(n), 4)
         actions = np.empty(n, np.int64)
         free_dirs = np.zeros((n, 4), np.bool_)
         _encircle_rows(np.ascontiguousarray(obs, dtype=np.float64), self.r_s,
                        self.layout.memory, self.herd, self.heading, actions, free_dirs)
-        for i in np.flatnonzero(actions < 0):  # heading blocked: redraw among the free ones
-            free = np.flatnonzero(free_dirs[i])
-            if len(free):
-                self.heading[i] = free[self.rng.integers(len(free))]
-                actions[i] = self.heading[i]
-            else:
-                actions[i] = STAY
+        blocked = np.flatnonzero(actions < 0)
+        n_free = free_dirs[blocked].sum(axis=1)
+        actions[blocked[n_free == 0]] = STAY
+        redraw = blocked[n_free > 0]  # heading blocked: redrawn among the free ones
+        if len(redraw):
+            pick = self.streams.draw(redraw, n_free[n_free > 0])
+            # The pick-th free direction of each row: its index among the row's True cells.
+            rank = np.cumsum(free_dirs[redraw], axis=1) - 1
+            chosen = np.argmax(free_dirs[redraw] & (rank == pick[:, None]), axis=1)
+            self.heading[redraw] = chosen
+            actions[redraw] = chosen
         return actions
 
     def explain(self, obs: np.ndarray) -> None:

@@ -17,6 +17,7 @@ import numpy as np
 from ..forces import angular_action, mix_forces
 from ..grid.game import N_ACTIONS
 from ..observe import observation_dim, observation_forces
+from .streams import RowStreams
 
 
 class ObservationLayout:
@@ -66,17 +67,26 @@ class FixedWeightsPolicy:
 
 
 class RandomPolicy:
-    """Uniform random moves from a seeded generator (Table 1 order, stay included)."""
+    """Uniform random moves (Table 1 order, stay included), each row's from its own stream
+    (``streams.RowStreams``: ``seed``, and the episode's seed and pursuer once ``reset_rows``
+    has started them)."""
 
     name = "random"
 
     def __init__(self, seed: int = 0, layout: ObservationLayout | None = None):
         self.seed = seed
-        self.rng = np.random.default_rng(seed)
+        self.streams = RowStreams(seed)
         self.layout = layout or ObservationLayout()
 
+    def reset_rows(self, rows: np.ndarray, seeds: np.ndarray, agents: np.ndarray) -> None:
+        """Rows ``rows`` begin pursuer ``agents[i]`` of the episode of seed ``seeds[i]``
+        (``policies.base.Policy``)."""
+        self.streams.reset(rows, seeds, agents)
+
     def act(self, obs: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
-        return self.rng.integers(0, N_ACTIONS, size=len(self.layout.check(obs, self.name)))
+        n = len(self.layout.check(obs, self.name))
+        self.streams.fit(n)
+        return self.streams.draw(np.arange(n), N_ACTIONS)
 
     def explain(self, obs: np.ndarray) -> None:
         return None
