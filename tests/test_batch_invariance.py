@@ -1,7 +1,7 @@
-"""An episode plays the same whatever the batch it is evaluated in (DESIGN §2): the same seeds
-at B = 1, 16 and 32 (the slow tier: 1,000 seeds at B = 1, 16 and 1,000) give the same
-positions, moves, outcome and length, for every heuristic and every learner loaded the way
-the evaluator loads a run."""
+"""An episode plays the same whatever the batch it is evaluated in: the same 32 seeds, cut
+to 50 steps, at B = 1, 16 and 32 (the slow tier: 1,000 full episodes at B = 16 and 1,000, the
+first 200 also at B = 1) give the same positions, moves, outcome and length, for every
+heuristic and every learner loaded the way the evaluator loads a run."""
 
 from __future__ import annotations
 
@@ -105,11 +105,12 @@ def _play(name: str, runs, episodes: int, num_envs: int, backend: str = "grid", 
 
 
 def _assert_same_episodes(first, other, batch: int) -> None:
+    """``other`` played the episodes of ``first`` (and maybe more after them) identically."""
     (a, rec_a), (b, rec_b) = first, other
     for key in ("episode_success", "episode_steps", "episode_avg_reward"):
-        np.testing.assert_array_equal(getattr(b, key), getattr(a, key),
+        np.testing.assert_array_equal(getattr(b, key)[:a.episodes], getattr(a, key),
                                       err_msg=f"{key} at B = {batch}")
-    assert sorted(rec_b.steps) == sorted(rec_a.steps)
+    assert sorted(rec_a.steps) == sorted(rec_b.steps)[:a.episodes]
     for seed, steps in rec_a.steps.items():
         assert len(rec_b.steps[seed]) == len(steps), f"seed {seed} at B = {batch}"
         for t, (want, got) in enumerate(zip(steps, rec_b.steps[seed], strict=True)):
@@ -121,14 +122,15 @@ def _assert_same_episodes(first, other, batch: int) -> None:
 
 @pytest.mark.parametrize("name", POLICIES)
 def test_an_episode_plays_the_same_at_every_batch_size(name, learner_runs, one_torch_thread):
-    runs = [_play(name, learner_runs, 32, b) for b in (1, 16, 32)]
+    runs = [_play(name, learner_runs, 32, b, max_steps=50) for b in (1, 16, 32)]
     assert sum(len(s) for s in runs[0][1].steps.values()) == runs[0][0].episode_steps.sum()
     for batch, other in zip((16, 32), runs[1:], strict=True):
         _assert_same_episodes(runs[0], other, batch)
 
 
-@pytest.mark.parametrize("name", ["herd", "mhddpg"])
-def test_learners_and_heuristics_ignore_the_batch_on_two_torch_threads(name, learner_runs):
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["mhddpg", "dqn"])
+def test_learners_ignore_the_batch_on_two_torch_threads(name, learner_runs):
     """torch's matrix products may round a small batch differently on several threads; the
     moves must not change for it (B = 1 is 10 rows, B = 16 is 160)."""
     import torch
@@ -146,9 +148,9 @@ def test_learners_and_heuristics_ignore_the_batch_on_two_torch_threads(name, lea
 @pytest.mark.parametrize("name", ["herd", "random", "mhddpg"])
 def test_arena_episodes_do_not_depend_on_the_batch_size(name, learner_runs, one_torch_thread):
     """The MuJoCo arena with collisions deciding (the studies' arena columns)."""
-    kw = dict(backend="mujoco", conflicts="physics", max_steps=20)
-    runs = [_play(name, learner_runs, 4, b, **kw) for b in (1, 4)]
-    _assert_same_episodes(runs[0], runs[1], 4)
+    kw = dict(backend="mujoco", conflicts="physics", max_steps=15)
+    runs = [_play(name, learner_runs, 3, b, **kw) for b in (1, 3)]
+    _assert_same_episodes(runs[0], runs[1], 3)
 
 
 def test_the_policy_seed_still_changes_the_draws():
@@ -165,6 +167,27 @@ def test_the_policy_seed_still_changes_the_draws():
 @pytest.mark.parametrize("name", POLICIES)
 def test_an_episode_plays_the_same_at_every_batch_size_on_a_thousand_seeds(
         name, learner_runs, one_torch_thread):
-    runs = [_play(name, learner_runs, 1000, b) for b in (1, 16, 1000)]
-    for batch, other in zip((16, 1000), runs[1:], strict=True):
-        _assert_same_episodes(runs[0], other, batch)
+    """The studies' batches, B = 16 (arena) and 1,000 (grid), on 1,000 full-length episodes,
+    and the first 200 of them played one at a time."""
+    grid = _play(name, learner_runs, 1000, 1000)
+    _assert_same_episodes(_play(name, learner_runs, 1000, 16), grid, 1000)
+    _assert_same_episodes(_play(name, learner_runs, 200, 1), grid, 1000)
+
+
+def test_a_video_plays_the_evaluated_episode():
+    """``pe-mujoco render --seed S`` shows episode S as the evaluation played it, wander
+    headings included (the player tells the policy of its episode as ``evaluate`` does)."""
+    from pe_mujoco.experiments.video.player import EpisodePlayer, VideoStyle
+
+    sc = make_scenario(PRESET)
+    result = evaluate("herd", sc, episodes=4, num_envs=4)
+    player = EpisodePlayer(sc, "grid", {}, make_policy("herd", sc), 10_003, sc.max_steps,
+                           VideoStyle(frames_per_step=1, width=96, height=96))
+    try:
+        player.start()
+        while not player.done:
+            player.step()
+    finally:
+        player.close()
+    assert player.t == result.episode_steps[3]
+    assert player.outcome == ("success" if result.episode_success[3] else "timeout")

@@ -20,7 +20,7 @@ import numpy as np
 from ...config import Scenario
 from ...envs.core import RENDER_FPS, GameFront
 from ...grid.rules import STAY
-from ...policies import DEFAULT_HEADS, explained_heads, observed_scenario
+from ...policies import DEFAULT_HEADS, explained_heads, observed_scenario, start_episodes
 from .compose import stack_frame
 from .hud import BACKGROUND, Hud, HudText
 from .motion import GridMotion
@@ -95,6 +95,7 @@ class EpisodePlayer:
     def start(self) -> np.ndarray:
         """Reset to the episode's start; its first frame."""
         self.front.backend.reset(seeds=[self.seed], options=[self.start_state])
+        start_episodes(self.policy, [self.seed], self.scenario.n_pursuers)  # as evaluate does
         self.t, self.outcome, self.done = 0, None, False
         self.hud_log.clear()
         self._trail.clear()
