@@ -17,7 +17,7 @@ _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
 
 
-def splitmix64(z: np.ndarray) -> np.ndarray:
+def _splitmix64(z: np.ndarray) -> np.ndarray:
     """SplitMix64's output function on a uint64 array (wrapping arithmetic)."""
     z = (z ^ (z >> np.uint64(30))) * _MIX1
     z = (z ^ (z >> np.uint64(27))) * _MIX2
@@ -68,5 +68,5 @@ class RowStreams:
         advancing those rows' streams; the modulo bias is below 2**-60."""
         rows = np.asarray(rows, np.int64)
         self.count[rows] += np.uint64(1)
-        raw = splitmix64(self.key[rows] + self.count[rows] * _GAMMA)
+        raw = _splitmix64(self.key[rows] + self.count[rows] * _GAMMA)
         return (raw % np.asarray(n, np.uint64)).astype(np.int64)
