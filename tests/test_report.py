@@ -3,6 +3,7 @@ reruns, the README check, and the statistics against scipy's, statsmodels' and r
 
 from __future__ import annotations
 
+import gzip
 import json
 import shutil
 from pathlib import Path
@@ -57,8 +58,9 @@ def test_report_has_every_table_and_figure(report):
     t3 = summary["paper"]["table3"]
     assert set(t3) == {"mhddpg", "pursuit-only", "equal-weights"}
     assert t3["pursuit-only"]["p_holm"] is not None and t3["mhddpg"]["success"]["n"] == 2
-    # Per-episode CSVs beside the small metrics JSONs.
-    csv_lines = (report / "data/mhddpg-paper-s0/paper-grid.csv").read_text().splitlines()
+    # Per-episode CSVs, gzipped, beside the small metrics JSONs.
+    csv_lines = gzip.decompress((report / "data/mhddpg-paper-s0/paper-grid.csv.gz")
+                                .read_bytes()).decode().splitlines()
     assert csv_lines[0] == "seed,success,steps,avg_reward" and len(csv_lines) == 13
     assert "episode_success" not in json.loads(
         (report / "data/mhddpg-paper-s0/paper-grid.json").read_text())

@@ -13,6 +13,7 @@ from conftest import rebuilt_without
 
 from pe_mujoco.experiments import cli
 from pe_mujoco.experiments.report_cmd import build_report, readme_block
+from pe_mujoco.experiments.report_data import reduce_trace
 from pe_mujoco.experiments.report_figures import roles
 
 LABEL = "MH-DDPG + flank/search/hold"
@@ -110,13 +111,20 @@ def test_the_readme_block_marks_a_row_with_fewer_seeds_than_the_others(report, t
     assert "seeds so far" not in full
 
 
-def test_the_variant_has_its_own_figures(report):
+def test_the_variant_has_its_own_figures(report, tmp_path, capsys):
+    """The report keeps the reference's figures; the variant's are drawn on demand."""
     text = (report / "README.md").read_text()
-    for figure in ("role-weights-paper", "weight-heatmap-paper", "weights-vs-forces-paper"):
-        for file in (f"{figure}.png", f"{figure}-mhddpg-plus.png"):
-            assert (report / "figures" / file).read_bytes()[:4] == b"\x89PNG", file
-            assert f"figures/{file}" in text, file
-    assert f"Role weights over time per pursuer (Fig. 7), {LABEL}: mhddpg-plus-paper-s" in text
+    for figure in ("role-weights", "weight-heatmap", "weights-vs-forces"):
+        kept = f"{figure}-paper.png"
+        assert (report / "figures" / kept).read_bytes()[:4] == b"\x89PNG", kept
+        assert f"figures/{kept}" in text, kept
+        assert not (report / "figures" / f"{figure}-paper-mhddpg-plus.png").exists()
+        out = tmp_path / f"{figure}-paper-mhddpg-plus.png"
+        assert cli.main(["report", str(report / "data"), "--figure", figure,
+                         "--policy", "mhddpg-plus", "--out", str(out)]) == 0
+        assert out.read_bytes()[:4] == b"\x89PNG", figure
+    printed = capsys.readouterr().out
+    assert f"Role weights over time per pursuer (Fig. 7), {LABEL}: mhddpg-plus-paper-s" in printed
     assert "Weights against force magnitudes (Fig. 9), all traced runs" in text
 
 
@@ -128,8 +136,9 @@ def test_rerun_and_rebuild_from_data_are_byte_identical(variant_sweep, report, t
 
 
 def test_the_data_copy_keeps_each_trace_compact_and_whole(variant_sweep, report, tmp_path):
-    """A report's data/ holds each trace gzipped (the sweep's trace, timing aside), and an
-    older report's plain trace.json is replaced rather than read twice."""
+    """A report's data/ holds each trace gzipped and reduced to what the figures draw (the
+    sweep's trace, timing aside), and an older report's plain trace.json is replaced rather
+    than read twice."""
     sweep_traces = sorted(variant_sweep.glob("results/*/trace.json"))
     assert sweep_traces
     for path in sweep_traces:
@@ -137,7 +146,7 @@ def test_the_data_copy_keeps_each_trace_compact_and_whole(variant_sweep, report,
         assert not copy.with_suffix("").exists()
         original = json.loads(path.read_text())
         original.pop("timing")
-        assert _gz_json(copy) == original
+        assert _gz_json(copy) == reduce_trace(original)
         assert copy.stat().st_size * 10 < path.stat().st_size
     stale = tmp_path / "data"
     shutil.copytree(report / "data", stale)
@@ -148,7 +157,7 @@ def test_the_data_copy_keeps_each_trace_compact_and_whole(variant_sweep, report,
     assert tree(tmp_path / "rebuilt") == tree(report)
 
 
-def test_traces_with_a_weight_per_head_draw_one_line_per_head(report, tmp_path):
+def test_traces_with_a_weight_per_head_draw_one_line_per_head(variant_sweep, report, tmp_path):
     """A trace that names each head's weight (``w_<head>``, its force ``f_<head>`` where
     there is one) is drawn head by head; the paper's α β γ traces stay as they were."""
     data = tmp_path / "data"
@@ -157,7 +166,8 @@ def test_traces_with_a_weight_per_head_draw_one_line_per_head(report, tmp_path):
     assert [r[0] for r in roles(paper)] == ["alpha", "beta", "gamma"]
     heads = ["goal", "coh", "sep", "flank", "search", "hold"]
     for path in sorted(data.glob("mhddpg-plus-paper-s*/trace.json.gz")):
-        trace = _gz_json(path)
+        trace = json.loads((variant_sweep / "results" / path.parent.name / "trace.json")
+                           .read_text())
         weights = {"goal": trace["alpha"], "coh": trace["beta"], "sep": trace["gamma"]}
         # The extra heads' columns: the paper heads' weights in another order (any numbers
         # in [0, 1] draw; the figure only has to place each under its own head).
@@ -168,18 +178,22 @@ def test_traces_with_a_weight_per_head_draw_one_line_per_head(report, tmp_path):
                     if k not in ("alpha", "beta", "gamma", "f_search", "f_hold")}
         per_head.update({f"w_{h}": weights[h] for h in heads})
         per_head["f_flank"] = trace["f_coh"]
-        path.write_bytes(gzip.compress(json.dumps(per_head).encode()))
+        path.write_bytes(gzip.compress(json.dumps(per_head).encode()))  # a whole trace
     trace = _gz_json(path)
     drawn = roles(trace)
     assert [r[0] for r in drawn] == [f"w_{h}" for h in heads]
     assert [r[1] for r in drawn] == heads  # the legend names the head
     assert [r[3] for r in drawn] == ["f_goal", "f_coh", "f_sep", "f_flank", None, None]
     assert len({r[2] for r in drawn}) == len(heads)  # a colour per head
+    assert [r[0] for r in roles(reduce_trace(trace))] == [f"w_{h}" for h in heads]
     out = tmp_path / "out"
     build_report(data, out)
-    before = tree(report / "figures")
-    after = tree(out / "figures")
+    assert tree(out / "figures") == tree(report / "figures")  # the reference's, unchanged
     for figure in ("role-weights", "weight-heatmap", "weights-vs-forces"):
-        assert after[f"{figure}-paper-mhddpg-plus.png"] != before[
-            f"{figure}-paper-mhddpg-plus.png"], figure
-        assert after[f"{figure}-paper.png"] == before[f"{figure}-paper.png"], figure
+        drawn_from = {}
+        for name, source in (("before", report / "data"), ("after", out / "data")):
+            png = tmp_path / f"{figure}-{name}.png"
+            assert cli.main(["report", str(source), "--figure", figure,
+                             "--policy", "mhddpg-plus", "--out", str(png)]) == 0
+            drawn_from[name] = png.read_bytes()
+        assert drawn_from["after"] != drawn_from["before"], figure

@@ -4,17 +4,18 @@ Reads only the sweep's result JSONs (or a report's own ``data/`` copy) and write
 ``OUT/README.md`` (Table 3 and Table 4 analogs, statistics, the paper's numbers beside ours,
 findings in sentences, the robustness curves of a SPEC with ``[robustness]``, the role
 weights by situation of a sweep with roles results),
-``OUT/figures/*.png`` and ``OUT/data/`` (the results it was built from, so it can be rebuilt
-and checked without the checkpoints). The same results give the same bytes.
-``--readme README.md`` also rewrites the block between the markers
-``<!-- results:start -->`` and ``<!-- results:end -->`` of that file.
+``OUT/figures/*.png`` (the few a reader needs, ``report_catalogue``) and ``OUT/data/`` (the
+results it was built from, so it can be rebuilt and checked without the checkpoints). The
+same results give the same bytes. ``--readme README.md`` also rewrites the block between
+the markers ``<!-- results:start -->`` and ``<!-- results:end -->`` of that file.
+``--figure KIND --out FILE.png`` draws one figure, kept or not, instead of the report
+(``--figure list`` names every figure the results can give).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -35,8 +36,9 @@ def markers(name: str = "") -> tuple[str, str]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sweep_dir", metavar="SWEEP_DIR",
                         help="a sweep directory, or a report's data/ folder")
-    parser.add_argument("--out", default="docs/results", metavar="DIR",
-                        help="report directory (default: docs/results)")
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="report directory (default: docs/results); with --figure, "
+                             "the PNG file to write")
     parser.add_argument("--readme", default=None, metavar="FILE",
                         help="also rewrite the results block of this markdown file")
     parser.add_argument("--link", default=None, metavar="PATH",
@@ -44,10 +46,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--block", default=None, metavar="NAME",
                         help="name of the README block, between <!-- results:NAME:start --> "
                              "and <!-- results:NAME:end --> (default: the name of OUT)")
+    drawn = parser.add_argument_group(
+        "one figure on demand", "draw any figure of the results, kept in the report or "
+        "not, into --out FILE.png (nothing else is written); --figure list prints every "
+        "figure with the command that draws it")
+    drawn.add_argument("--figure", default=None, metavar="KIND",
+                       help="list, or one of: " + ", ".join(_kinds()))
+    drawn.add_argument("--scenario", default=None, metavar="NAME",
+                       help="the training scenario (default: the SPEC's first)")
+    drawn.add_argument("--policy", default=None, metavar="ENTRY",
+                       help="learning-curves, profile, role-situations, robustness: the "
+                            "variant to draw beside the reference (default: the reference "
+                            "and the algorithms); role-weights, weight-heatmap, "
+                            "weights-vs-forces: the traced entry (default: the reference)")
+    drawn.add_argument("--body", default=None, metavar="BODY",
+                       help="robustness: the body (default: the SPEC's first)")
+
+
+def _kinds() -> tuple[str, ...]:
+    from .report_catalogue import KINDS
+
+    return KINDS
 
 
 def run(args: argparse.Namespace) -> int:
-    out = Path(args.out)
+    if args.figure is not None:
+        return draw_figure(args)
+    for flag in ("scenario", "policy", "body"):
+        if getattr(args, flag) is not None:
+            raise ConfigError(f"--{flag} only goes with --figure KIND")
+    out = Path(args.out or "docs/results")
     summary = build_report(args.sweep_dir, out)
     print(f"wrote {out / 'README.md'}, {len(list((out / 'figures').glob('*.png')))} figures, "
           f"data/ ({sum(1 for p in (out / 'data').rglob('*') if p.is_file())} files)")
@@ -56,6 +84,26 @@ def run(args: argparse.Namespace) -> int:
         link = args.link or (out / "README.md").as_posix()
         update_readme(Path(args.readme), readme_block(summary, link, name), name)
         print(f"updated the results block {name!r} of {args.readme}")
+    return 0
+
+
+def draw_figure(args: argparse.Namespace) -> int:
+    """``--figure``: one figure of the results into ``--out``, or ``list``."""
+    from .report_catalogue import Catalogue
+    from .report_data import load_study
+
+    catalogue = Catalogue(load_study(args.sweep_dir))
+    if args.figure == "list":
+        for f in catalogue.figures:
+            print(f"{'kept ' if f.kept else '     '}{f.command(args.sweep_dir)}")
+        return 0
+    figure = catalogue.find(args.figure, args.scenario, args.policy, args.body)
+    if args.out is None or not args.out.endswith(".png"):
+        raise ConfigError(f"--out {args.out!r}: --figure writes one PNG file; give "
+                          f"--out FILE.png (e.g. --out {figure.file})")
+    if not catalogue.draw(figure, Path(args.out)):
+        raise ConfigError(f"--figure {args.figure}: nothing to draw for {figure.file}")
+    print(f"wrote {args.out} ({figure.caption})")
     return 0
 
 
@@ -79,82 +127,25 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
 def _draw_figures(study: Any, summary: dict[str, Any], figures: Path
                   ) -> tuple[dict[str, list[tuple[str, str]]], dict[str, dict[str, str]],
                              dict[str, str]]:
-    """Every figure of the report into ``figures``; returns what the README shows: the
-    (caption, file) items per scenario, the robustness figures and the role-situation
-    figure of each scenario."""
-    from . import report_figures as fig
-    from .report_robustness import robustness_figures
-    from .report_roles import roles_figure
+    """The figures the report keeps (``report_catalogue``) into ``figures``; returns what
+    the README shows: the (caption, file) items per scenario, the robustness figures per
+    body and the role-situation figure of each scenario."""
+    from .report_catalogue import Catalogue
 
-    shown: dict[str, list[tuple[str, str]]] = {}
+    catalogue = Catalogue(study)
+    shown: dict[str, list[tuple[str, str]]] = {s: [] for s in summary}
     robustness: dict[str, dict[str, str]] = {}
     roles: dict[str, str] = {}
-    labels, colour_of = study.labels(), fig.colours(study)
-    for scenario, s in summary.items():
-        if "robustness" in s:
-            robustness[scenario] = robustness_figures(s["robustness"], scenario, figures,
-                                                      labels, colour_of)
-        if "roles" in s:
-            roles[scenario] = f"role-situations-{scenario}.png"
-            roles_figure(s["roles"], scenario, figures / roles[scenario], labels)
-        items = shown.setdefault(scenario, [])
-        if fig.learning_curves(study, scenario, figures / f"learning-curves-{scenario}.png"):
-            items.append(("Learning curves (Fig. 6): mean and 95 % band over seeds",
-                          f"learning-curves-{scenario}.png"))
-        if s["aggregate"] is not None:
-            fig.performance_profile(s["aggregate"], figures / f"profile-{scenario}.png",
-                                    f"performance profile, grid, {scenario} + OOD presets",
-                                    labels, colour_of)
-            items.append(("Performance profile (rliable score distributions, grid)",
-                          f"profile-{scenario}.png"))
-        for entry in study.algos():
-            items += _role_figures(study, scenario, entry, figures)
-    if study.strip_png is not None and study.strip and study.strip.get("run"):
-        shutil.copyfile(study.strip_png, figures / "episode-strip.png")
-        st = study.strip
-        shown.setdefault(st["scenario"], []).append((
-            f"An episode on the MuJoCo arena (Fig. 10): {st['run']}, seed {st['seed']}, "
-            f"steps {', '.join(map(str, st['steps']))}", "episode-strip.png"))
+    for f in (f for f in catalogue.figures if f.kept):
+        if not catalogue.draw(f, figures / f.file):
+            continue
+        if f.kind == "robustness":
+            robustness.setdefault(f.scenario, {})[f.body] = f.file
+        elif f.kind == "role-situations":
+            roles[f.scenario] = f.file
+        else:
+            shown.setdefault(f.scenario, []).append((f.caption, f.file))
     return shown, robustness, roles
-
-
-def _role_figures(study: Any, scenario: str, entry: str, figures: Path
-                  ) -> list[tuple[str, str]]:
-    """Figs. 7-9 of one traced entry of ``algos``: its best seed's role weights and their
-    means, and the weights against the forces of all its traced runs. Multi-Head DDPG's
-    files and captions are those of the paper's figures; a variant's carry its name and
-    label."""
-    from . import report_figures as fig
-
-    traces = study.traces_of(entry, scenario)
-    if not traces:
-        return []
-    trace = study.traces.get(_best_run(study, scenario, entry), traces[0])
-    variant = entry in study.variants()
-    suffix = f"-{entry}" if variant else ""
-    who = f"{study.labels()[entry]}: " if variant else ""
-    files = [f"{kind}-{scenario}{suffix}.png"
-             for kind in ("role-weights", "weight-heatmap", "weights-vs-forces")]
-    fig.role_weights(trace, figures / files[0])
-    fig.weight_heatmap(trace, figures / files[1])
-    items = [(f"Role weights over time per pursuer (Fig. 7), {who}{trace['run']}", files[0]),
-             (f"Mean role weight per pursuer (Fig. 8), {who}{trace['run']}", files[1])]
-    if fig.weights_vs_forces(traces, figures / files[2]):
-        what = f"{who}all its traced runs" if variant else "all traced runs"
-        items.append((f"Weights against force magnitudes (Fig. 9), {what}", files[2]))
-    return items
-
-
-def _best_run(study: Any, scenario: str, entry: str = "mhddpg") -> str:
-    """The seed of ``entry`` with the highest grid success on its training preset."""
-    from .report_data import entry_of
-
-    rows = [e for e in study.evaluations if e["kind"] == "trained" and entry_of(e) == entry
-            and e["train_scenario"] == scenario and e["preset"] == scenario
-            and e["backend"] == "grid"]
-    if not rows:
-        return ""
-    return max(rows, key=lambda e: (e["success_rate"], -e["seed"]))["policy_id"]
 
 
 def _plain(x: Any) -> Any:
@@ -236,7 +227,22 @@ def report_markdown(study: Any, summary: dict[str, Any],
             lines += ["### Figures", ""]
             for caption, file in shown[scenario]:
                 lines += [f"**{caption}**", "", f"![{caption}](figures/{file})", ""]
+    lines += _on_demand_markdown()
     return "\n".join(lines).rstrip() + "\n"
+
+
+def _on_demand_markdown() -> list[str]:
+    """How to draw the figures the report does not keep."""
+    from .report_catalogue import KINDS
+
+    return ["## More figures", "",
+            "The report keeps the figures of the reference and the algorithms; every other "
+            "one (each variant beside the reference, each traced row's role weights on each "
+            "scenario) is drawn on demand from `data/`, from this folder:", "", "```bash",
+            "pe-mujoco report data --figure list  # every figure, with its command",
+            "pe-mujoco report data --figure KIND --scenario NAME --policy ENTRY "
+            "--out FILE.png", "```", "",
+            f"KIND: {', '.join(f'`{k}`' for k in KINDS)}.", ""]
 
 
 def _variants_markdown(study: Any) -> list[str]:

@@ -1,12 +1,17 @@
 """The report's input: a sweep's result files, read into one ``Study``.
 
-The report reads nothing but these JSON files, from a SWEEP_DIR's ``results/`` or from a
+The report reads nothing but these files, from a SWEEP_DIR's ``results/`` or from a
 report's own ``data/`` copy (so a committed report can be regenerated and checked without
-the checkpoints). ``copy_data`` writes that copy: every evaluation's metrics as JSON, its
-per-episode numbers as CSV, the learning curves, traces, robustness curves, role weights per
-situation and the episode strip. A trace (1,000 steps of every pursuer's weights and force
-norms) is copied as ``trace.json.gz``, compact JSON gzipped with no timestamp: 40-50 KB
-instead of the sweep's 2 MB, and the same bytes for the same trace.
+the checkpoints). ``copy_data`` writes that copy: every evaluation's metrics as plain JSON,
+and gzipped beside it (level 9, no timestamp: the same bytes for the same content) its
+per-episode numbers as CSV, the learning curves, the robustness curves and the role
+weights per situation; then the episode strip.
+
+A trace (1,000 steps of every pursuer's weights and force norms) is kept as what the figures
+are drawn from (``reduce_trace``): the first ``SHOWN_STEPS`` steps of each weight, each
+pursuer's mean weights, and a weight-against-force histogram per head. ``load_study``
+reduces a sweep's whole trace the same way, so a report from a sweep and one rebuilt from
+its ``data/`` draw the same figures.
 """
 
 from __future__ import annotations
@@ -20,12 +25,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..files import atomic_write, atomic_write_json, atomic_write_text
+import numpy as np
+
+from ..files import atomic_write, atomic_write_json
 
 PER_EPISODE = ("episode_success", "episode_steps", "episode_avg_reward")
 TIMING_KEYS = ("timing", "wall_time_s")
 TRACED = "mhddpg"  # the algorithm of a trace without a "variant" key
 TRACE_COPY = "trace.json.gz"  # a trace in a report's data/
+GZIP_LEVEL = 9
+SHOWN_STEPS = 300  # the steps of a trace that Fig. 7 draws
+WEIGHT_BINS = 20  # weight bins of the weight-against-force histograms, over [0, 1]
+FORCE_BINS = 24  # force bins, over [0, FORCE_MAX]; a larger force counts in the last bin
+FORCE_MAX = 2.4  # above the largest force norm of the committed traces (sqrt 5)
+DECIMALS = 3  # of the shown weights: finer than a figure's pixel
 
 
 def entry_of(data: dict[str, Any]) -> str:
@@ -134,13 +147,14 @@ def load_study(results: str | Path) -> Study:
     study = Study(spec=json.loads(spec_file.read_text()), evaluations=[])
     for path in _result_files(root):
         data = read_result(path)
-        if path.name == "training.json":
+        name = plain_name(path)
+        if name == "training.json":
             study.training[data["run"]] = _without_timing(data)
-        elif path.name in ("trace.json", TRACE_COPY):
-            study.traces[data["run"]] = _without_timing(data)
-        elif path.name == "robustness.json":
+        elif name == "trace.json":
+            study.traces[data["run"]] = reduce_trace(_without_timing(data))
+        elif name == "robustness.json":
             study.robustness[data["meta"]["policy_id"]] = _without_timing(data)
-        elif is_roles_file(path):
+        elif is_roles_file(Path(name)):
             study.roles.append(_without_timing(data))
         elif "policy_id" in data:
             study.evaluations.append(_metrics(data))
@@ -155,51 +169,152 @@ def load_study(results: str | Path) -> Study:
 
 
 def copy_data(results: str | Path, out: Path) -> None:
-    """The report's ``data/``: metrics JSON and per-episode CSV for each evaluation, plus the
-    learning curves, traces and strip, without timings."""
+    """The report's ``data/``: metrics JSON for each evaluation, and gzipped its
+    per-episode CSV, the learning curves, reduced traces, robustness curves and role weights,
+    without timings. ``out`` may be ``results`` itself (a report's ``data/`` of an older
+    layout): its files are converted in place."""
     root, spec_file = results_root(results)
-    if root.resolve() == out.resolve():
-        return
     atomic_write_json(out / "spec.json", json.loads(spec_file.read_text()))
     for path in _result_files(root):
         data = read_result(path)
-        target = out / path.parent.name / path.name
-        if path.name in ("trace.json", TRACE_COPY):
-            _write_trace_copy(out / path.parent.name, _without_timing(data))
+        name = plain_name(path)
+        folder = out / path.parent.name
+        if name == "trace.json":
+            _write_gz_json(folder / TRACE_COPY, reduce_trace(_without_timing(data)))
         elif "policy_id" in data:
-            atomic_write_json(target, _metrics(data))
+            atomic_write_json(folder / name, _metrics(data))
+            episodes = folder / Path(name).with_suffix(".csv.gz").name
             if all(k in data for k in PER_EPISODE):
-                atomic_write_text(target.with_suffix(".csv"), _episodes_csv(data))
-            elif path.with_suffix(".csv").is_file():  # rebuilding from a report's data/
-                shutil.copyfile(path.with_suffix(".csv"), target.with_suffix(".csv"))
+                _write_gz(episodes, _episodes_csv(data).encode())
+            elif (csv_file := stored(path.with_suffix(".csv"))) is not None:
+                _write_gz(episodes, read_bytes(csv_file))  # rebuilding from a report's data/
         else:
-            atomic_write_json(target, _without_timing(data))
+            _write_gz_json(folder / f"{name}.gz", _without_timing(data))
+        _drop_plain(folder, name)
     if (root / "strip.json").is_file():
         atomic_write_json(out / "strip.json",
                           _without_timing(json.loads((root / "strip.json").read_text())))
-    if (root / "strip.png").is_file():
+    if (root / "strip.png").is_file() and root.resolve() != out.resolve():
         shutil.copyfile(root / "strip.png", out / "strip.png")
 
 
+def _drop_plain(folder: Path, name: str) -> None:
+    """Remove what an older ``data/`` kept plain beside its gzipped copy (a training or
+    roles JSON, a trace, an evaluation's CSV), so each result is read once."""
+    for plain in (folder / name, folder / Path(name).with_suffix(".csv")):
+        if plain.with_name(f"{plain.name}.gz").is_file():
+            plain.unlink(missing_ok=True)
+
+
+def plain_name(path: Path) -> str:
+    """A result file's name without the report's ``.gz``."""
+    return path.name.removesuffix(".gz")
+
+
+def stored(path: Path) -> Path | None:
+    """``path``, or its gzipped copy in a report's ``data/``, whichever exists."""
+    for candidate in (path, path.with_name(f"{path.name}.gz")):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def read_bytes(path: Path) -> bytes:
+    """A file's bytes, unpacked when it is gzipped."""
+    blob = path.read_bytes()
+    return gzip.decompress(blob) if path.name.endswith(".gz") else blob
+
+
+def read_episodes(path: Path) -> dict[str, list]:
+    """An evaluation's per-episode lists (``Evaluation.to_dict(per_episode=True)``) from its
+    CSV (``<preset>-<backend>.csv`` or ``.csv.gz``)."""
+    found = stored(path.with_suffix(".csv"))
+    if found is None:
+        raise FileNotFoundError(f"no per-episode CSV beside {str(path)!r}")
+    rows = list(csv.DictReader(io.StringIO(read_bytes(found).decode())))
+    return {"episode_success": [r["success"] == "1" for r in rows],
+            "episode_steps": [int(r["steps"]) for r in rows],
+            "episode_avg_reward": [float(r["avg_reward"]) for r in rows]}
+
+
 def _result_files(root: Path) -> list[Path]:
-    """Every per-run result file under ``root``: the JSON files, then the gzipped traces."""
-    return sorted(root.glob("*/*.json")) + sorted(root.glob(f"*/{TRACE_COPY}"))
+    """Every per-run result file under ``root``, plain or gzipped, in the order of their
+    folders and plain names (a result held both ways comes plain first)."""
+    files = [*root.glob("*/*.json"), *root.glob("*/*.json.gz")]
+    return sorted(files, key=lambda p: (p.parent.name, plain_name(p), p.name))
 
 
 def read_result(path: Path) -> Any:
-    """A result file's data: JSON, or gzipped JSON (a report's ``trace.json.gz``)."""
-    if path.name.endswith(".gz"):
-        return json.loads(gzip.decompress(path.read_bytes()))
-    return json.loads(path.read_text())
+    """A result file's data: JSON, or gzipped JSON (a report's ``*.json.gz``)."""
+    return json.loads(read_bytes(path))
 
 
-def _write_trace_copy(folder: Path, trace: dict[str, Any]) -> None:
-    """``folder/trace.json.gz`` (level 9, mtime 0: deterministic bytes); a stale
-    ``trace.json`` of an older report is removed, so the trace is read once."""
-    text = json.dumps(trace, separators=(",", ":"), allow_nan=False).encode()
-    blob = gzip.compress(text, compresslevel=9, mtime=0)
-    atomic_write(folder / TRACE_COPY, lambda f: f.write(blob))
-    (folder / "trace.json").unlink(missing_ok=True)
+def _write_gz(path: Path, blob: bytes) -> None:
+    """``path`` gzipped at a fixed level with no timestamp or name: deterministic bytes."""
+    packed = gzip.compress(blob, compresslevel=GZIP_LEVEL, mtime=0)
+    atomic_write(path, lambda f: f.write(packed))
+
+
+def _write_gz_json(path: Path, data: Any) -> None:
+    _write_gz(path, json.dumps(data, separators=(",", ":"), allow_nan=False).encode())
+
+
+# ------------------------------------------------------------------------------- traces
+def weight_series(trace: dict[str, Any]) -> list[tuple[str, str | None]]:
+    """``(weight key, its force key or None)`` of every head of a trace: one per head
+    (``w_<head>``, force ``f_<head>``), or the paper's ``alpha`` ``beta`` ``gamma`` (forces
+    ``f_goal`` ``f_coh`` ``f_sep``) when its heads are the paper's three or it names none."""
+    if "series" in trace:  # reduced
+        return [(k, f) for k, f in trace["series"]]
+    heads = [k[2:] for k in trace if k.startswith("w_")]
+    if not heads or heads == ["goal", "coh", "sep"]:
+        pairs = [("alpha", "f_goal"), ("beta", "f_coh"), ("gamma", "f_sep")]
+    else:
+        pairs = [(f"w_{h}", f"f_{h}") for h in heads]
+    return [(k, f if f in trace else None) for k, f in pairs]
+
+
+def reduce_trace(trace: dict[str, Any]) -> dict[str, Any]:
+    """What the role-weight figures read of a whole trace: its meta fields, the first
+    ``SHOWN_STEPS`` steps of each weight and of ``episode``; each pursuer's mean weight over
+    all steps and over the steps with an evader within r_s (``f_goal`` > 0; where the trace
+    has ``f_goal``); and per head with a force the counts of (force, weight) pairs on fixed
+    bins, all steps and in range. A reduced trace is returned as it is."""
+    if "series" in trace:
+        return trace
+    series = weight_series(trace)
+    arrays = {k for k, v in trace.items() if isinstance(v, list)}
+    out: dict[str, Any] = {k: v for k, v in trace.items() if k not in arrays}
+    out["series"] = [list(pair) for pair in series]
+    out["episode"] = list(trace["episode"][:SHOWN_STEPS])
+    in_range = np.asarray(trace["f_goal"]) > 0 if "f_goal" in trace else None
+    out["in_range_steps"] = None if in_range is None else in_range.sum(axis=0).tolist()
+    shown, means, hists = {}, {}, {}
+    w_edges = np.linspace(0.0, 1.0, WEIGHT_BINS + 1)
+    f_edges = np.linspace(0.0, FORCE_MAX, FORCE_BINS + 1)
+    for key, force_key in series:
+        w = np.asarray(trace[key], np.float64)
+        shown[key] = np.round(w[:SHOWN_STEPS], DECIMALS).tolist()
+        means[key] = {"all": _rounded(w.mean(axis=0)),
+                      "in_range": None if in_range is None else _rounded(
+                          [float(w[in_range[:, a], a].mean()) if in_range[:, a].any()
+                           else None for a in range(w.shape[1])])}
+        if force_key is not None:
+            f = np.minimum(np.asarray(trace[force_key], np.float64), FORCE_MAX)
+            masks = {"all": np.ones(w.shape, bool)}
+            if in_range is not None:
+                masks["in_range"] = in_range
+            hists[key] = {"force": force_key, **{
+                m: np.histogram2d(f[mask], np.clip(w[mask], 0.0, 1.0),
+                                  bins=(f_edges, w_edges))[0].astype(int).tolist()
+                for m, mask in masks.items()}}
+    out.update(weights=shown, means=means, vs_force=hists, force_max=FORCE_MAX)
+    return out
+
+
+def _rounded(values: Any) -> list[float | None]:
+    """Means to 6 decimals (a pursuer without such steps: None), so the JSON is short."""
+    return [None if v is None else round(float(v), 6) for v in values]
 
 
 def _episodes_csv(data: dict[str, Any]) -> str:

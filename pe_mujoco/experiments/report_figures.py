@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from ..files import atomic_path
-from .report_data import Study, entry_of
-from .report_stats import seed_summary
+from .report_data import Study, entry_of, weight_series
+from .report_stats import BOOTSTRAP_SEED, PROFILE_REPS, PROFILE_TAUS, seed_summary
 
 COLOURS = {"mhddpg": "tab:blue", "ddpg": "tab:orange", "ppo": "tab:green", "dqn": "tab:red",
            "pursuit-only": "0.25", "equal-weights": "0.6", "random": "0.8"}
@@ -25,7 +25,6 @@ VARIANT_COLOURS = ("tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan
                    "darkgoldenrod", "teal", "crimson", "darkseagreen")
 ROLE_COLOURS = {"alpha": "tab:orange", "beta": "tab:green", "gamma": "tab:purple"}
 ROLE_LABELS = {"alpha": "α (pursuit)", "beta": "β (cohesion)", "gamma": "γ (separation)"}
-FORCE_OF = {"alpha": "f_goal", "beta": "f_coh", "gamma": "f_sep"}
 ROLE_TICKS = {"alpha": "α", "beta": "β", "gamma": "γ"}
 # Heads beyond the paper's keep the paper's colours for goal, coh and sep.
 HEAD_COLOURS = {"goal": "tab:orange", "coh": "tab:green", "sep": "tab:purple",
@@ -49,19 +48,16 @@ def label(study: Study, policy: str) -> str:
 
 def roles(trace: dict[str, Any]) -> list[tuple[str, str, str, str | None, str]]:
     """``(key, legend, colour, force key or None, tick)`` of every weight series of a
-    trace: one per head (``w_<head>``), or the paper's α β γ when its heads are the paper's
-    three (or it names none)."""
-    heads = [k[2:] for k in trace if k.startswith("w_")]
-    if not heads or heads == ["goal", "coh", "sep"]:
-        return [(k, ROLE_LABELS[k], ROLE_COLOURS[k], FORCE_OF[k], ROLE_TICKS[k])
-                for k in ROLE_LABELS]
-    return [(f"w_{h}", h, HEAD_COLOURS.get(h, "0.5"),
-             f"f_{h}" if f"f_{h}" in trace else None, h) for h in heads]
-
-
-def _in_range(trace: dict[str, Any]) -> np.ndarray | None:
-    """Pursuer-steps with an evader within r_s (F_goal != 0), where the trace says."""
-    return np.asarray(trace["f_goal"]) > 0 if "f_goal" in trace else None
+    trace (whole or reduced): one per head (``w_<head>``), or the paper's α β γ when its
+    heads are the paper's three (or it names none)."""
+    out = []
+    for key, force in weight_series(trace):
+        if key in ROLE_LABELS:
+            out.append((key, ROLE_LABELS[key], ROLE_COLOURS[key], force, ROLE_TICKS[key]))
+        else:
+            head = key[2:]
+            out.append((key, head, HEAD_COLOURS.get(head, "0.5"), force, head))
+    return out
 
 
 def pyplot():
@@ -93,16 +89,19 @@ def _band(ax: Any, x: np.ndarray, rows: list[np.ndarray], colour: str, label: st
     ax.fill_between(x, low, high, color=colour, alpha=0.2, lw=0)
 
 
-def learning_curves(study: Study, scenario: str, path: Path) -> bool:
-    """Fig. 6: validation success and smoothed training return against episodes."""
+def learning_curves(study: Study, scenario: str, entries: list[str], path: Path) -> bool:
+    """Fig. 6: validation success and smoothed training return against episodes, of the
+    ``entries`` of ``algos`` (False, no figure, when none has trained on ``scenario``)."""
+    runs_of = {a: [t for t in study.training.values()
+                   if entry_of(t) == a and t["scenario"] == scenario] for a in entries}
+    if not any(runs_of.values()):
+        return False
     plt = pyplot()
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6))
     drawn = False
     colour = colours(study)
-    for algo in study.algos():
-        runs = [t for t in study.training.values()
-                if entry_of(t) == algo and t["scenario"] == scenario]
-        runs.sort(key=lambda t: t["seed"])
+    for algo in entries:
+        runs = sorted(runs_of[algo], key=lambda t: t["seed"])
         if not runs:
             continue
         drawn = True
@@ -128,18 +127,20 @@ def learning_curves(study: Study, scenario: str, path: Path) -> bool:
     return drawn
 
 
-def role_weights(trace: dict[str, Any], path: Path, steps: int = 300) -> None:
-    """Fig. 7: every role weight of every pursuer over the first ``steps`` traced steps."""
+def role_weights(trace: dict[str, Any], path: Path) -> None:
+    """Fig. 7: every role weight of every pursuer over the first traced steps (a reduced
+    trace's ``SHOWN_STEPS``)."""
     plt = pyplot()
     series = roles(trace)
-    T, P = np.asarray(trace[series[0][0]])[:steps].shape
+    weights = trace["weights"]
+    T, P = np.asarray(weights[series[0][0]]).shape
     fig, axes = plt.subplots(P, 1, figsize=(9, 0.75 * P + 0.8), sharex=True, squeeze=False)
-    episode = np.asarray(trace["episode"])[:steps]
+    episode = np.asarray(trace["episode"])[:T]
     starts = np.flatnonzero(np.diff(episode)) + 1
     for a in range(P):
         ax = axes[a, 0]
         for key, legend, colour, _, _ in series:
-            ax.plot(np.arange(T), np.asarray(trace[key])[:steps, a], lw=0.8,
+            ax.plot(np.arange(T), np.asarray(weights[key])[:, a], lw=0.8,
                     color=colour, label=legend)
         for s in starts:
             ax.axvline(s, color="0.8", lw=0.5, zorder=0)
@@ -158,25 +159,24 @@ def weight_heatmap(trace: dict[str, Any], path: Path) -> None:
     sensed."""
     plt = pyplot()
     series = roles(trace)
-    w = np.stack([np.asarray(trace[key]) for key, *_ in series], axis=-1)
-    in_range = _in_range(trace)
-    panels = [("all steps", np.ones(w.shape[:2], bool))]
-    if in_range is not None:
-        panels.append(("evader within r_s", in_range))
+    means = trace["means"]
+    panels = [("all steps", "all")]
+    if trace.get("in_range_steps") is not None:
+        panels.append(("evader within r_s", "in_range"))
     K = len(series)
-    fig, axes = plt.subplots(1, len(panels), figsize=(max(7, 2.3 * K), 0.35 * w.shape[1] + 1.5),
+    P = len(means[series[0][0]]["all"])
+    fig, axes = plt.subplots(1, len(panels), figsize=(max(7, 2.3 * K), 0.35 * P + 1.5),
                              squeeze=False)
-    for ax, (title, mask) in zip(axes[0], panels, strict=True):
-        counts = mask.sum(axis=0)[:, None]
-        mean = np.where(counts > 0, (w * mask[..., None]).sum(axis=0) / np.maximum(counts, 1),
-                        np.nan)
+    for ax, (title, which) in zip(axes[0], panels, strict=True):
+        mean = np.array([[np.nan if v is None else v for v in means[key][which]]
+                         for key, *_ in series], np.float64).T
         im = ax.imshow(mean, vmin=0, vmax=1, cmap="viridis", aspect="auto")
         for (i, j), v in np.ndenumerate(mean):
             if np.isfinite(v):
                 ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=6,
                         color="white" if v < 0.6 else "black")
         ax.set_xticks(range(K), [tick for *_, tick in series])
-        ax.set_yticks(range(mean.shape[0]))
+        ax.set_yticks(range(P))
         ax.set_ylabel("pursuer")
         ax.set_title(title)
     fig.colorbar(im, ax=axes, shrink=0.8)
@@ -185,57 +185,92 @@ def weight_heatmap(trace: dict[str, Any], path: Path) -> None:
 
 
 def weights_vs_forces(traces: list[dict[str, Any]], path: Path) -> bool:
-    """Fig. 9: each weight against the magnitude of its force, pooled over the traced runs
-    (the heads whose force the traces hold); top row all steps, bottom row steps with an
-    evader within r_s. False (no figure) when the traces hold no head's force."""
+    """Fig. 9: how often each weight meets each magnitude of its force, pooled over the
+    traced runs (the heads whose force the traces hold), as a density on a log scale; top
+    row all steps, bottom row steps with an evader within r_s. False (no figure) when the
+    traces hold no head's force."""
+    from matplotlib.colors import LogNorm
+
     plt = pyplot()
     series = [r for r in roles(traces[0]) if r[3] is not None]
     if not series:
         return False
-    ranges = [_in_range(t) for t in traces]
-    in_range = (np.concatenate([r.ravel() for r in ranges])
-                if all(r is not None for r in ranges) else None)
-    rows = 1 if in_range is None else 2
-    fig, axes = plt.subplots(rows, len(series), figsize=(10 * len(series) / 3, 2.8 * rows),
+    masks = ["all"] + (["in_range"] if all(t.get("in_range_steps") is not None
+                                           for t in traces) else [])
+    fig, axes = plt.subplots(len(masks), len(series),
+                             figsize=(10 * len(series) / 3, 2.8 * len(masks)),
                              sharey=True, squeeze=False)
-    for col, (key, legend, colour, force_key, _) in enumerate(series):
-        weight = np.concatenate([np.asarray(t[key]).ravel() for t in traces])
-        force = np.concatenate([np.asarray(t[force_key]).ravel() for t in traces])
-        masks = [np.ones(weight.shape, bool)] + ([] if in_range is None else [in_range])
-        for row, mask in enumerate(masks):
+    force_max = traces[0]["force_max"]
+    for col, (key, legend, _, force_key, _) in enumerate(series):
+        for row, which in enumerate(masks):
+            counts = sum(np.asarray(t["vs_force"][key][which], np.float64) for t in traces)
             ax = axes[row, col]
-            ax.scatter(force[mask], weight[mask], s=2, alpha=0.15, color=colour,
-                       rasterized=True)
+            ax.imshow(np.where(counts > 0, counts, np.nan).T, origin="lower", aspect="auto",
+                      extent=(0.0, force_max, 0.0, 1.0), cmap="viridis",
+                      norm=LogNorm(vmin=1, vmax=max(counts.max(), 1)))
             ax.set(xlabel=f"‖{force_key.replace('f_', 'F_')}‖", ylim=(-0.05, 1.05))
             ax.grid(alpha=0.3)
             if col == 0:
                 ax.set_ylabel(("all steps" if row == 0 else "evader within r_s")
                               + "\nweight")
         axes[0, col].set_title(legend)
-    fig.suptitle(f"role weights against force magnitudes, {len(traces)} traced runs")
+    fig.suptitle(f"role weights against force magnitudes, {len(traces)} traced runs "
+                 f"(pursuer-steps per bin, log scale)")
     fig.tight_layout()
     save(fig, path)
     return True
 
 
-def performance_profile(aggregate: dict[str, Any], path: Path, title: str,
-                        labels: dict[str, str] | None = None,
-                        colour_of: dict[str, str] | None = None) -> None:
-    """rliable's score distributions: fraction of (run, preset) scores above τ
-    (``labels`` and ``colour_of``: the variants' labels and every policy's colour)."""
+def profile_scores(study: Study, scenario: str, policy: str) -> np.ndarray | None:
+    """The (runs, presets) grid success of ``policy`` on ``scenario`` and its OOD presets
+    (a heuristic: one run), or None unless every preset has the same number of runs."""
+    cols = []
+    for preset in study.presets_for(scenario):
+        if policy in study.algos():
+            cols.append(study.seeds_of(policy, scenario, preset, "grid"))
+        else:
+            row = study.heuristic(policy, preset, "grid")
+            cols.append([] if row is None or row["success_rate"] is None
+                        else [row["success_rate"]])
+    if not all(cols) or len({len(c) for c in cols}) != 1:
+        return None
+    return np.asarray(cols, np.float64).T
+
+
+def profile_band(scores: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """rliable's score distribution of one policy (fraction of scores above each τ) with
+    a stratified-bootstrap 95 % percentile band (runs resampled within each preset). The
+    bootstrap draws from its own seeded generator for each policy, so adding a row to a
+    study does not move another row's band."""
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    taus = np.asarray(PROFILE_TAUS)
+    runs, tasks = scores.shape
+    picks = rng.integers(0, runs, size=(PROFILE_REPS, runs, tasks))
+    resampled = np.take_along_axis(scores[None], picks, axis=1).reshape(PROFILE_REPS, -1)
+    reps = (resampled[:, :, None] > taus).mean(axis=1)
+    profile = (scores.ravel()[:, None] > taus).mean(axis=0)
+    return profile, np.percentile(reps, 2.5, axis=0), np.percentile(reps, 97.5, axis=0)
+
+
+def performance_profile(study: Study, scenario: str, policies: list[str], path: Path) -> bool:
+    """Score distributions (rliable's performance profile) of ``policies`` on ``scenario``
+    and its OOD presets, grid: the fraction of (run, preset) scores above τ, with each
+    policy's bootstrap band. False (no figure) when no policy has a score on every preset."""
+    scores = {p: m for p in policies if (m := profile_scores(study, scenario, p)) is not None}
+    if not scores:
+        return False
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    taus = np.asarray(aggregate["taus"])
-    labels, colour_of = labels or {}, colour_of or COLOURS
-    for name, profile in aggregate["profile"].items():
-        ci = np.asarray(aggregate["profile_ci95"][name])
+    colour_of = colours(study)
+    for name, matrix in scores.items():
+        profile, low, high = profile_band(matrix)
         colour = colour_of.get(name, "0.5")
-        ax.plot(taus, profile, color=colour, lw=1.2,
-                label=labels.get(name) or NAMES.get(name, name))
-        ax.fill_between(taus, ci[0], ci[1], color=colour, alpha=0.15, lw=0)
+        ax.plot(PROFILE_TAUS, profile, color=colour, lw=1.2, label=label(study, name))
+        ax.fill_between(PROFILE_TAUS, low, high, color=colour, alpha=0.15, lw=0)
     ax.set(xlabel="success rate τ", ylabel="fraction of runs × presets with success > τ",
-           title=title, ylim=(-0.02, 1.02))
+           title=f"performance profile, grid, {scenario} + OOD presets", ylim=(-0.02, 1.02))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
     save(fig, path)
+    return True

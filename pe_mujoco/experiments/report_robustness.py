@@ -8,13 +8,12 @@ are one policy each, shown with the Wilson 95 % interval of their episodes.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .report_data import Study, entry_of
-from .report_figures import COLOURS, NAMES
+from .report_figures import NAMES
 from .report_stats import clip_unit, seed_summary
 from .robustness import PROFILE, curves
 
@@ -133,38 +132,3 @@ def robustness_markdown(summary: dict[str, Any], policies: list[str],
             lines += ["", f"![{caption}](figures/{figures[body]})"]
         lines.append("")
     return lines
-
-
-def robustness_figures(summary: dict[str, Any], scenario: str, folder: Path,
-                       labels: dict[str, str] | None = None,
-                       colour_of: dict[str, str] | None = None) -> dict[str, str]:
-    """One figure per body; returns body -> file name (``labels``: the variants';
-    ``colour_of``: every policy's colour)."""
-    from .robustness_figures import Curve, draw
-
-    labels, colour_of = labels or {}, colour_of or COLOURS
-    out = {}
-    for body, panels in summary["bodies"].items():
-        drawn = {}
-        for name, panel in panels.items():
-            lines = []
-            for p, c in panel["policies"].items():
-                colour = colour_of.get(p, "0.5")
-                who = labels.get(p) or NAMES.get(p, p)
-                if c["kind"] == "trained":
-                    lines += [Curve(f"{who}, mean of {c['n']} seeds", colour,
-                                    c["level"], c["mean"], c["lo"], c["hi"]),
-                              Curve(f"{who}, seed {c['best_seed']} (best)",
-                                    colour, c["level"], c["best"], dashed=True)]
-                else:
-                    lines.append(Curve(p, colour, c["level"], c["success"], c["lo"], c["hi"]))
-            drawn["profiles" if name == PROFILE else name] = (panel["label"], lines)
-        if not drawn:
-            continue
-        file = f"robustness-{scenario}-{body}.png"
-        draw(drawn, f"success on the MuJoCo arena (collisions decide), {summary['scenario']}, "
-                    f"{body}\n{summary['episodes']} episodes per point; learners: mean over "
-                    f"seeds (band: t 95 % across seeds) and best seed (dashed)", folder / file)
-        out[body] = file
-    return out
-

@@ -2,8 +2,9 @@
 one line per policy with its 95 % band, the physics profiles in a panel of their own.
 
 ``draw`` takes ready curves, so ``pe-mujoco robustness`` (a line per policy, Wilson bands)
-and the report (the mean over seeds with a band across seeds, the best seed, the
-heuristics) share one layout. Saved without a timestamp: same results, same bytes.
+and the report (``report_figure``: the mean over seeds with a band across seeds, the best
+seed, the heuristics) share one layout. Saved without a timestamp: same results, same
+bytes.
 """
 
 from __future__ import annotations
@@ -83,3 +84,35 @@ def robustness_figure(data: dict[str, Any], body: str, path: Path) -> None:
             for p, c in per_policy.items()])
     draw(panels, f"success on the MuJoCo arena (collisions decide), {data['scenario']}, "
                  f"{body}\n{data['episodes']} episodes per point, Wilson 95 % bands", path)
+
+
+def report_figure(summary: dict[str, Any], body: str, policies: list[str], path: Path,
+                  labels: dict[str, str], colour_of: dict[str, str]) -> bool:
+    """The report's figure of ``body`` (``summary``: ``robustness_summary``'s) for the
+    ``policies`` in that order: a learner's mean over seeds with its band and its best seed
+    dashed, a heuristic's curve with its Wilson band. False (no figure) when none of them
+    has a curve."""
+    from .report_figures import NAMES
+
+    drawn = {}
+    for name, panel in summary["bodies"][body].items():
+        lines = []
+        for p in (p for p in policies if p in panel["policies"]):
+            c = panel["policies"][p]
+            colour = colour_of.get(p, "0.5")
+            who = labels.get(p) or NAMES.get(p, p)
+            if c["kind"] == "trained":
+                lines += [Curve(f"{who}, mean of {c['n']} seeds", colour,
+                                c["level"], c["mean"], c["lo"], c["hi"]),
+                          Curve(f"{who}, seed {c['best_seed']} (best)",
+                                colour, c["level"], c["best"], dashed=True)]
+            else:
+                lines.append(Curve(p, colour, c["level"], c["success"], c["lo"], c["hi"]))
+        if lines:
+            drawn["profiles" if name == PROFILE else name] = (panel["label"], lines)
+    if not drawn:
+        return False
+    draw(drawn, f"success on the MuJoCo arena (collisions decide), {summary['scenario']}, "
+                f"{body}\n{summary['episodes']} episodes per point; learners: mean over "
+                f"seeds (band: t 95 % across seeds) and best seed (dashed)", path)
+    return True

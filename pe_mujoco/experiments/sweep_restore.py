@@ -3,7 +3,8 @@
 A committed report keeps every finished job's result (``report_data.copy_data``), but no
 checkpoint. ``restore`` writes each result that the SPEC's plan asks for and the SWEEP_DIR
 lacks back under ``results/`` in the sweep's own layout: an evaluation's per-episode lists
-are read back from its CSV, a ``trace.json.gz`` is unpacked to ``trace.json``. Those jobs
+are read back from its CSV, a gzipped result is unpacked (a trace is the report's reduced
+one, which the report reads as it reads a whole trace). Those jobs
 are then done, and ``pe-mujoco sweep`` runs only the others. Nothing in the SWEEP_DIR is
 overwritten.
 
@@ -15,17 +16,15 @@ was copied between the run's training and its evaluation, or the SPEC grew) woul
 
 from __future__ import annotations
 
-import csv
 import json
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from ..algos.runs import has_policy
 from ..files import atomic_write_json
 from ..validate import ConfigError
-from .report_data import TRACE_COPY, read_result, results_root
+from .report_data import read_episodes, read_result, results_root, stored
 from .sweep import plan, spec_changes
 from .sweep_jobs import Job
 from .sweep_spec import SweepSpec
@@ -95,13 +94,10 @@ def _source(job: Job, root: Path) -> Path | None:
         source = root / "strip.json"
     else:
         source = root / Path(job.output).relative_to("results")
-    if job.kind == "trace" and not source.is_file():
-        source = source.with_name(TRACE_COPY)  # a sweep's trace, gzipped in the report
-    if not source.is_file():
+    found = stored(source)  # plain, or gzipped in the report
+    if found is None or (job.kind == "evaluate" and stored(source.with_suffix(".csv")) is None):
         return None
-    if job.kind == "evaluate" and not source.with_suffix(".csv").is_file():
-        return None
-    return source
+    return found
 
 
 def _restore_one(job: Job, source: Path, sweep_dir: Path) -> None:
@@ -112,15 +108,5 @@ def _restore_one(job: Job, source: Path, sweep_dir: Path) -> None:
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(source.with_suffix(".png"), target.with_suffix(".png"))
     if job.kind == "evaluate":
-        data.update(_per_episode(source.with_suffix(".csv")))
+        data.update(read_episodes(source))
     atomic_write_json(target, data)
-
-
-def _per_episode(path: Path) -> dict[str, Any]:
-    """An evaluation's per-episode lists (``Evaluation.to_dict(per_episode=True)``) from
-    the report's CSV of it."""
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    return {"episode_success": [r["success"] == "1" for r in rows],
-            "episode_steps": [int(r["steps"]) for r in rows],
-            "episode_avg_reward": [float(r["avg_reward"]) for r in rows]}
