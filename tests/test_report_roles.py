@@ -94,12 +94,12 @@ def test_the_section_shows_each_row_with_its_dominant_heads(variant_sweep, repor
     for sit in SITUATIONS:
         assert plus["situations"][sit]["dominant"] == _expected(
             variant_sweep, "mhddpg-plus")[sit]["dominant"]
-    assert (report / "data/mhddpg-plus-paper-s0/roles.json").is_file()
-    assert (report / "data/pursuit-only/roles-paper.json").is_file()
+    assert (report / "data/mhddpg-plus-paper-s0/roles.json.gz").is_file()
+    assert (report / "data/pursuit-only/roles-paper.json.gz").is_file()
 
 
 def test_without_roles_results_the_report_has_no_such_section(report, tmp_path):
-    out = rebuilt_without(report, tmp_path, "*/roles*.json")
+    out = rebuilt_without(report, tmp_path, "*/roles*.json.gz")
     assert "Role weights by situation" not in (out / "README.md").read_text()
     assert "roles" not in json.loads((out / "summary.json").read_text())["paper"]
     assert not (out / "figures/role-situations-paper.png").exists()
