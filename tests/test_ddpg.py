@@ -38,9 +38,15 @@ def test_actor_is_a_plain_tanh_mlp_bounded_in_the_unit_square():
     learner = DDPG(DDPGConfig(), SPEC, seed=0)
     assert isinstance(learner.actor, PlainActor)
     assert not isinstance(learner.actor, MultiHeadActor)
+    torch.manual_seed(0)
     big = torch.randn(256, OBS_DIM) * 100
     a = learner.actor(big)
-    assert a.shape == (256, 2) and torch.all(a.abs() <= 1)
+    before_tanh = learner.actor.body[:-1](big)
+    assert a.shape == (256, 2)
+    # The MLP alone leaves the unit square; its tanh brings it back, onto all four edges.
+    assert before_tanh.abs().max() > 2
+    assert torch.equal(a, torch.tanh(before_tanh))
+    assert torch.all(a.amax(0) > 0.99) and torch.all(a.amin(0) < -0.99)
     # Unlike the Multi-Head actor, it moves without any force in the observation.
     no_forces = big.clone()
     no_forces[:, 47:53] = 0

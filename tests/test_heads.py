@@ -4,17 +4,23 @@ observation's extra forces (Scenario field ``extra_forces``) those heads read.""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 import torch
+from conftest import cli_error
+from torch import nn
 
-from pe_mujoco.algos import make_policy
+from pe_mujoco.algos import ALGORITHMS, make_policy
 from pe_mujoco.algos.checkpoint import digest, load_checkpoint
 from pe_mujoco.algos.common import EnvSpec
-from pe_mujoco.algos.common.nets import HEADS, PAPER_HEADS, MultiHeadActor, head_forces
+from pe_mujoco.algos.common.nets import (
+    HEADS,
+    PAPER_HEADS,
+    MultiHeadActor,
+    head_forces,
+    hidden_layers,
+)
 from pe_mujoco.algos.mhddpg import MHDDPGConfig, MultiHeadDDPG
 from pe_mujoco.algos.run_config import RunConfig
 from pe_mujoco.algos.trainer import train
@@ -146,21 +152,43 @@ def test_default_actor_mixes_the_paper_forces_exactly():
     assert actor.head_names == PAPER_HEADS and actor.heads.out_features == 3
 
 
-# The digest of the tiny run's final weights with the three-head actor, recorded before heads
-# could be chosen. torch's CPU kernels round differently on different processors, so it is
-# recorded once per kind of machine the suite runs on (each from the same code).
-THREE_HEAD_DIGESTS = {
-    "00fa9c187f1ee11489dce2d0cda2311c90969ed6c453d8c199eb2561aafd5ba7",  # the first CI machines
-    "d430af3bbf8b831f5a16c506d74e5856cb09436278bc0542c86c0db6694af7bf",  # AMD EPYC, AVX2
-}
+class ThreeHeadActor(nn.Module):
+    """The paper's actor as it was before heads could be chosen: three fixed heads mixing the
+    three contiguous forces of the observation (Eq. 15-20 written out)."""
+
+    def __init__(self, obs_dim: int, hidden=(128, 128)):
+        super().__init__()
+        self.backbone = nn.Sequential(*hidden_layers(obs_dim, hidden))
+        self.heads = nn.Linear(hidden[-1], 3)
+
+    def explained(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        weights = torch.softmax(self.heads(self.backbone(obs)), dim=-1)
+        forces = obs[..., 47:53].reshape(*obs.shape[:-1], 3, 2)
+        return torch.einsum("nk,nkd->nd", weights, forces), weights, forces
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        weights = torch.softmax(self.heads(self.backbone(obs)), dim=-1)
+        return (weights.unsqueeze(-1) * obs[..., 47:53].reshape(*obs.shape[:-1], 3, 2)).sum(-2)
 
 
-def test_default_training_is_bit_identical_to_the_three_head_actor(tmp_path):
-    """The default heads reproduce the three-head actor's run bit for bit, and naming the
-    paper's heads explicitly is the same run."""
+class ThreeHeadDDPG(MultiHeadDDPG):
+    """Multi-Head DDPG with the fixed three-head actor: the reference run."""
+
+    def make_actor(self) -> nn.Module:
+        return ThreeHeadActor(self.spec.obs_dim, self.cfg.hidden)
+
+
+def test_default_training_is_bit_identical_to_the_three_head_actor(tmp_path, monkeypatch):
+    """The default heads reproduce a run of the fixed three-head actor bit for bit (same
+    process, so the same CPU kernels), and naming the paper's heads explicitly is the same
+    run."""
+    monkeypatch.setitem(ALGORITHMS, "three-head", (__name__, "ThreeHeadDDPG", "MHDDPGConfig"))
+    train(_tiny_run(algo="three-head"), MHDDPGConfig(batch_size=16), tmp_path / "reference")
+    reference = load_checkpoint(tmp_path / "reference" / "final.pt")["learner"]
     train(_tiny_run(), MHDDPGConfig(batch_size=16), tmp_path / "run")
     learner = load_checkpoint(tmp_path / "run" / "final.pt")["learner"]
-    assert digest(learner) in THREE_HEAD_DIGESTS
+    assert learner["actor"].keys() == reference["actor"].keys()
+    assert digest(learner) == digest(reference)
     train(_tiny_run(), MHDDPGConfig(batch_size=16, heads=PAPER_HEADS), tmp_path / "named")
     named = load_checkpoint(tmp_path / "named" / "final.pt")["learner"]
     assert digest(named) == digest(learner)
@@ -237,11 +265,10 @@ def test_bad_heads_name_the_flag(heads, pattern):
 @pytest.mark.parametrize(("arg", "pattern"), [
     ("goal,fly", "--heads: unknown name"), ("goal,goal", "--heads: duplicate"),
     (",", "--heads must be a non-empty list")])
-def test_bad_heads_on_the_command_line(tmp_path, arg, pattern):
-    proc = subprocess.run([sys.executable, "-m", "pe_mujoco.experiments.cli", "train",
-                           "--algo", "mhddpg", "--heads", arg, "--out", str(tmp_path / "r")],
-                          capture_output=True, text=True)
-    assert proc.returncode == 2 and pattern in proc.stderr
+def test_bad_heads_on_the_command_line(tmp_path, capsys, arg, pattern):
+    err = cli_error(["train", "--algo", "mhddpg", "--heads", arg, "--out", str(tmp_path / "r")],
+                    capsys)
+    assert pattern in err
     assert not (tmp_path / "r").exists()
 
 
