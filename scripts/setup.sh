@@ -1,38 +1,53 @@
 #!/usr/bin/env bash
 # Idempotent set-up on a fresh machine: a venv in .venv with the CPU build of torch and the
-# project (editable, with the dev extras). Safe to run again; it only installs what is missing.
-# Each step is named as it starts; pip shows its own progress (bars on a terminal, a line per
-# package in a CI log; PIP_QUIET=1 silences it). PE_MUJOCO_NO_APT=1 never calls apt-get.
+# project (editable). `setup.sh` installs what the commands need; `setup.sh --dev` adds the dev
+# extras the tests use (pytest, ruff, hypothesis, ray, stable-baselines3, ...). Safe to run
+# again; it only installs what is missing. Each step is named as it starts; pip shows its own
+# progress (PIP_QUIET=1 silences it). PE_MUJOCO_NO_APT=1 never calls apt-get.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 started=$SECONDS
 step() { echo "== setup: $*"; }
+extras=""
+case "${1:-}" in
+  --dev) extras="[dev]" ;;
+  "") ;;
+  *) echo "usage: scripts/setup.sh [--dev]" >&2; exit 2 ;;
+esac
 
 # OSMesa is the renderer's fallback when EGL cannot start (DESIGN §5); best effort, as root.
+# apt-get runs beside pip (they share no files), so its time hides under pip's.
+apt_pid=""
 if [ -z "${PE_MUJOCO_NO_APT:-}" ] && ! ldconfig -p 2>/dev/null | grep -q libOSMesa \
     && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-  step "installing libosmesa6 (the renderer's fallback) with apt-get"
-  apt-get install -y -q libosmesa6 \
-    || { apt-get update -q && apt-get install -y -q libosmesa6; } \
-    || echo "setup: could not install libosmesa6 (OSMesa fallback tests will skip)" >&2
+  step "installing libosmesa6 (the renderer's fallback) with apt-get, in the background"
+  apt_log=$(mktemp)
+  { apt-get install -y -q libosmesa6 \
+      || { apt-get update -q && apt-get install -y -q libosmesa6; } \
+      || echo "setup: could not install libosmesa6 (OSMesa fallback tests will skip)" >&2
+  } > "$apt_log" 2>&1 &
+  apt_pid=$!
 fi
 if [ ! -x .venv/bin/python ]; then
   step "creating .venv with $("$PY" --version 2>&1)"
   "$PY" -m venv .venv
 fi
 . .venv/bin/activate
-stamp=.venv/.pe-mujoco-installed
+# The dev stamp says the dev extras are in too; a plain install is then up to date as well.
+stamp=.venv/.pe-mujoco-installed${extras:+-dev}
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
-  step "[1/3] upgrading pip"
-  python -m pip install --upgrade pip
-  # The CPU build first: an unpinned torch would pull a multi-GB CUDA build.
-  step "[2/3] installing torch 2.13.0 (the largest download)"
-  python -m pip install "torch==2.13.0"
-  step "[3/3] installing pe-mujoco (editable) with its dev extras"
-  python -m pip install -e ".[dev]"
-  touch "$stamp"
-  step "done in $((SECONDS - started)) s"
+  # One resolver pass, torch pinned in it: an unpinned torch would pull a multi-GB CUDA build.
+  # --no-compile: Python compiles the modules it imports on first use, not the tens of
+  # thousands that pip would compile up front (most of them never imported).
+  step "installing torch 2.13.0 and pe-mujoco (editable)${extras:+ with its dev extras}"
+  python -m pip install --no-compile "torch==2.13.0" -e ".$extras"
+  touch .venv/.pe-mujoco-installed "$stamp"
 else
   step ".venv is up to date (nothing changed in pyproject.toml since the last install)"
 fi
+if [ -n "$apt_pid" ]; then
+  wait "$apt_pid" || true
+  tail -n 3 "$apt_log" && rm -f "$apt_log"
+fi
+step "done in $((SECONDS - started)) s"

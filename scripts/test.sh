@@ -1,9 +1,18 @@
 #!/usr/bin/env bash
-# The whole test suite (after set-up): ruff, then pytest.
+# The test suite (after set-up with the dev extras): ruff, then pytest.
+#   bash scripts/test.sh            the fast tier: every test not marked `slow`
+#   bash scripts/test.sh --all      every test, the slow tier included
+# Other arguments go to pytest (e.g. `bash scripts/test.sh tests/test_rules.py -x`). Every run
+# ends with the 15 slowest tests (pyproject.toml's --durations).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+tier=(-m "not slow")
+if [ "${1:-}" = "--all" ]; then
+  tier=()
+  shift
+fi
+bash scripts/setup.sh --dev
 . .venv/bin/activate
 export MUJOCO_GL=${MUJOCO_GL:-egl}
 ruff check .
-python -m pytest "$@"
+python -m pytest "${tier[@]}" "$@"

@@ -162,16 +162,16 @@ def test_captured_robot_vanishes_but_keeps_standing_on_the_floor():
     backend.close()
 
 
-@pytest.mark.slow
-def test_crowded_robots_stay_sound_in_physics_mode():
-    """dense-15 with 20 static obstacles, 2,000 steps of random moves: no MuJoCo warning,
-    never two agents on one cell (or one on an obstacle), penetration < 0.1 cell."""
+def _crowded_run(seed: int, steps: int) -> tuple[int, float, int]:
+    """dense-15 with 20 static obstacles, ``steps`` random moves in physics mode, asserting at
+    every step that no two agents share a cell and none stands on an obstacle; returns the
+    MuJoCo warnings, the deepest penetration and the number of moves made."""
     sc = make_scenario("dense-15", n_static_obstacles=20)
     backend = MujocoBackend(sc, 1, conflicts="physics", **ROBOTS)
-    backend.reset(seeds=[0])
-    rng = np.random.default_rng(0)
+    backend.reset(seeds=[seed])
+    rng = np.random.default_rng(seed)
     warnings, deepest, moved = 0, 0.0, 0
-    for step in range(2000):
+    for step in range(steps):
         before = backend.cells[0].copy()
         out = backend.step(rng.integers(0, 5, size=(1, sc.n_pursuers)))
         diag = backend.diagnostics()
@@ -187,9 +187,26 @@ def test_crowded_robots_stay_sound_in_physics_mode():
             backend.reset()
     warnings += int(backend.diagnostics()["mujoco_warnings"][0])
     backend.close()
+    return warnings, deepest, moved
+
+
+@pytest.mark.slow
+def test_crowded_robots_stay_sound_in_physics_mode():
+    """dense-15 with 20 static obstacles, 2,000 steps of random moves: no MuJoCo warning,
+    never two agents on one cell (or one on an obstacle), penetration < 0.1 cell."""
+    warnings, deepest, moved = _crowded_run(0, 2000)
     assert warnings == 0
     assert deepest < 0.1
     assert moved > 2000  # the robots really moved
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_crowded_robots_stay_sound_on_a_short_run(seed):
+    """The soak above at 300 steps on two other seeds."""
+    warnings, deepest, moved = _crowded_run(seed, 300)
+    assert warnings == 0
+    assert deepest < 0.1
+    assert moved > 300
 
 
 def test_body_and_substeps_are_validated():
