@@ -15,4 +15,6 @@ bash scripts/setup.sh --dev
 . .venv/bin/activate
 export MUJOCO_GL=${MUJOCO_GL:-egl}
 ruff check .
-python -m pytest "${tier[@]}" "$@"
+# Two workers for two cores; loadgroup keeps the tests of one shared sweep on one worker
+# (tests/conftest.py). Each worker runs torch on one thread (the learning tests set it).
+python -m pytest -n 2 --dist loadgroup "${tier[@]}" "$@"

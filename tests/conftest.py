@@ -108,6 +108,20 @@ def assert_consistent(game: GridGame) -> None:
         np.testing.assert_array_equal(game.occ[b], expect, err_msg=f"env {b}")
 
 
+# The session fixtures that build a sweep or train a run: under pytest-xdist's
+# `--dist loadgroup` (scripts/test.sh), every test that uses one runs on one worker, so each
+# is built once per session rather than once per worker.
+SHARED_BUILDS = ("tiny_sweep", "variant_sweep", "six_head_run")
+
+
+@pytest.hookimpl(tryfirst=True)  # before xdist reads the groups
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        used = [name for name in SHARED_BUILDS if name in getattr(item, "fixturenames", ())]
+        if used:
+            item.add_marker(pytest.mark.xdist_group("+".join(used)))
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
