@@ -2,8 +2,9 @@
 # The test suite (after set-up with the dev extras): ruff, then pytest.
 #   bash scripts/test.sh            the fast tier: every test not marked `slow`
 #   bash scripts/test.sh --all      every test, the slow tier included
-# Other arguments go to pytest (e.g. `bash scripts/test.sh tests/test_rules.py -x`). Every run
-# ends with the 15 slowest tests (pyproject.toml's --durations).
+# Other arguments go to pytest (e.g. `bash scripts/test.sh tests/test_rules.py -x`, or
+# `-n 2 --dist loadgroup` for two pytest-xdist workers, which keep the tests of one shared sweep
+# on one worker: tests/conftest.py). Every run ends with the 15 slowest tests (--durations).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tier=(-m "not slow")
@@ -15,6 +16,4 @@ bash scripts/setup.sh --dev
 . .venv/bin/activate
 export MUJOCO_GL=${MUJOCO_GL:-egl}
 ruff check .
-# Two workers for two cores; loadgroup keeps the tests of one shared sweep on one worker
-# (tests/conftest.py). Each worker runs torch on one thread (the learning tests set it).
-python -m pytest -n 2 --dist loadgroup "${tier[@]}" "$@"
+python -m pytest "${tier[@]}" "$@"
