@@ -13,16 +13,37 @@ from scipy import stats
 
 from pe_mujoco.experiments import cli
 from pe_mujoco.experiments.report_cmd import (
+    BLOCK_LINES,
     END,
     START,
+    _draw_figures,
     build_report,
     readme_block,
     readme_is_current,
+    report_texts,
     update_readme,
 )
-from pe_mujoco.experiments.report_stats import aggregate, compare, holm, seed_summary
+from pe_mujoco.experiments.report_stats import (
+    BOOTSTRAP_REPS,
+    BOOTSTRAP_SEED,
+    POI_REPS,
+    PROFILE_REPS,
+    PROFILE_TAUS,
+    Episodes,
+    aggregate,
+    compare,
+    holm,
+    seed_summary,
+    select,
+    welch_episodes,
+    wilson,
+)
+from pe_mujoco.experiments.report_tables import ranking
 
 ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results"
+
+
 @pytest.fixture(scope="module")
 def sweep(tiny_sweep) -> Path:
     return tiny_sweep
@@ -92,21 +113,89 @@ def test_readme_check_catches_an_edited_number(report, tmp_path):
     assert not readme_is_current(readme, report / "data")
 
 
-def test_committed_results_match_their_data(tmp_path):
-    """Every committed report and the README's results blocks are what the report makes of
-    the committed data: no number in them is typed by hand."""
-    reports = sorted(p.parent for p in (ROOT / "docs" / "results").glob("*/summary.json"))
+def _committed_reports() -> list[Path]:
+    reports = sorted(p.parent for p in RESULTS.glob("*/summary.json"))
     assert reports, "docs/results holds no report"
+    return reports
+
+
+def test_committed_results_match_their_data():
+    """Every committed report's tables, statistics and words, and the README's results
+    blocks, are what the report makes of the committed data: no number in them is typed by
+    hand. Nothing is drawn (the figures: the slow sibling below)."""
     readme = (ROOT / "README.md").read_text()
-    for report in reports:
-        rebuilt = tmp_path / report.name
-        build_report(report / "data", rebuilt)
-        for name in ("README.md", "summary.json"):
-            assert (rebuilt / name).read_bytes() == (report / name).read_bytes(), \
+    for report in _committed_reports():
+        texts = report_texts(report / "data")
+        for name, text in texts.items():
+            assert text.encode() == (report / name).read_bytes(), \
                 f"docs/results/{report.name}/{name} differs from its data"
-        summary = json.loads((report / "summary.json").read_text())
+        summary = json.loads(texts["summary.json"])
         block = readme_block(summary, f"docs/results/{report.name}/README.md", report.name)
         assert block in readme, f"README.md's block {report.name!r} differs from the report"
+        assert len(block.splitlines()) <= BLOCK_LINES, report.name
+
+
+@pytest.mark.slow
+def test_committed_reports_rebuild_whole_figures_included(tmp_path):
+    """Every committed file of every report, each PNG included, is what a rebuild from its
+    data writes, byte for byte."""
+    for report in _committed_reports():
+        rebuilt = tmp_path / report.name
+        build_report(report / "data", rebuilt)
+        assert tree(rebuilt) == tree(report), f"docs/results/{report.name} differs"
+
+
+@pytest.mark.slow
+def test_committed_robustness_figure_is_its_json(tmp_path):
+    """docs/results/robustness-diffdrive/robustness.png is what its JSON draws."""
+    from pe_mujoco.experiments.robustness_figures import robustness_figure
+
+    folder = RESULTS / "robustness-diffdrive"
+    robustness_figure(json.loads((folder / "robustness.json").read_text()), "diffdrive",
+                      tmp_path / "robustness.png")
+    assert (tmp_path / "robustness.png").read_bytes() == (folder / "robustness.png").read_bytes()
+
+
+def test_committed_robustness_json_is_whole_and_its_intervals_are_wilson():
+    """The wheeled robots' curves hold every point they claim (each policy at each level of
+    each perturbation), and each point's interval is Wilson's over its episodes."""
+    data = json.loads((RESULTS / "robustness-diffdrive" / "robustness.json").read_text())
+    points = {(r["perturbation"], r["level"], r["policy"]) for r in data["results"]}
+    assert len(points) == len(data["results"])
+    for name in data["perturbations"]:
+        levels = {lv for (pe, lv, _) in points if pe == name}
+        assert levels and {(name, lv, p) for lv in levels for p in data["policies"]} <= points
+    for r in data["results"]:
+        assert r["episodes"] == data["episodes"]
+        assert r["success_ci95"] == pytest.approx(
+            list(wilson(Episodes.of(r["success_rate"], r["episodes"]))), abs=1e-12)
+
+
+def test_committed_bench_bodies_goals_follow_from_their_values():
+    """docs/results/bench-bodies.json: each goal's verdict is its value against its target,
+    and each reach share is its moves' count (DESIGN's tables: tests/test_diffdrive.py)."""
+    report = json.loads((RESULTS / "bench-bodies.json").read_text())
+    assert report["goals"]
+    for g in report["goals"]:
+        met = g["value"] <= g["target"] if g["at_most"] else g["value"] >= g["target"]
+        assert g["met"] == met, g["goal"]
+    for row in report["budget"]:
+        assert row["reach"] == pytest.approx(row["reached"] / row["moves"]), row["label"]
+
+
+def test_figures_shown_without_drawing_are_those_drawn(sweep, tmp_path):
+    """The fast check names the figures without drawing them: the same names and captions
+    as the drawing gives."""
+    from pe_mujoco.experiments.report_data import load_study
+    from pe_mujoco.experiments.report_tables import summarise
+
+    study = load_study(sweep)
+    summary = summarise(study)
+    assert _draw_figures(study, summary, None) == _draw_figures(study, summary, tmp_path)
+    out = tmp_path / "report"
+    build_report(sweep, out)
+    assert report_texts(out / "data") == {n: (out / n).read_text()
+                                          for n in ("summary.json", "README.md")}
 
 
 def test_seed_statistics_equal_scipy():
@@ -123,30 +212,115 @@ def test_welch_and_holm_equal_scipy_and_statsmodels():
     rng = np.random.default_rng(0)
     ref = rng.normal(0.9, 0.02, 10)
     others = {"a": list(rng.normal(0.88, 0.03, 10)), "b": list(rng.normal(0.7, 0.05, 10)),
-              "c": 0.95}
+              "c": Episodes(95, 100)}
     out = compare(list(ref), others)
     raw = [stats.ttest_ind(ref, others["a"], equal_var=False).pvalue,
            stats.ttest_ind(ref, others["b"], equal_var=False).pvalue,
-           stats.ttest_1samp(ref, 0.95).pvalue]
+           stats.ttest_ind(ref, [1.0] * 95 + [0.0] * 5, equal_var=False).pvalue]
     assert [out[k]["p"] for k in "abc"] == pytest.approx(raw)
     assert [out[k]["p_holm"] for k in "abc"] == pytest.approx(
         list(multipletests(raw, method="holm")[1]))
     assert holm([0.04, None, 0.01]) == pytest.approx([0.04, None, 0.02])
 
 
-def test_iqm_and_improvement_equal_rliable():
+def _rliable_aggregate(scores: dict[str, np.ndarray], reference: str) -> dict:
+    """The reference: rliable's own bootstrap (arch's ``conf_int`` per name, one draw from
+    numpy's global RNG per replicate), as the report computed it before."""
+    from rliable import library as rly
     from rliable import metrics
 
+    def rng():
+        return np.random.RandomState(BOOTSTRAP_SEED)
+
+    saved = np.random.get_state()
+    np.random.seed(BOOTSTRAP_SEED)
+    try:
+        iqm, iqm_ci = rly.get_interval_estimates(
+            scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=BOOTSTRAP_REPS,
+            random_state=rng())
+        profile, profile_ci = rly.get_interval_estimates(
+            scores, lambda x: rly.score_distributions(x, PROFILE_TAUS), reps=PROFILE_REPS,
+            random_state=rng())
+        pairs = {k: (scores[reference], v) for k, v in scores.items() if k != reference}
+        poi, poi_ci = rly.get_interval_estimates(
+            pairs, metrics.probability_of_improvement, reps=POI_REPS, random_state=rng())
+    finally:
+        np.random.set_state(saved)
+    return {"iqm": {k: float(v[0]) for k, v in iqm.items()},
+            "iqm_ci95": {k: (float(v[0, 0]), float(v[1, 0])) for k, v in iqm_ci.items()},
+            "taus": PROFILE_TAUS.tolist(),
+            "profile": {k: np.asarray(v, np.float64).tolist() for k, v in profile.items()},
+            "profile_ci95": {k: np.asarray(v, np.float64).tolist()
+                             for k, v in profile_ci.items()},
+            "poi": {k: float(v) for k, v in poi.items()},
+            "poi_ci95": {k: tuple(float(x) for x in np.ravel(v)) for k, v in poi_ci.items()}}
+
+
+@pytest.mark.filterwarnings("ignore::FutureWarning", "ignore::RuntimeWarning")
+def test_vectorised_bootstrap_equals_rliable_float_for_float():
+    """The report's bootstrap gives rliable's numbers exactly (==, not approx): the same
+    draws from the global RNG, IQM by the same partition and sum, U statistics exact in
+    halves, arch's percentiles. Shapes as in the reports: learners of 5 and 10 seeds,
+    a heuristic's single row, ties within and across rows, a task where two rows agree."""
     rng = np.random.default_rng(1)
-    scores = {"mhddpg": rng.random((6, 3)), "ppo": rng.random((6, 3))}
-    out = aggregate(scores, "mhddpg")
-    for k, v in scores.items():
-        assert out["iqm"][k] == pytest.approx(metrics.aggregate_iqm(v))
-        lo, hi = out["iqm_ci95"][k]
-        assert lo <= out["iqm"][k] <= hi
-    assert out["poi"]["ppo"] == pytest.approx(
-        metrics.probability_of_improvement(scores["mhddpg"], scores["ppo"]))
-    assert aggregate(scores, "mhddpg") == out  # a fixed bootstrap seed: reproducible
+    scores = {"ref": np.round(rng.random((5, 4)), 2), "b": rng.random((5, 4)),
+              "c": np.round(rng.random((10, 4)) * 4) / 4, "h": rng.random((1, 4)),
+              "d": np.zeros((5, 4))}
+    scores["b"][:, 2] = scores["ref"][:, 2]
+    state = np.random.get_state()
+    assert aggregate(scores, "ref") == _rliable_aggregate(scores, "ref")
+    assert all(np.array_equal(a, b) for a, b in zip(np.random.get_state(), state, strict=True))
+    assert aggregate(scores, "ref") == aggregate(scores, "ref")  # a fixed seed: reproducible
+
+
+def test_one_draw_of_every_replicate_consumes_the_rng_as_one_per_replicate():
+    np.random.seed(3)
+    at_once = np.random.choice(5, (200, 5, 4))
+    after = np.random.random()
+    np.random.seed(3)
+    each = np.stack([np.random.choice(5, (5, 4)) for _ in range(200)])
+    assert np.array_equal(at_once, each) and np.random.random() == after
+
+
+def test_wilson_interval_equals_statsmodels():
+    from statsmodels.stats.proportion import proportion_confint
+
+    for k, n in ((978, 1000), (0, 10), (10, 10), (3, 7), (584, 1000)):
+        assert wilson(Episodes(k, n)) == pytest.approx(
+            proportion_confint(k, n, alpha=0.05, method="wilson"), abs=1e-12)
+    assert Episodes.of(0.978, 1000) == Episodes(978, 1000)
+
+
+def test_two_sample_test_against_a_heuristic_sees_its_episodes():
+    """Welch's t-test of a learner's seeds against a heuristic's 0/1 episodes (scipy on the
+    explicit outcomes); a one-sample test against 0.95 as if exact would call the same
+    seeds significantly different (p < 0.05) where, with 100 episodes, they are not."""
+    seeds = [0.90, 0.93, 0.91, 0.94, 0.92]
+    episodes = Episodes(95, 100)
+    p = welch_episodes(seeds, episodes)
+    assert p == pytest.approx(stats.ttest_ind(seeds, [1.0] * 95 + [0.0] * 5,
+                                              equal_var=False).pvalue, rel=1e-12)
+    assert stats.ttest_1samp(seeds, 0.95).pvalue < 0.05 < p
+    assert welch_episodes([1.0, 1.0], Episodes(10, 10)) == 1.0
+    assert welch_episodes([0.5], episodes) is None
+
+
+def test_ties_read_as_ties():
+    assert ranking({"A": 0.814, "B": 0.756, "C": 0.0, "D": 0.0, "E": 0.00001}) == \
+        "A (81.4 %) > B (75.6 %) > C = D = E (0.0 %)"
+    assert ranking({"A": 0.5}) == "A (50.0 %)"
+
+
+def test_selection_on_validation_reports_on_evaluation():
+    """The choice is made on the validation seeds alone: "b" wins there, so its evaluation
+    numbers are reported, though "a" looks better on the evaluation seeds."""
+    validation = {"a": [0.60, 0.62, 0.58], "b": [0.70, 0.66, 0.68], "c": [0.70, 0.64, 0.66]}
+    evaluation = {"a": [0.90, 0.92, 0.88], "b": [0.71, 0.69, 0.70], "c": [0.99, 0.99, 0.99]}
+    chosen = select(validation, evaluation)
+    assert chosen["chosen"] == "b"
+    assert chosen["validation"]["mean"] == pytest.approx(0.68)
+    assert chosen["evaluation"] == seed_summary(evaluation["b"])
+    assert select({"x": [0.5], "y": [0.5]}, {"x": [0.1], "y": [0.9]})["chosen"] == "x"
 
 
 def test_report_of_a_folder_without_results_is_an_error(tmp_path, capsys):

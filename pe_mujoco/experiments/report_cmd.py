@@ -76,15 +76,32 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
     return summary
 
 
-def _draw_figures(study: Any, summary: dict[str, Any], figures: Path
+def report_texts(data: Path) -> dict[str, str]:
+    """``summary.json`` and ``README.md`` as ``build_report`` writes them from a report's
+    ``data/``, without drawing a figure (the README names the figures the drawing gives);
+    ``tests/test_report.py`` checks the committed reports with it."""
+    from .report_data import load_study
+    from .report_tables import summarise
+
+    study = load_study(data)
+    summary = summarise(study)
+    shown, robustness, roles = _draw_figures(study, summary, None)
+    return {"summary.json": json.dumps(_plain(summary), indent=2, allow_nan=False) + "\n",
+            "README.md": report_markdown(study, summary, shown, robustness, roles)}
+
+
+def _draw_figures(study: Any, summary: dict[str, Any], figures: Path | None
                   ) -> tuple[dict[str, list[tuple[str, str]]], dict[str, dict[str, str]],
                              dict[str, str]]:
     """Every figure of the report into ``figures``; returns what the README shows: the
     (caption, file) items per scenario, the robustness figures and the role-situation
-    figure of each scenario."""
+    figure of each scenario. ``figures`` None: nothing is drawn, the same is returned."""
     from . import report_figures as fig
+    from .report_data import entry_of
     from .report_robustness import robustness_figures
     from .report_roles import roles_figure
+
+    draw = figures is not None
 
     shown: dict[str, list[tuple[str, str]]] = {}
     robustness: dict[str, dict[str, str]] = {}
@@ -92,25 +109,33 @@ def _draw_figures(study: Any, summary: dict[str, Any], figures: Path
     labels, colour_of = study.labels(), fig.colours(study)
     for scenario, s in summary.items():
         if "robustness" in s:
-            robustness[scenario] = robustness_figures(s["robustness"], scenario, figures,
-                                                      labels, colour_of)
+            robustness[scenario] = (
+                robustness_figures(s["robustness"], scenario, figures, labels, colour_of)
+                if draw else {body: f"robustness-{scenario}-{body}.png"
+                              for body, panels in s["robustness"]["bodies"].items() if panels})
         if "roles" in s:
             roles[scenario] = f"role-situations-{scenario}.png"
-            roles_figure(s["roles"], scenario, figures / roles[scenario], labels)
+            if draw:
+                roles_figure(s["roles"], scenario, figures / roles[scenario], labels)
         items = shown.setdefault(scenario, [])
-        if fig.learning_curves(study, scenario, figures / f"learning-curves-{scenario}.png"):
+        trained = any(entry_of(t) in study.algos() and t["scenario"] == scenario
+                      for t in study.training.values())
+        if (fig.learning_curves(study, scenario, figures / f"learning-curves-{scenario}.png")
+                if draw else trained):
             items.append(("Learning curves (Fig. 6): mean and 95 % band over seeds",
                           f"learning-curves-{scenario}.png"))
-        if s["aggregate"] is not None:
+        if s["aggregate"] is not None and draw:
             fig.performance_profile(s["aggregate"], figures / f"profile-{scenario}.png",
                                     f"performance profile, grid, {scenario} + OOD presets",
                                     labels, colour_of)
+        if s["aggregate"] is not None:
             items.append(("Performance profile (rliable score distributions, grid)",
                           f"profile-{scenario}.png"))
         for entry in study.algos():
             items += _role_figures(study, scenario, entry, figures)
     if study.strip_png is not None and study.strip and study.strip.get("run"):
-        shutil.copyfile(study.strip_png, figures / "episode-strip.png")
+        if draw:
+            shutil.copyfile(study.strip_png, figures / "episode-strip.png")
         st = study.strip
         shown.setdefault(st["scenario"], []).append((
             f"An episode on the MuJoCo arena (Fig. 10): {st['run']}, seed {st['seed']}, "
@@ -118,7 +143,7 @@ def _draw_figures(study: Any, summary: dict[str, Any], figures: Path
     return shown, robustness, roles
 
 
-def _role_figures(study: Any, scenario: str, entry: str, figures: Path
+def _role_figures(study: Any, scenario: str, entry: str, figures: Path | None
                   ) -> list[tuple[str, str]]:
     """Figs. 7-9 of one traced entry of ``algos``: its best seed's role weights and their
     means, and the weights against the forces of all its traced runs. Multi-Head DDPG's
@@ -135,11 +160,13 @@ def _role_figures(study: Any, scenario: str, entry: str, figures: Path
     who = f"{study.labels()[entry]}: " if variant else ""
     files = [f"{kind}-{scenario}{suffix}.png"
              for kind in ("role-weights", "weight-heatmap", "weights-vs-forces")]
-    fig.role_weights(trace, figures / files[0])
-    fig.weight_heatmap(trace, figures / files[1])
+    if figures is not None:
+        fig.role_weights(trace, figures / files[0])
+        fig.weight_heatmap(trace, figures / files[1])
     items = [(f"Role weights over time per pursuer (Fig. 7), {who}{trace['run']}", files[0]),
              (f"Mean role weight per pursuer (Fig. 8), {who}{trace['run']}", files[1])]
-    if fig.weights_vs_forces(traces, figures / files[2]):
+    if (fig.weights_vs_forces(traces, figures / files[2]) if figures is not None
+            else any(r[3] is not None for r in fig.roles(traces[0]))):
         what = f"{who}all its traced runs" if variant else "all traced runs"
         items.append((f"Weights against force magnitudes (Fig. 9), {what}", files[2]))
     return items
@@ -201,24 +228,37 @@ def report_markdown(study: Any, summary: dict[str, Any],
         f"prove it). Success is a percentage; ± is the standard deviation over seeds and the "
         f"interval a Student-t 95 % interval of the mean over seeds.", ""]
     lines += _variants_markdown(study)
+    lines += _selection_markdown(study)
     for scenario in summary:
         lines += [f"## `{scenario}`", "", "### What the numbers say", ""]
         lines += [f"- {s}" for s in findings(summary, scenario)]
         ref = name(reference_of(summary, scenario), labels_of(summary, scenario))
         lines += ["", "### Table 3 analog (grid, training preset)", "",
                   table3_markdown(summary, scenario), "",
-                  f"p: Welch's t-test (scipy) of {ref}'s seeds against each learner's; "
-                  "against a heuristic (deterministic, one value), a one-sample t-test. Holm: "
-                  "the same p-values after Holm's step-down correction over the table.", ""]
+                  f"p: Welch's t-test (scipy) of {ref}'s seeds against each learner's seeds, "
+                  "and against each heuristic's per-episode outcomes (0 or 1 each), so a "
+                  "heuristic's rate keeps its binomial uncertainty; its interval is Wilson's "
+                  "over its episodes. Holm: the same p-values after Holm's step-down "
+                  "correction over the table. Steps to capture: the mean over the successful "
+                  "episodes only. Avg reward: the mean over pursuers of the undiscounted return of "
+                  "our Eq. 6 rewards (DESIGN §2); the paper does not say how it normalised "
+                  "its own, so the two are on different scales and not comparable.", ""]
         if scenario == "paper":
-            lines += ["The paper's own Table 3, as printed (not measured here):", "",
+            lines += ["The paper's own Table 3, as printed (not measured here; its average "
+                      "reward is on the paper's own scale, not comparable with ours):", "",
                       paper_table3_markdown(), ""]
-        lines += ["### Aggregates (rliable, grid, training preset and OOD presets)", "",
+        ood = len(summary[scenario]["presets"]) > 1
+        lines += [f"### Aggregates (rliable, grid, training preset"
+                  f"{' and OOD presets' if ood else ''})", "",
                   aggregate_markdown(summary, scenario), "",
-                  "IQM: interquartile mean over runs × presets with stratified-bootstrap 95 % "
-                  "intervals; P(·): probability of improvement.", "",
-                  "### Table 4 analog: out of distribution, grid and MuJoCo arena", "",
+                  f"IQM: interquartile mean over runs{' × presets' if ood else ''} with "
+                  f"stratified-bootstrap 95 % intervals; P(·): probability of improvement.", "",
+                  f"### Table 4 analog: {'out of distribution, ' if ood else ''}grid"
+                  f"{' and MuJoCo arena' if 'mujoco' in study.backends() else ''}", "",
                   table4_markdown(summary, scenario, study.backends()), "",
+                  f"▲ / ▼ (grid): above / below {ref}, significant at 5 % after Holm over "
+                  f"every grid cell of this table (Welch's t-test against its seeds, or "
+                  f"against a heuristic's episodes).", "",
                   "### Transfer gap: MuJoCo arena minus grid, success points", "",
                   gap_markdown(summary, scenario), ""]
         if scenario == "paper":
@@ -254,39 +294,110 @@ def _variants_markdown(study: Any) -> list[str]:
     return [*lines, ""]
 
 
+def _selection_markdown(study: Any) -> list[str]:
+    """Where a choice among the SPEC's variants stands: every row here is measured on the
+    evaluation seeds, so a choice made from these tables was made on them (``select`` makes
+    it on the validation seeds, once their evaluations exist)."""
+    if not study.variants():
+        return []
+    if any(e.get("seeds") == "validation" for e in study.evaluations):
+        return []
+    return ["Selection: every row here is measured on the evaluation seeds 10000+i only. A "
+            "choice made from these tables (a preset, a variant, an aid kept or dropped, such "
+            "as `train/mhddpg-plus.toml`'s) was made on the evaluation seeds, not on held-out "
+            "validation seeds (20000+i), and its margin is not confirmed: the same choice "
+            "remade on validation seeds, with the evaluation seeds only reporting it, is "
+            "still to be done.", ""]
+
+
 def _settings(table: dict[str, Any]) -> str:
     return ", ".join(f"`{k} = {json.dumps(v)}`" for k, v in table.items())
 
 
+BLOCK_LINES = 30
+"""The most lines a README block holds, its markers included."""
+BLOCK_FINDINGS = 8
+
+
 def readme_block(summary: dict[str, Any], link: str, name: str = "") -> str:
-    """The README's results section: success on each training preset, grid and physics."""
-    from .report_tables import findings
+    """The README's results block: one table (rows: policies and variants; columns: the
+    presets, grid, and each training preset on the MuJoCo arena), marked where the
+    reference differs after Holm, then only the differences significant after Holm."""
     from .report_tables import name as policy_name
+    from .report_tables import reference_of
 
     start, end = markers(name)
-    lines = [start, "", f"Generated by `pe-mujoco report` (full tables, statistics and "
-                        f"figures: [{link}]({link})). Success rate, mean ± std over seeds, "
-                        f"`best.pt`, evaluation seeds:", ""]
-    for scenario, s in summary.items():
-        t4 = s["table4"][scenario]
-        backends = list(t4)
-        head = " | ".join("grid" if b == "grid" else "MuJoCo (physics)" for b in backends)
-        lines += [f"| `{scenario}` | {head} |", "|---|" + "---|" * len(backends)]
-        trained = [p for p, v in s["table3"].items() if v["kind"] == "trained"]
-        most = {b: max((t4[b][q]["n"] for q in trained), default=0) for b in backends}
-        for p in s["table3"]:
-            cells = []
-            for b in backends:
-                v = t4[b][p]
-                cells.append("–" if v["mean"] is None else (
-                    f"{100 * v['mean']:.1f} %" if v["n"] == 1 else
-                    f"{100 * v['mean']:.1f} ± {100 * v['std']:.1f} %"))
-                if p in trained and v["mean"] is not None and v["n"] < most[b]:
-                    cells[-1] += f" ({v['n']} of {most[b]} seeds so far)"
-            lines.append(f"| {policy_name(p, s.get('labels'))} | " + " | ".join(cells) + " |")
-        lines += [""] + [f"- {f}" for f in findings(summary, scenario)] + [""]
-    lines.append(end)
+    first = next(iter(summary))
+    labels = summary[first].get("labels")
+    ref = policy_name(reference_of(summary, first), labels)
+    columns = [(s, pr, "grid") for s, v in summary.items() for pr in v["presets"]]
+    columns += [(s, s, "mujoco") for s, v in summary.items() if "mujoco" in v["table4"][s]]
+    rows = list(dict.fromkeys(p for v in summary.values() for p in v["table3"]))
+    lines = [start, f"Generated by `pe-mujoco report` ([full report]({link})): success % on "
+                    f"the evaluation seeds, mean over seeds (heuristics: over their episodes). "
+                    f"▲ / ▼: above / below {ref}, significant at 5 % after Holm (Welch's "
+                    f"t-test, grid); (n/N): seeds evaluated so far.", "",
+             "| policy | " + " | ".join(_column(c, len(summary)) for c in columns) + " |",
+             "|---|" + "---|" * len(columns)]
+    for p in rows:
+        cells = [_block_cell(summary, c, p) for c in columns]
+        lines.append(f"| {policy_name(p, labels)} | " + " | ".join(cells) + " |")
+    found = _significant(summary)
+    room = min(BLOCK_FINDINGS, BLOCK_LINES - len(lines) - 3)
+    if len(found) > room:
+        found = [*found[:room - 1], f"… and {len(found) - room + 1} more significant "
+                                    f"differences in the full report."]
+    lines += [""] + [f"- {f}" for f in found] + ([""] if found else []) + [end]
     return "\n".join(lines)
+
+
+def _column(c: tuple[str, str, str], scenarios: int) -> str:
+    scenario, preset, backend = c
+    where = f"`{preset}`" + (" MuJoCo" if backend == "mujoco" else "")
+    return where if scenarios == 1 or preset == scenario else f"{where} (from `{scenario}`)"
+
+
+def _block_cell(summary: dict[str, Any], c: tuple[str, str, str], p: str) -> str:
+    from .report_tables import mark, pct
+
+    scenario, preset, backend = c
+    s = summary[scenario]
+    v = s["table4"][preset][backend].get(p)
+    if v is None or v["mean"] is None:
+        return "–"
+    cell = pct(v["mean"])
+    if backend == "grid":
+        cell += mark(summary, scenario, preset, p)
+    if s["table3"].get(p, {}).get("kind") == "trained":
+        most = max(w["n"] for q, w in s["table4"][preset][backend].items()
+                   if s["table3"].get(q, {}).get("kind") == "trained")
+        if v["n"] < most:
+            cell += f" ({v['n']}/{most})"
+    return cell
+
+
+def _significant(summary: dict[str, Any]) -> list[str]:
+    """The reference's differences significant after Holm, on the training presets first,
+    the largest first."""
+    from .report_tables import name as policy_name
+    from .report_tables import p_phrase, pct, reference_of
+
+    found = []
+    for scenario, s in summary.items():
+        labels, ref = s.get("labels"), reference_of(summary, scenario)
+        for preset, tests in s.get("tests", {}).items():
+            grid = s["table4"][preset]["grid"]
+            for p, t in tests.items():
+                if t["p_holm"] is None or t["p_holm"] >= 0.05:
+                    continue
+                diff = grid[ref]["mean"] - grid[p]["mean"]
+                where = f"`{preset}`" if preset == scenario or len(summary) == 1 else \
+                    f"`{preset}` (trained on `{scenario}`)"
+                found.append(((preset != scenario, -abs(diff)), (
+                    f"{policy_name(ref, labels)} is {pct(abs(diff))} points "
+                    f"{'above' if diff > 0 else 'below'} {policy_name(p, labels)} on {where} "
+                    f"(Holm {p_phrase(t['p_holm'])}).")))
+    return [text for _, text in sorted(found, key=lambda f: f[0])]
 
 
 def update_readme(path: Path, block: str, name: str = "") -> None:

@@ -82,9 +82,34 @@ def robustness_summary(study: Study, scenario: str) -> dict[str, Any] | None:
         for data in study.robustness.values():
             labels.update({k: v["label"] for k, v in data["perturbations"].items()})
         order = [*spec["perturbations"], PROFILE]
-        bodies[body] = {name: {"label": labels[name], "policies": panels[name]}
+        bodies[body] = {name: {"label": labels[name], "policies": panels[name],
+                               "unchanged": unchanged(panels[name])}
                         for name in order if name in panels}
     return {"scenario": spec["scenario"], "episodes": spec["episodes"], "bodies": bodies}
+
+
+NO_EFFECT = 0.9
+"""The share of a perturbation's points equal to the ideal arena from which the report
+calls it one that does not change the outcome."""
+
+
+def unchanged(policies: dict[str, dict[str, Any]]) -> list[int]:
+    """``[identical, points]``: of every policy's points past the first level (the ideal
+    arena), how many give exactly the ideal arena's success (a learner's mean over seeds,
+    a heuristic's rate)."""
+    same = total = 0
+    for c in policies.values():
+        values = c["mean"] if c["kind"] == "trained" else c["success"]
+        same += sum(v == values[0] for v in values[1:])
+        total += len(values) - 1
+    return [same, total]
+
+
+def no_effect(panels: dict[str, Any]) -> dict[str, list[int]]:
+    """The perturbations (profiles aside) whose points nearly all equal the ideal arena's."""
+    return {name: p["unchanged"] for name, p in panels.items()
+            if name != PROFILE and p["unchanged"][1]
+            and p["unchanged"][0] >= NO_EFFECT * p["unchanged"][1]}
 
 
 def _cell(c: dict[str, Any] | None, i: int) -> str:
@@ -122,12 +147,20 @@ def robustness_markdown(summary: dict[str, Any], policies: list[str],
         if first is not None:
             lines.append("| ideal arena | " + " | ".join(
                 _cell(first["policies"].get(p), 0) for p in shown) + " |")
+        idle = no_effect(panels)
         for name, panel in panels.items():
             any_curve = next(iter(panel["policies"].values()))
             level = any_curve["level"][-1]
             label = f"profile `{level}`" if name == PROFILE else f"`{name}` = {level}"
+            label += " (no effect)" if name in idle else ""
             lines.append(f"| {label} | " + " | ".join(
                 _cell(panel["policies"].get(p), -1) for p in shown) + " |")
+        if idle:
+            listed = ", ".join(f"`{n}` ({a} of {b})" for n, (a, b) in idle.items())
+            lines += ["", f"No effect: {listed} of the points past the ideal arena (every "
+                          f"policy, every level) give exactly the ideal arena's success. "
+                          f"These perturbations do not reach the outcome in this arena, so "
+                          f"their rows say nothing about robustness; the other rows do."]
         if body in figures:
             caption = f"Robustness curves, {body}"
             lines += ["", f"![{caption}](figures/{figures[body]})"]

@@ -1,13 +1,17 @@
-"""Statistics of the report: scipy for the tests, rliable for the aggregate metrics.
+"""Statistics of the report: scipy for the tests, rliable's metrics for the aggregates.
 
 - ``seed_summary``: mean, sample standard deviation and the t-based 95 % interval of the
-  mean over seeds;
-- ``compare``: Welch's t-test (scipy) of Multi-Head DDPG's seeds against another learner's,
-  or a one-sample t-test against a deterministic heuristic's single value, with Holm's
-  step-down correction over the family of comparisons;
+  mean over seeds; ``wilson``: the binomial 95 % interval of a heuristic's episodes;
+- ``compare``: Welch's t-test (scipy) of the reference's seeds against another learner's
+  seeds, or against a heuristic's per-episode 0/1 outcomes, with Holm's step-down
+  correction over the family of comparisons;
+- ``select``: a choice made on the validation seeds, reported on the evaluation seeds;
 - ``aggregate``: rliable's interquartile mean with stratified-bootstrap 95 % intervals,
-  probability of improvement, and score distributions (performance profiles), all with a
-  fixed bootstrap seed so that a report is reproducible to the byte.
+  probability of improvement, and score distributions (performance profiles), with a
+  fixed bootstrap seed so that a report is reproducible to the byte. The bootstrap is
+  rliable's (its draws from numpy's global RNG, arch's percentile intervals) vectorised
+  over the replicates; ``tests/test_report.py`` holds it equal to rliable's, float for
+  float.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -58,14 +63,53 @@ def welch(a: Sequence[float], b: Sequence[float]) -> float | None:
     return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
 
 
-def one_sample(a: Sequence[float], value: float) -> float | None:
-    """Two-sided p-value of a one-sample t-test of ``a``'s mean against ``value``."""
+@dataclass(frozen=True)
+class Episodes:
+    """A heuristic's outcome: ``successes`` of ``episodes`` independent episodes."""
+
+    successes: int
+    episodes: int
+
+    @classmethod
+    def of(cls, rate: float, episodes: int) -> Episodes:
+        return cls(round(rate * episodes), episodes)
+
+
+Z95 = float(stats.norm.ppf(0.975))
+
+
+def wilson(e: Episodes) -> tuple[float, float]:
+    """Wilson's 95 % score interval of a success rate over independent episodes."""
+    n, p = e.episodes, e.successes / e.episodes
+    centre = (p + Z95 ** 2 / (2 * n)) / (1 + Z95 ** 2 / n)
+    half = Z95 / (1 + Z95 ** 2 / n) * math.sqrt(p * (1 - p) / n + Z95 ** 2 / (4 * n ** 2))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def welch_episodes(a: Sequence[float], e: Episodes) -> float | None:
+    """Two-sided p-value of Welch's t-test of per-seed rates ``a`` against a heuristic's
+    per-episode 0/1 outcomes: the heuristic's rate carries its binomial uncertainty instead
+    of being taken as exact."""
     a = np.asarray(a, np.float64)
-    if len(a) < 2:
+    if len(a) < 2 or e.episodes < 2:
         return None
-    if a.std() == 0:
-        return 1.0 if a[0] == value else 0.0
-    return float(stats.ttest_1samp(a, value).pvalue)
+    p = e.successes / e.episodes
+    sd = math.sqrt(p * (1 - p) * e.episodes / (e.episodes - 1))
+    if a.std() == 0 and sd == 0:
+        return 1.0 if a[0] == p else 0.0
+    return float(stats.ttest_ind_from_stats(a.mean(), a.std(ddof=1), len(a), p, sd,
+                                            e.episodes, equal_var=False).pvalue)
+
+
+def select(validation: dict[str, Sequence[float]], evaluation: dict[str, Sequence[float]]
+           ) -> dict[str, Any]:
+    """Choose on validation, report on evaluation: the configuration with the highest mean
+    over its validation seeds (20000+i; the first listed on a tie), and its statistics on
+    both seed sets. The evaluation seeds (10000+i) never enter the choice, so the reported
+    number is not the winner of a search over them."""
+    chosen = max(validation, key=lambda k: float(np.mean(validation[k])))
+    return {"chosen": chosen, "validation": seed_summary(validation[chosen]),
+            "evaluation": seed_summary(evaluation[chosen])}
 
 
 def holm(pvalues: Sequence[float | None]) -> list[float | None]:
@@ -81,25 +125,21 @@ def holm(pvalues: Sequence[float | None]) -> list[float | None]:
     return adjusted
 
 
-def compare(reference: Sequence[float], others: dict[str, Sequence[float] | float]
+def compare(reference: Sequence[float], others: dict[str, Sequence[float] | Episodes]
             ) -> dict[str, dict[str, float | None]]:
-    """``reference`` (per-seed values) against each of ``others`` (per-seed values, or one
-    number for a heuristic): raw and Holm-adjusted p-values."""
+    """``reference`` (per-seed values) against each of ``others`` (per-seed values, or a
+    heuristic's episodes): raw and Holm-adjusted p-values."""
     names = list(others)
-    raw = [welch(reference, others[n]) if isinstance(others[n], (list, tuple, np.ndarray))
-           else one_sample(reference, float(others[n])) for n in names]
+    raw = [welch_episodes(reference, others[n]) if isinstance(others[n], Episodes)
+           else welch(reference, others[n]) for n in names]
     adjusted = holm(raw)
     return {n: {"p": raw[i], "p_holm": adjusted[i]} for i, n in enumerate(names)}
 
 
-def _rng() -> np.random.RandomState:
-    return np.random.RandomState(BOOTSTRAP_SEED)
-
-
 @contextmanager
 def _seeded_global_numpy() -> Iterator[None]:
-    """rliable's stratified bootstrap draws from numpy's global RNG: seed it for the call
-    and give the caller's state back afterwards."""
+    """rliable's stratified bootstrap draws from numpy's global RNG, and so does ours (the
+    same draws in the same order): seed it for the call and give the caller's state back."""
     saved = np.random.get_state()
     np.random.seed(BOOTSTRAP_SEED)
     try:
@@ -108,36 +148,95 @@ def _seeded_global_numpy() -> Iterator[None]:
         np.random.set_state(saved)
 
 
+def _percentile_interval(results: np.ndarray) -> np.ndarray:
+    """(2, k) lower and upper bounds of ``results`` (reps, k), as arch's percentile
+    ``conf_int`` computes them (the same alpha arithmetic, one column at a time)."""
+    alpha = (1.0 - 0.95) / 2
+    q = [100 * alpha, 100 * (1.0 - alpha)]
+    return np.array([np.percentile(results[:, i], q) for i in range(results.shape[1])]).T
+
+
+def _resample(scores: np.ndarray, reps: int) -> np.ndarray:
+    """(reps, runs, tasks) stratified resamples: runs drawn with replacement within each
+    task. One draw of every replicate's indices consumes the global RNG exactly as rliable's
+    draw per replicate does (a bounded integer draw is a plain stream of the generator)."""
+    runs, tasks = scores.shape
+    return scores[np.random.choice(runs, (reps, runs, tasks)), np.arange(tasks)]
+
+
+def iqm(samples: np.ndarray) -> np.ndarray:
+    """Interquartile mean of each (runs, tasks) matrix of ``samples`` (..., runs, tasks):
+    scipy's ``trim_mean(x, 0.25, axis=None)``, the same partition and the same sum."""
+    flat = samples.reshape(*samples.shape[:-2], -1)
+    n = flat.shape[-1]
+    low = int(0.25 * n)
+    part = np.partition(flat, (low, n - low - 1), axis=-1)[..., low:n - low]
+    return part.mean(axis=-1)
+
+
+def score_distributions(samples: np.ndarray, taus: np.ndarray) -> np.ndarray:
+    """Share of scores above each tau, per (runs, tasks) matrix of ``samples``
+    (..., len(taus))."""
+    above = samples[..., None, :, :] > taus[:, None, None]
+    return above.mean(axis=(-2, -1))
+
+
+def improvement(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """P(X > Y) averaged over tasks, per pair of matrices of ``x`` (..., runs_x, tasks) and
+    ``y`` (..., runs_y, tasks): the Mann-Whitney U of X over Y (ties count one half) over
+    runs_x * runs_y, as rliable's ``probability_of_improvement``. U is a sum of halves, so
+    it is exact, and so is every sum that leads to it."""
+    xi, yj = x[..., :, None, :], y[..., None, :, :]
+    u = (xi > yj).sum(axis=(-3, -2)) + 0.5 * (xi == yj).sum(axis=(-3, -2))
+    per_task = u / (x.shape[-2] * y.shape[-2])
+    return per_task.mean(axis=-1)
+
+
+def _paired_resamples(x: np.ndarray, y: np.ndarray, reps: int
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Independent stratified resamples of ``x`` and ``y``, drawn in rliable's order: per
+    replicate x's indices, then y's."""
+    (nx, tasks), ny = x.shape, y.shape[0]
+    cols = np.arange(tasks)
+    if nx == ny:  # one bound: every replicate's two draws in one call
+        idx = np.random.choice(nx, (reps, 2, nx, tasks))
+        return x[idx[:, 0], cols], y[idx[:, 1], cols]
+    ix, iy = zip(*[(np.random.choice(nx, (nx, tasks)), np.random.choice(ny, (ny, tasks)))
+                   for _ in range(reps)], strict=True)
+    return x[np.array(ix), cols], y[np.array(iy), cols]
+
+
 def aggregate(scores: dict[str, np.ndarray], reference: str | None = None) -> dict[str, Any]:
-    """rliable on ``scores`` (name -> (runs, tasks) matrix): IQM and its interval, the
-    probability that ``reference`` improves on each other name, and score distributions."""
+    """IQM and its interval, the probability that ``reference`` improves on each other name,
+    and score distributions of ``scores`` (name -> (runs, tasks) matrix): rliable's
+    stratified bootstrap with percentile intervals, vectorised over the replicates, with
+    rliable's draws and rliable's numbers."""
     with _seeded_global_numpy():
         return _aggregate(scores, reference)
 
 
 def _aggregate(scores: dict[str, np.ndarray], reference: str | None) -> dict[str, Any]:
-    from rliable import library as rly
-    from rliable import metrics
-
-    iqm, iqm_ci = rly.get_interval_estimates(
-        scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=BOOTSTRAP_REPS,
-        random_state=_rng())
-    out: dict[str, Any] = {
-        "iqm": {k: float(v[0]) for k, v in iqm.items()},
-        "iqm_ci95": {k: (float(v[0, 0]), float(v[1, 0])) for k, v in iqm_ci.items()},
-    }
-    profile, profile_ci = rly.get_interval_estimates(
-        scores, lambda x: rly.score_distributions(x, PROFILE_TAUS), reps=PROFILE_REPS,
-        random_state=_rng())
+    scores = {k: np.asarray(v, np.float64) for k, v in scores.items()}
+    out: dict[str, Any] = {"iqm": {}, "iqm_ci95": {}}
+    for k, v in scores.items():
+        out["iqm"][k] = float(iqm(v))
+        lo, hi = _percentile_interval(iqm(_resample(v, BOOTSTRAP_REPS))[:, None])[:, 0]
+        out["iqm_ci95"][k] = (float(lo), float(hi))
     out["taus"] = PROFILE_TAUS.tolist()
-    out["profile"] = {k: np.asarray(v, np.float64).tolist() for k, v in profile.items()}
-    out["profile_ci95"] = {k: np.asarray(v, np.float64).tolist() for k, v in profile_ci.items()}
+    out["profile"] = {k: score_distributions(v, PROFILE_TAUS).tolist()
+                      for k, v in scores.items()}
+    out["profile_ci95"] = {
+        k: _percentile_interval(score_distributions(_resample(v, PROFILE_REPS),
+                                                    PROFILE_TAUS)).tolist()
+        for k, v in scores.items()}
     if reference is not None and reference in scores:
-        pairs = {k: (scores[reference], v) for k, v in scores.items() if k != reference}
-        if pairs:
-            poi, poi_ci = rly.get_interval_estimates(
-                pairs, metrics.probability_of_improvement, reps=POI_REPS,
-                random_state=_rng())
-            out["poi"] = {k: float(v) for k, v in poi.items()}
-            out["poi_ci95"] = {k: tuple(float(x) for x in np.ravel(v)) for k, v in poi_ci.items()}
+        others = [k for k in scores if k != reference]
+        if others:
+            ref = scores[reference]
+            out["poi"], out["poi_ci95"] = {}, {}
+            for k in others:
+                out["poi"][k] = float(improvement(ref, scores[k]))
+                x, y = _paired_resamples(ref, scores[k], POI_REPS)
+                lo, hi = _percentile_interval(improvement(x, y)[:, None])[:, 0]
+                out["poi_ci95"][k] = (float(lo), float(hi))
     return out

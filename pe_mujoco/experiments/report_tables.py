@@ -18,7 +18,7 @@ import numpy as np
 from .report_data import Study
 from .report_robustness import robustness_summary
 from .report_roles import roles_summary
-from .report_stats import aggregate, clip_unit, compare, seed_summary
+from .report_stats import Episodes, aggregate, clip_unit, compare, holm, seed_summary, wilson
 
 REFERENCE = "mhddpg"
 NAMES = {"mhddpg": "Multi-Head DDPG", "ddpg": "DDPG", "ppo": "PPO", "dqn": "DQN"}
@@ -61,6 +61,46 @@ def _values(study: Study, policy: str, scenario: str, preset: str, backend: str,
     return [] if row is None or row[metric] is None else [row[metric]]
 
 
+def _episodes(study: Study, heuristic: str, preset: str, backend: str) -> Episodes | None:
+    row = study.heuristic(heuristic, preset, backend)
+    return None if row is None else Episodes.of(row["success_rate"], row["episodes"])
+
+
+def _against(study: Study, scenario: str, preset: str, policies: list[str]
+             ) -> dict[str, list[float] | Episodes]:
+    """What the reference's seeds on ``preset`` (grid) are tested against: each learner's
+    seeds, each heuristic's episodes."""
+    out: dict[str, list[float] | Episodes] = {}
+    for p in policies:
+        if p in study.algos():
+            seeds = study.seeds_of(p, scenario, preset, "grid")
+            if seeds:
+                out[p] = seeds
+        elif (e := _episodes(study, p, preset, "grid")) is not None:
+            out[p] = e
+    return out
+
+
+def _grid_tests(study: Study, scenario: str, presets: list[str]) -> dict[str, Any]:
+    """The reference against every other policy on every preset of the grid, Holm over the
+    whole table (the family the README's marks and findings come from)."""
+    ref = study.reference()
+    keys, raw = [], []
+    for preset in presets:
+        ref_seeds = study.seeds_of(ref, scenario, preset, "grid") if ref in study.algos() \
+            else []
+        if not ref_seeds:
+            continue
+        others = _against(study, scenario, preset, [p for p in _policies(study) if p != ref])
+        for p, test in compare(ref_seeds, others).items():
+            keys.append((preset, p))
+            raw.append(test["p"])
+    out: dict[str, Any] = {}
+    for (preset, p), r, adj in zip(keys, raw, holm(raw), strict=True):
+        out.setdefault(preset, {})[p] = {"p": r, "p_holm": adj}
+    return out
+
+
 def summarise(study: Study) -> dict[str, Any]:
     """Every number of the report, per training scenario."""
     out: dict[str, Any] = {}
@@ -75,9 +115,13 @@ def summarise(study: Study) -> dict[str, Any]:
                                             ("steps_to_capture_mean", "steps"))}
             table3[p].update({key: seed_summary(v) for key, v in per_seed.items()})
             table3[p]["seeds"] = per_seed["success"]
+            episodes = _episodes(study, p, scenario, "grid") if p not in study.algos() \
+                else None
+            if episodes is not None:
+                table3[p]["episodes"] = episodes.episodes
+                table3[p]["wilson95"] = wilson(episodes)
         if ref in table3 and table3[ref]["success"]["n"]:
-            others = {p: (v["seeds"] if v["kind"] == "trained" else v["seeds"][0])
-                      for p, v in table3.items() if p != ref and v["seeds"]}
+            others = _against(study, scenario, scenario, [p for p in table3 if p != ref])
             for p, test in compare(table3[ref]["seeds"], others).items():
                 table3[p].update(test)
         table4: dict[str, Any] = {}
@@ -101,7 +145,7 @@ def summarise(study: Study) -> dict[str, Any]:
                 scores[p] = np.asarray(cols, np.float64).T
         out[scenario] = {"table3": table3, "table4": table4, "gaps": gaps,
                          "aggregate": aggregate(scores, ref) if scores else None,
-                         "presets": presets}
+                         "presets": presets, "tests": _grid_tests(study, scenario, presets)}
         if ref != REFERENCE:  # only SPECs with another reference: other reports unchanged
             out[scenario]["reference"] = ref
         robustness = robustness_summary(study, scenario)
@@ -138,21 +182,31 @@ def _p(x: float | None) -> str:
     return "< 0.001" if x < 0.001 else f"{x:.3f}"
 
 
+def p_phrase(x: float) -> str:
+    """``p < 0.001`` or ``p = 0.006``, for a sentence."""
+    text = _p(x)
+    return f"p {text}" if text.startswith("<") else f"p = {text}"
+
+
 def table3_markdown(summary: dict[str, Any], scenario: str) -> str:
     t3 = summary[scenario]["table3"]
     labels = labels_of(summary, scenario)
     ref = name(reference_of(summary, scenario), labels)
     lines = ["| policy | seeds | success % (mean ± std) | 95 % interval | avg reward | "
-             f"steps to capture | p vs {ref} | Holm |",
+             f"steps to capture (successful episodes) | p vs {ref} | Holm |",
              "|---|---|---|---|---|---|---|---|"]
     for p, v in t3.items():
         s = v["success"]
         ci = "–"
-        if s["ci95"] is not None and s["n"] >= 2:
+        if "wilson95" in v:
+            lo, hi = v["wilson95"]
+            ci = f"[{pct(lo)}, {pct(hi)}] (Wilson)"
+        elif s["ci95"] is not None and s["n"] >= 2:
             lo, hi = clip_unit(s["ci95"])
             ci = f"[{pct(lo)}, {pct(hi)}]"
-        lines.append(f"| {name(p, labels)} | "
-                     f"{s['n'] if v['kind'] == 'trained' else 'heuristic'} | "
+        who = (str(s["n"]) if v["kind"] == "trained" else
+               f"heuristic, {v['episodes']} episodes" if "episodes" in v else "heuristic")
+        lines.append(f"| {name(p, labels)} | {who} | "
                      f"{_mean_std(s, 100)} | {ci} | {_mean_std(v['avg_reward'], 1, 2)} | "
                      f"{_mean_std(v['steps'], 1, 1)} | {_p(v.get('p'))} | "
                      f"{_p(v.get('p_holm'))} |")
@@ -194,9 +248,23 @@ def table4_markdown(summary: dict[str, Any], scenario: str, backends: list[str])
     for preset, per_backend in t4.items():
         for b in backends:
             label = "grid" if b == "grid" else "MuJoCo (physics)"
-            cells = " | ".join(_mean_std(per_backend[b][p], 100) for p in policies)
+            cells = " | ".join(_mean_std(per_backend[b][p], 100)
+                               + (mark(summary, scenario, preset, p) if b == "grid" else "")
+                               for p in policies)
             lines.append(f"| {preset} | {label} | {cells} |")
     return "\n".join(lines)
+
+
+def mark(summary: dict[str, Any], scenario: str, preset: str, policy: str) -> str:
+    """`` ▲`` / `` ▼`` where ``policy`` is above / below the reference on ``preset``
+    (grid), significant at 5 % after Holm over the grid table."""
+    s = summary[scenario]
+    test = s.get("tests", {}).get(preset, {}).get(policy)
+    if not test or test["p_holm"] is None or test["p_holm"] >= 0.05:
+        return ""
+    grid = s["table4"][preset]["grid"]
+    return " ▼" if grid[reference_of(summary, scenario)]["mean"] > grid[policy]["mean"] \
+        else " ▲"
 
 
 def gap_markdown(summary: dict[str, Any], scenario: str) -> str:
@@ -228,6 +296,18 @@ def paper_table4_markdown() -> str:
 
 
 # ----------------------------------------------------------------------------- findings
+def ranking(values: dict[str, float]) -> str:
+    """``values`` (name -> rate, best first) as a ranking: names whose rates print the same
+    are tied ("A = B 0.0 %"), and ">" separates only rates that differ."""
+    groups: list[tuple[str, list[str]]] = []
+    for who, v in values.items():
+        if groups and groups[-1][0] == pct(v):
+            groups[-1][1].append(who)
+        else:
+            groups.append((pct(v), [who]))
+    return " > ".join(f"{' = '.join(names)} ({shown} %)" for shown, names in groups)
+
+
 def findings(summary: dict[str, Any], scenario: str) -> list[str]:
     """Sentences generated from the numbers: where the paper is confirmed or contradicted."""
     t3 = summary[scenario]["table3"]
@@ -238,8 +318,8 @@ def findings(summary: dict[str, Any], scenario: str) -> list[str]:
     if not trained:
         return ["No trained policy has been evaluated yet."]
     order = sorted(trained, key=lambda p: (-trained[p], p))
-    ranking = " > ".join(f"{name(p, labels)} ({pct(trained[p])} %)" for p in order)
-    out.append(f"On `{scenario}`, mean success over seeds ranks {ranking}.")
+    out.append(f"On `{scenario}`, mean success over seeds ranks "
+               f"{ranking({name(p, labels): trained[p] for p in order})}.")
     if scenario == "paper" and set(PAPER_TABLE3) <= set(trained):
         paper_order = sorted(PAPER_TABLE3, key=lambda p: -PAPER_TABLE3[p][0])
         ours = [p for p in order if p in PAPER_TABLE3]  # the paper's algorithms, no variant
@@ -255,8 +335,7 @@ def findings(summary: dict[str, Any], scenario: str) -> list[str]:
             diff = trained[ref] - v["success"]["mean"]
             sig = v["p_holm"] < 0.05
             word = "above" if diff > 0 else "below"
-            p_text = _p(v["p_holm"])
-            p_text = f"p {p_text}" if p_text.startswith("<") else f"p = {p_text}"
+            p_text = p_phrase(v["p_holm"])
             out.append(f"{name(ref, labels)} is {pct(abs(diff))} points {word} {name(p, labels)} "
                        f"({'significant' if sig else 'not significant'} at 5 % after Holm, "
                        f"{p_text}).")
