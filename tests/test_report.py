@@ -334,3 +334,31 @@ def test_readme_without_markers_is_an_error(report, tmp_path):
     with pytest.raises(ValueError, match="results:"):
         update_readme(readme, "x")
     shutil.rmtree(tmp_path / "unused", ignore_errors=True)
+
+
+def test_perturbations_that_never_change_the_outcome_are_named():
+    """A perturbation whose points all equal the ideal arena's (or all but one in ten) is
+    named as one without effect, in its row and in a sentence; one that moves is not."""
+    from pe_mujoco.experiments.report_robustness import no_effect, robustness_markdown, unchanged
+
+    def learner(mean):
+        return {"kind": "trained", "level": list(range(len(mean))), "n": 2, "mean": mean,
+                "std": [0.0] * len(mean), "best_seed": 0, "best": mean}
+
+    def heuristic(success):
+        return {"kind": "heuristic", "level": list(range(len(success))), "success": success}
+
+    idle = {"mhddpg": learner([0.8, 0.8, 0.8, 0.8]), "herd": heuristic([0.5] * 4)}
+    nearly = {"mhddpg": learner([0.8] * 6 + [0.79]), "herd": heuristic([0.5] * 7)}
+    moves = {"mhddpg": learner([0.8, 0.8, 0.6, 0.4]), "herd": heuristic([0.5, 0.5, 0.5, 0.2])}
+    assert unchanged(idle) == [6, 6] and unchanged(moves) == [3, 6]
+    panels = {name: {"label": name, "policies": c, "unchanged": unchanged(c)}
+              for name, c in (("floor_friction", idle), ("mass_spread", nearly),
+                              ("obs_noise", moves))}
+    assert no_effect(panels) == {"floor_friction": [6, 6], "mass_spread": [11, 12]}
+    text = "\n".join(robustness_markdown({"scenario": "paper", "episodes": 10,
+                                          "bodies": {"holonomic": panels}},
+                                         ["mhddpg", "herd"], {}))
+    assert "| `floor_friction` = 3 (no effect) |" in text
+    assert "| `obs_noise` = 3 |" in text
+    assert "No effect: `floor_friction` (6 of 6), `mass_spread` (11 of 12)" in text

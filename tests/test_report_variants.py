@@ -73,9 +73,9 @@ def test_the_variant_is_a_row_of_every_table_under_its_label(report):
 
 def test_another_reference_is_the_row_every_test_is_against(report, tmp_path):
     """With ``reference = "mhddpg-plus"`` the variant's seeds are tested against every other
-    row (Welch against each learner, one-sample against each heuristic), and the headings
-    and sentences name it; without the key the report is as it always was."""
-    from pe_mujoco.experiments.report_stats import one_sample, welch
+    row (Welch against each learner's seeds and against each heuristic's episodes), and the
+    headings and sentences name it; without the key the report is as it always was."""
+    from pe_mujoco.experiments.report_stats import Episodes, welch, welch_episodes
 
     data = tmp_path / "data"
     shutil.copytree(report / "data", data)
@@ -88,7 +88,9 @@ def test_another_reference_is_the_row_every_test_is_against(report, tmp_path):
     assert summary["reference"] == "mhddpg-plus" and "p" not in t3["mhddpg-plus"]
     plus = t3["mhddpg-plus"]["seeds"]
     assert t3["mhddpg"]["p"] == welch(plus, t3["mhddpg"]["seeds"])
-    assert t3["pursuit-only"]["p"] == one_sample(plus, t3["pursuit-only"]["seeds"][0])
+    heuristic = t3["pursuit-only"]
+    assert heuristic["p"] == welch_episodes(
+        plus, Episodes.of(heuristic["seeds"][0], heuristic["episodes"]))
     assert set(summary["aggregate"]["poi"]) == {"mhddpg", "pursuit-only", "equal-weights"}
     text = (out / "README.md").read_text()
     assert f"p vs {LABEL} | Holm |" in text and f"P({LABEL} > policy)" in text
