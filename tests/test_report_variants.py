@@ -53,7 +53,7 @@ def test_the_variant_is_a_row_of_every_table_under_its_label(report):
     assert [r.split(" | ")[0] for r in rows[2:]] == [
         "| Multi-Head DDPG", f"| {LABEL}", "| pursuit-only", "| equal-weights"]
     assert rows[3].startswith(f"| {LABEL} | 2 | ")
-    table4 = _table(text, "### Table 4 analog: out of distribution, grid and MuJoCo arena")
+    table4 = _table(text, "### Table 4 analog: out of distribution, grid\n")  # no MuJoCo
     assert table4[0] == f"| preset | backend | Multi-Head DDPG | {LABEL} | pursuit-only | " \
                         f"equal-weights |"
     assert [len(r.split(" | ")) for r in table4[2:]] == [6, 6]  # paper, fast-evaders
@@ -107,9 +107,9 @@ def test_the_readme_block_marks_a_row_with_fewer_seeds_than_the_others(report, t
     out = rebuilt_without(report, tmp_path, "mhddpg-plus-paper-s1/*-grid.*")
     block = readme_block(json.loads((out / "summary.json").read_text()), "x.md")
     row = next(line for line in block.splitlines() if line.startswith(f"| {LABEL} |"))
-    assert row.endswith(" % (1 of 2 seeds so far) |"), row
+    assert row.split(" | ")[1].endswith(" (1/2)"), row  # the training preset's column
     full = readme_block(json.loads((report / "summary.json").read_text()), "x.md")
-    assert "seeds so far" not in full
+    assert "(1/2)" not in full and "(2/2)" not in full
 
 
 def test_the_variant_has_its_own_figures(report):
