@@ -54,7 +54,7 @@ def test_the_variant_is_a_row_of_every_table_under_its_label(report):
     assert [r.split(" | ")[0] for r in rows[2:]] == [
         "| Multi-Head DDPG", f"| {LABEL}", "| pursuit-only", "| equal-weights"]
     assert rows[3].startswith(f"| {LABEL} | 2 | ")
-    table4 = _table(text, "### Table 4 analog: out of distribution, grid and MuJoCo arena")
+    table4 = _table(text, "### Table 4 analog: out of distribution, grid\n")  # no MuJoCo
     assert table4[0] == f"| preset | backend | Multi-Head DDPG | {LABEL} | pursuit-only | " \
                         f"equal-weights |"
     assert [len(r.split(" | ")) for r in table4[2:]] == [6, 6]  # paper, fast-evaders
@@ -74,9 +74,9 @@ def test_the_variant_is_a_row_of_every_table_under_its_label(report):
 
 def test_another_reference_is_the_row_every_test_is_against(report, tmp_path):
     """With ``reference = "mhddpg-plus"`` the variant's seeds are tested against every other
-    row (Welch against each learner, one-sample against each heuristic), and the headings
-    and sentences name it; without the key the report is as it always was."""
-    from pe_mujoco.experiments.report_stats import one_sample, welch
+    row (Welch against each learner's seeds and against each heuristic's episodes), and the
+    headings and sentences name it; without the key the report is as it always was."""
+    from pe_mujoco.experiments.report_stats import Episodes, welch, welch_episodes
 
     data = tmp_path / "data"
     shutil.copytree(report / "data", data)
@@ -89,7 +89,9 @@ def test_another_reference_is_the_row_every_test_is_against(report, tmp_path):
     assert summary["reference"] == "mhddpg-plus" and "p" not in t3["mhddpg-plus"]
     plus = t3["mhddpg-plus"]["seeds"]
     assert t3["mhddpg"]["p"] == welch(plus, t3["mhddpg"]["seeds"])
-    assert t3["pursuit-only"]["p"] == one_sample(plus, t3["pursuit-only"]["seeds"][0])
+    heuristic = t3["pursuit-only"]
+    assert heuristic["p"] == welch_episodes(
+        plus, Episodes.of(heuristic["seeds"][0], heuristic["episodes"]))
     assert set(summary["aggregate"]["poi"]) == {"mhddpg", "pursuit-only", "equal-weights"}
     text = (out / "README.md").read_text()
     assert f"p vs {LABEL} | Holm |" in text and f"P({LABEL} > policy)" in text
@@ -106,9 +108,9 @@ def test_the_readme_block_marks_a_row_with_fewer_seeds_than_the_others(report, t
     out = rebuilt_without(report, tmp_path, "mhddpg-plus-paper-s1/*-grid.*")
     block = readme_block(json.loads((out / "summary.json").read_text()), "x.md")
     row = next(line for line in block.splitlines() if line.startswith(f"| {LABEL} |"))
-    assert row.endswith(" % (1 of 2 seeds so far) |"), row
+    assert row.split(" | ")[1].endswith(" (1/2)"), row  # the training preset's column
     full = readme_block(json.loads((report / "summary.json").read_text()), "x.md")
-    assert "seeds so far" not in full
+    assert "(1/2)" not in full and "(2/2)" not in full
 
 
 def test_the_variant_has_its_own_figures(report, tmp_path, capsys):
