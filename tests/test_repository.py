@@ -68,7 +68,7 @@ def test_setup_says_when_there_is_nothing_to_do(tmp_path):
     proc = _run_setup(_setup_copy(tmp_path, stamp=True))
     assert proc.returncode == 0, proc.stderr
     assert "== setup: .venv is up to date" in proc.stdout
-    assert "[1/3]" not in proc.stdout
+    assert "installing torch" not in proc.stdout
 
 
 def test_setup_names_each_step_before_it_runs(tmp_path):
@@ -77,7 +77,7 @@ def test_setup_names_each_step_before_it_runs(tmp_path):
     root = _setup_copy(tmp_path, stamp=False)
     proc = _run_setup(root)
     assert proc.returncode != 0  # this venv has no pip
-    assert "== setup: [1/3] upgrading pip" in proc.stdout
+    assert "== setup: installing torch 2.13.0 and pe-mujoco (editable)" in proc.stdout
     assert "No module named pip" in proc.stderr
     assert not (root / ".venv" / ".pe-mujoco-installed").exists()
 
