@@ -22,7 +22,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "parallel_env": "pe_mujoco.envs.pettingzoo_env:parallel_env",
     "dm_env": "pe_mujoco.envs.dm_env_front:dm_env",
-    "evaluate": "pe_mujoco.evaluation:evaluate",
+    "evaluate": "pe_mujoco.evaluation.episodes:evaluate",
     "make_policy": "pe_mujoco.algos.runs:make_policy",
     "PursuitEvasionEnv": "pe_mujoco.envs.gym_env:PursuitEvasionEnv",
     "PursuitEvasionVectorEnv": "pe_mujoco.envs.vector_env:PursuitEvasionVectorEnv",

@@ -171,8 +171,8 @@ def write_tiny_spec(folder, text: str = TINY_SWEEP_SPEC):
 @pytest.fixture(scope="session")
 def tiny_sweep(tmp_path_factory):
     """A finished local sweep of ``TINY_SWEEP_SPEC`` (its SWEEP_DIR)."""
-    from pe_mujoco.experiments.sweep import LocalExecutor, run_sweep
-    from pe_mujoco.experiments.sweep_spec import load_spec
+    from pe_mujoco.study.plan import LocalExecutor, run_sweep
+    from pe_mujoco.study.spec import load_spec
 
     tmp = tmp_path_factory.mktemp("tiny-sweep")
     run_sweep(load_spec(write_tiny_spec(tmp)), tmp / "sweep", LocalExecutor(2), progress=False)
@@ -186,7 +186,7 @@ SIX_HEADS = ("goal", "coh", "sep", "flank", "search", "hold")
 def six_head_run(tmp_path_factory):
     """A run directory of Multi-Head DDPG briefly trained with six heads on ``paper`` cut to
     20 steps an episode (``pe-mujoco train --heads ...``)."""
-    from pe_mujoco.experiments import cli
+    from pe_mujoco.commands import cli
 
     out = tmp_path_factory.mktemp("six-heads") / "run"
     rc = cli.main(["train", "--algo", "mhddpg", "--scenario", "paper", "--set", "max_steps=20",
@@ -234,8 +234,8 @@ bodies = ["holonomic"]
 @pytest.fixture(scope="session")
 def variant_sweep(tmp_path_factory):
     """A finished local sweep of ``VARIANT_SWEEP_SPEC`` (its SWEEP_DIR)."""
-    from pe_mujoco.experiments.sweep import LocalExecutor, run_sweep
-    from pe_mujoco.experiments.sweep_spec import load_spec
+    from pe_mujoco.study.plan import LocalExecutor, run_sweep
+    from pe_mujoco.study.spec import load_spec
 
     tmp = tmp_path_factory.mktemp("variant-sweep")
     run_sweep(load_spec(write_tiny_spec(tmp, VARIANT_SWEEP_SPEC)), tmp / "sweep",
@@ -246,7 +246,7 @@ def variant_sweep(tmp_path_factory):
 def cli_error(argv: list[str], capsys) -> str:
     """What ``pe-mujoco ARGV`` prints on stderr, asserting that it fails with exit code 2
     (an error of ours or argparse's)."""
-    from pe_mujoco.experiments.cli import main
+    from pe_mujoco.commands.cli import main
 
     try:
         rc = main(argv)
@@ -261,7 +261,7 @@ def rebuilt_without(report, tmp_path, pattern: str):
     ``pattern``: a sweep that has not written them (yet)."""
     import shutil
 
-    from pe_mujoco.experiments.report_cmd import build_report
+    from pe_mujoco.report.markdown import build_report
 
     data = tmp_path / "data"
     shutil.copytree(report / "data", data)

@@ -20,7 +20,7 @@ from pe_mujoco.algos.trainer import (
     with_observation_needs,
 )
 from pe_mujoco.config import make_scenario
-from pe_mujoco.evaluation import evaluate
+from pe_mujoco.evaluation.episodes import evaluate
 from pe_mujoco.policies import HEURISTICS, start_episodes
 
 PRESET = "fast-evaders"  # where a batch-dependent wander heading showed first
@@ -177,7 +177,7 @@ def test_an_episode_plays_the_same_at_every_batch_size_on_a_thousand_seeds(
 def test_a_video_plays_the_evaluated_episode():
     """``pe-mujoco render --seed S`` shows episode S as the evaluation played it, wander
     headings included (the player tells the policy of its episode as ``evaluate`` does)."""
-    from pe_mujoco.experiments.video.player import EpisodePlayer, VideoStyle
+    from pe_mujoco.video.player import EpisodePlayer, VideoStyle
 
     sc = make_scenario(PRESET)
     result = evaluate("herd", sc, episodes=4, num_envs=4)

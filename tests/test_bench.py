@@ -9,15 +9,15 @@ import re
 
 import pytest
 
-from pe_mujoco.experiments.bench_env import PURSUIT_MODULES, pursuit_module
-from pe_mujoco.experiments.bench_goals import (
+from pe_mujoco.bench.env import PURSUIT_MODULES, pursuit_module
+from pe_mujoco.bench.goals import (
     goal,
     goal_table,
     machine_header,
     machine_now,
     verdict,
 )
-from pe_mujoco.experiments.cli import main
+from pe_mujoco.commands.cli import main
 from pe_mujoco.physics.parallel import available_cores
 
 LOAD_LINE = re.compile(r"load average (\d+\.\d\d), (\d+\.\d\d), (\d+\.\d\d) \(1, 5, 15 min\) "

@@ -9,9 +9,9 @@ import sys
 
 import pytest
 
-from pe_mujoco.evaluation import evaluate
-from pe_mujoco.experiments.bench_cmd import BENCHMARKS
-from pe_mujoco.experiments.cli import COMMANDS, main
+from pe_mujoco.commands.bench import BENCHMARKS
+from pe_mujoco.commands.cli import COMMANDS, main
+from pe_mujoco.evaluation.episodes import evaluate
 
 
 def test_evaluate_table_and_json_file(tmp_path, capsys):
@@ -135,7 +135,7 @@ def test_evaluate_help_lists_its_flags(capsys):
 
 
 def test_console_entry_point_runs():
-    proc = subprocess.run([sys.executable, "-m", "pe_mujoco.experiments.cli", "evaluate",
+    proc = subprocess.run([sys.executable, "-m", "pe_mujoco.commands.cli", "evaluate",
                            "--policy", "pursuit-only", "--episodes", "2", "--no-progress"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr

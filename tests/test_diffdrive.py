@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 from pe_mujoco.algos import make_policy
+from pe_mujoco.bench.bodies import block_pattern, doc_blocks, write_doc
+from pe_mujoco.commands.cli import main
+from pe_mujoco.commands.export_xml import export_arena
 from pe_mujoco.config import ConfigError, make_scenario
 from pe_mujoco.envs.core import GameFront
-from pe_mujoco.experiments.bench_bodies import block_pattern, doc_blocks, write_doc
-from pe_mujoco.experiments.cli import main
-from pe_mujoco.experiments.export_xml_cmd import export_arena
 from pe_mujoco.grid.rules import is_obstacle
 from pe_mujoco.physics.backend import MujocoBackend
 from pe_mujoco.physics.config import DEFAULT_SUBSTEPS, PhysicsConfig

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from conftest import LEFT, RIGHT, UP, build_game
 
+from pe_mujoco.commands.cli import main
 from pe_mujoco.config import ConfigError, Scenario, make_scenario
 from pe_mujoco.envs.core import GameFront, observation_bounds
-from pe_mujoco.evaluation import evaluate
-from pe_mujoco.experiments.cli import main
+from pe_mujoco.evaluation.episodes import evaluate
 from pe_mujoco.grid.rules import STAY
 from pe_mujoco.observe import (
     MEMORY_AGE_CAP,

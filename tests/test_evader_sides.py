@@ -8,10 +8,10 @@ import json
 import numpy as np
 import pytest
 
+from pe_mujoco.commands.cli import main
 from pe_mujoco.config import make_scenario
-from pe_mujoco.evader_sides import evader_sides, takeable_sides
-from pe_mujoco.evaluation import evaluate
-from pe_mujoco.experiments.cli import main
+from pe_mujoco.evaluation.episodes import evaluate
+from pe_mujoco.evaluation.sides import evader_sides, takeable_sides
 from tests.conftest import cli_error, scenario_for, state_options
 
 # 20 x 20. A corner, a wall, a cell beside an obstacle, the open floor.

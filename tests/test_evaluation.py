@@ -11,7 +11,7 @@ import pe_mujoco
 from pe_mujoco.algos import make_policy
 from pe_mujoco.config import ConfigError
 from pe_mujoco.envs.gym_env import PursuitEvasionEnv
-from pe_mujoco.evaluation import evaluate, summarise, wilson_interval
+from pe_mujoco.evaluation.episodes import evaluate, summarise, wilson_interval
 from pe_mujoco.forces import angular_action
 from pe_mujoco.observe import OBS_DIM, OBS_LAYOUT
 from pe_mujoco.policies import HEURISTICS, RandomPolicy, start_episodes

@@ -26,7 +26,7 @@ from pe_mujoco.algos.run_config import RunConfig
 from pe_mujoco.algos.trainer import train
 from pe_mujoco.config import ConfigError, make_scenario
 from pe_mujoco.envs.vector_env import PursuitEvasionVectorEnv
-from pe_mujoco.evaluation import evaluate
+from pe_mujoco.evaluation.episodes import evaluate
 from pe_mujoco.forces import (
     angular_action,
     flank_force,

@@ -24,13 +24,18 @@ LAYERS: list[tuple[str, ...]] = [
     ("physics",),
     ("envs",),
     ("policies",),
-    ("evaluation", "role_situations", "evader_sides"),
+    ("evaluation",),
     ("algos",),
-    ("experiments",),
+    ("video",),
+    # A study is reported, and a sweep is restored from a report's data: one layer.
+    ("study", "report"),
+    # ``pe-mujoco bench`` is a command, its benchmarks commands of their own.
+    ("commands", "bench"),
 ]
 # The order as DESIGN §1 states it.
 DESIGN_ORDER = [("config",), ("grid", "forces", "observe"), ("physics",), ("envs",),
-                ("policies",), ("evaluation",), ("algos",), ("experiments",)]
+                ("policies",), ("evaluation",), ("algos",), ("video",), ("study", "report"),
+                ("commands", "bench")]
 # layers:end
 # The package root is a facade of lazy names over every layer.
 FACADE = "pe_mujoco"

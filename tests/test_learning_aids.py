@@ -23,9 +23,9 @@ from pe_mujoco.algos.mhddpg import MHDDPGConfig
 from pe_mujoco.algos.ppo import PPOConfig
 from pe_mujoco.algos.run_config import RunConfig
 from pe_mujoco.algos.trainer import train
+from pe_mujoco.commands import cli
+from pe_mujoco.commands.train import resolve_configs
 from pe_mujoco.config import ConfigError, make_scenario
-from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.train_cmd import resolve_configs
 from pe_mujoco.observe import OBS_DIM, OBS_LAYOUT, PATCH_RADIUS, observation_dim
 
 torch.set_num_threads(1)
@@ -339,7 +339,7 @@ def test_cli_flags_and_files_give_the_aids(tmp_path):
     run, _ = _resolve("--out", "o", "--config", str(cfg), "--curriculum", "height=12")
     assert run.curriculum == {"k": 2, "height": 12} and run.shaping == 1.0
     # A sweep SPEC's [run] table takes the same keys.
-    from pe_mujoco.experiments.sweep_spec import run_configs
+    from pe_mujoco.study.spec import run_configs
 
     run, _ = run_configs("mhddpg", "surround-k3", 0, 10, {"curriculum": {"k": 2},
                                                          "curriculum_episodes": 5}, {})

@@ -105,7 +105,7 @@ def test_wheel_holds_every_module_the_assets_and_the_type_marker(wheel):
     shipped = {"pe_mujoco/assets/__init__.py", "pe_mujoco/py.typed",
                *(f"pe_mujoco/assets/{piece}" for piece in PIECES)}
     assert shipped - names == set()
-    assert "[console_scripts]\npe-mujoco = pe_mujoco.experiments.cli:main" in entry_points
+    assert "[console_scripts]\npe-mujoco = pe_mujoco.commands.cli:main" in entry_points
     assert "gymnasium.envs" not in entry_points  # gymnasium >= 1.0 reads no such plugins
 
 

@@ -101,7 +101,7 @@ def test_malformed_asset_names_the_file(tmp_path):
 
 
 def test_export_xml_reloads_with_the_bodies_on_their_cells(tmp_path):
-    from pe_mujoco.experiments import export_xml_cmd
+    from pe_mujoco.commands import export_xml as export_xml_cmd
     from pe_mujoco.grid.game import GridGame
 
     parser = argparse.ArgumentParser()

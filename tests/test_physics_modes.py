@@ -168,7 +168,7 @@ def test_single_cell_move_error_and_overshoot_match_design():
 
 
 def test_bench_physics_reports_both_loops():
-    from pe_mujoco.experiments.bench_physics import bench_stepping, goals
+    from pe_mujoco.bench.physics import bench_stepping, goals
 
     row = bench_stepping("paper", "physics", steps=3, rounds=1, seed=0)
     assert row["backend_steps_per_s"] > 0 and row["bare_steps_per_s"] > 0

@@ -15,7 +15,7 @@ from pe_mujoco.algos.run_config import RunConfig
 from pe_mujoco.algos.trainer import train
 from pe_mujoco.config import ConfigError, make_scenario
 from pe_mujoco.envs.vector_env import PursuitEvasionVectorEnv
-from pe_mujoco.evaluation import evaluate
+from pe_mujoco.evaluation.episodes import evaluate
 from pe_mujoco.observe import OBS_DIM, state_dim
 
 TINY_FIELDS = {"width": 8, "height": 8, "n_pursuers": 3, "n_evaders": 1, "max_steps": 30}

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pe_mujoco.experiments.cli import main
+from pe_mujoco.commands.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -226,7 +226,7 @@ EVALUATE = ("docs/cli.md", "pe-mujoco evaluate --policy pursuit-only")
 
 
 def _check_evaluation(argv: list[str], out: str) -> None:
-    from pe_mujoco.evaluation import evaluate, wilson_interval
+    from pe_mujoco.evaluation.episodes import evaluate, wilson_interval
 
     episodes = int(argv[argv.index("--episodes") + 1])
     data = json.loads(Path(argv[argv.index("--json") + 1]).read_text())
@@ -291,7 +291,7 @@ def test_the_export_xml_example(monkeypatch, tmp_path, capsys):
 def test_every_documented_command_parses(capsys):
     """Each ``pe-mujoco`` line of the pages is accepted by the command's own parser, and each
     script a page runs exists."""
-    from pe_mujoco.experiments.cli import build_parser
+    from pe_mujoco.commands.cli import build_parser
 
     commands = _shell_lines()
     pages = {page for page, argv in commands if argv[0] == "pe-mujoco"}

@@ -9,10 +9,10 @@ import pytest
 from conftest import RIGHT, scenario_for, state_options
 
 import pe_mujoco.envs  # noqa: F401  (registers the env id)
+from pe_mujoco.bench.realism import shared_cells
 from pe_mujoco.config import ConfigError, make_scenario
 from pe_mujoco.envs.core import GameFront
 from pe_mujoco.envs.registration import ENV_ID
-from pe_mujoco.experiments.bench_realism import shared_cells
 from pe_mujoco.observe import Observer
 from pe_mujoco.physics.backend import MujocoBackend
 from pe_mujoco.physics.config import PhysicsConfig

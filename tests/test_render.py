@@ -112,7 +112,7 @@ def test_no_gl_backend_is_one_error_naming_values_and_packages(backend):
 @pytest.mark.parametrize("backend_name, suffix", [("mujoco", ".gif"), ("grid", ".mp4"),
                                                   ("mujoco", ".mp4")])
 def test_written_video_decodes_to_the_frame_count(tmp_path, capsys, backend_name, suffix):
-    from pe_mujoco.experiments import render_cmd
+    from pe_mujoco.commands import render as render_cmd
 
     parser = argparse.ArgumentParser()
     render_cmd.add_arguments(parser)

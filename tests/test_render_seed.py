@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from pe_mujoco.algos import make_policy
+from pe_mujoco.commands.cli import main
 from pe_mujoco.envs.gym_env import PursuitEvasionEnv
-from pe_mujoco.experiments.cli import main
 
 
 def _wins(policy: str, seed: int, steps: int, backend: str = "grid") -> bool:

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.report_cmd import (
+from pe_mujoco.commands import cli
+from pe_mujoco.report.markdown import (
     BLOCK_LINES,
     END,
     START,
@@ -24,7 +24,7 @@ from pe_mujoco.experiments.report_cmd import (
     report_texts,
     update_readme,
 )
-from pe_mujoco.experiments.report_stats import (
+from pe_mujoco.report.stats import (
     BOOTSTRAP_REPS,
     BOOTSTRAP_SEED,
     POI_REPS,
@@ -39,7 +39,7 @@ from pe_mujoco.experiments.report_stats import (
     welch_episodes,
     wilson,
 )
-from pe_mujoco.experiments.report_tables import ranking
+from pe_mujoco.report.tables import ranking
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
@@ -150,7 +150,7 @@ def test_committed_reports_rebuild_whole_figures_included(tmp_path):
 @pytest.mark.slow
 def test_committed_robustness_figure_is_its_json(tmp_path):
     """docs/results/robustness-diffdrive/robustness.png is what its JSON draws."""
-    from pe_mujoco.experiments.robustness_figures import robustness_figure
+    from pe_mujoco.report.robustness_figures import robustness_figure
 
     folder = RESULTS / "robustness-diffdrive"
     robustness_figure(json.loads((folder / "robustness.json").read_text()), "diffdrive",
@@ -188,8 +188,8 @@ def test_committed_bench_bodies_goals_follow_from_their_values():
 def test_figures_shown_without_drawing_are_those_drawn(sweep, tmp_path):
     """The fast check names the figures without drawing them: the same names and captions
     as the drawing gives."""
-    from pe_mujoco.experiments.report_data import load_study
-    from pe_mujoco.experiments.report_tables import summarise
+    from pe_mujoco.report.data import load_study
+    from pe_mujoco.report.tables import summarise
 
     study = load_study(sweep)
     summary = summarise(study)
@@ -341,7 +341,7 @@ def test_readme_without_markers_is_an_error(report, tmp_path):
 def test_perturbations_that_never_change_the_outcome_are_named():
     """A perturbation whose points all equal the ideal arena's (or all but one in ten) is
     named as one without effect, in its row and in a sentence; one that moves is not."""
-    from pe_mujoco.experiments.report_robustness import no_effect, robustness_markdown, unchanged
+    from pe_mujoco.report.robustness import no_effect, robustness_markdown, unchanged
 
     def learner(mean):
         return {"kind": "trained", "level": list(range(len(mean))), "n": 2, "mean": mean,

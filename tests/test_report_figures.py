@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 from conftest import cli_error, rebuilt_without
 
-from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.report_catalogue import KINDS, Catalogue
-from pe_mujoco.experiments.report_cmd import build_report
-from pe_mujoco.experiments.report_data import copy_data, load_study, read_episodes
-from pe_mujoco.experiments.report_figures import profile_band
+from pe_mujoco.commands import cli
+from pe_mujoco.report.catalogue import KINDS, Catalogue
+from pe_mujoco.report.data import copy_data, load_study, read_episodes
+from pe_mujoco.report.figures import profile_band
+from pe_mujoco.report.markdown import build_report
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIANT = "mhddpg-plus"

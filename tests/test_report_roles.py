@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from conftest import rebuilt_without
 
-from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.report_roles import row_finding
+from pe_mujoco.commands import cli
+from pe_mujoco.report.roles import row_finding
 
 LABEL = "MH-DDPG + flank/search/hold"
 SITUATIONS = ("none", "visible", "adjacent")

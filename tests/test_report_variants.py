@@ -11,10 +11,10 @@ from pathlib import Path
 import pytest
 from conftest import rebuilt_without
 
-from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.report_cmd import build_report, readme_block
-from pe_mujoco.experiments.report_data import reduce_trace
-from pe_mujoco.experiments.report_figures import roles
+from pe_mujoco.commands import cli
+from pe_mujoco.report.data import reduce_trace
+from pe_mujoco.report.figures import roles
+from pe_mujoco.report.markdown import build_report, readme_block
 
 LABEL = "MH-DDPG + flank/search/hold"
 POLICIES = ["mhddpg", "mhddpg-plus", "pursuit-only", "equal-weights"]
@@ -76,7 +76,7 @@ def test_another_reference_is_the_row_every_test_is_against(report, tmp_path):
     """With ``reference = "mhddpg-plus"`` the variant's seeds are tested against every other
     row (Welch against each learner's seeds and against each heuristic's episodes), and the
     headings and sentences name it; without the key the report is as it always was."""
-    from pe_mujoco.experiments.report_stats import Episodes, welch, welch_episodes
+    from pe_mujoco.report.stats import Episodes, welch, welch_episodes
 
     data = tmp_path / "data"
     shutil.copytree(report / "data", data)

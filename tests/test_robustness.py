@@ -19,12 +19,12 @@ from pathlib import Path
 import pytest
 from conftest import TINY_SWEEP_SPEC
 
+from pe_mujoco.commands import cli
 from pe_mujoco.config import ConfigError
-from pe_mujoco.evaluation import evaluate
-from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.robustness import PERTURBATIONS, PROFILE
+from pe_mujoco.evaluation.episodes import evaluate
 from pe_mujoco.physics.config import PhysicsConfig
 from pe_mujoco.physics.profiles import PHYSICS_PROFILES
+from pe_mujoco.study.robustness import PERTURBATIONS, PROFILE
 
 ROOT = Path(__file__).resolve().parents[1]
 POLICIES = ["pursuit-only", "equal-weights"]
@@ -145,7 +145,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_results(straight, tmp_path):
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": os.environ.get("MUJOCO_GL",
                                                                             "egl")}
-    proc = subprocess.Popen([sys.executable, "-m", "pe_mujoco.experiments.cli",
+    proc = subprocess.Popen([sys.executable, "-m", "pe_mujoco.commands.cli",
                              *command(out, policies=["equal-weights"])], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
@@ -211,7 +211,7 @@ episodes = 3
 
 
 def test_spec_robustness_section_is_checked(tmp_path):
-    from pe_mujoco.experiments.sweep_spec import load_spec
+    from pe_mujoco.study.spec import load_spec
 
     path = tmp_path / "spec.toml"
     for section, words in (('perturbations = ["warp"]', "warp"),
@@ -231,9 +231,9 @@ def test_spec_robustness_section_is_checked(tmp_path):
 def test_sweep_with_robustness_and_its_report(tiny_sweep, tmp_path):
     """A [robustness] section added to a finished sweep runs only its new jobs; the report
     shows every algorithm's mean over seeds and best seed beside the heuristics."""
-    from pe_mujoco.experiments.report_cmd import build_report
-    from pe_mujoco.experiments.sweep import LocalExecutor, plan, prepare, run_sweep
-    from pe_mujoco.experiments.sweep_spec import load_spec
+    from pe_mujoco.report.markdown import build_report
+    from pe_mujoco.study.plan import LocalExecutor, plan, prepare, run_sweep
+    from pe_mujoco.study.spec import load_spec
 
     sweep = tmp_path / "sweep"
     shutil.copytree(tiny_sweep, sweep)

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from pe_mujoco.algos import load_run_policy
+from pe_mujoco.commands.cli import main
 from pe_mujoco.config import make_scenario
 from pe_mujoco.envs.core import GameFront
-from pe_mujoco.experiments.cli import main
+from pe_mujoco.evaluation.roles import SITUATIONS, situation_weights, situations
 from pe_mujoco.policies import make_heuristic, observed_scenario
-from pe_mujoco.role_situations import SITUATIONS, situation_weights, situations
 from tests.conftest import SIX_HEADS, cli_error, scenario_for, state_options
 
 # r_s = 5. Evader A at (10, 10), evader B at (2, 2).

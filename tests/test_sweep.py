@@ -18,10 +18,10 @@ import pytest
 from conftest import TINY_SWEEP_SPEC as TINY_SPEC
 from conftest import write_tiny_spec as write_spec
 
+from pe_mujoco.commands import cli
 from pe_mujoco.config import ConfigError
-from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.sweep import LocalExecutor, make_executor, plan, run_sweep
-from pe_mujoco.experiments.sweep_spec import load_spec, parse_spec
+from pe_mujoco.study.plan import LocalExecutor, make_executor, plan, run_sweep
+from pe_mujoco.study.spec import load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 def results(sweep_dir: Path) -> dict[str, dict]:
@@ -83,7 +83,7 @@ def test_killed_sweep_resumes_and_equals_a_straight_one(straight, tmp_path):
     spec_file = write_spec(tmp_path)
     out = tmp_path / "sweep"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen([sys.executable, "-m", "pe_mujoco.experiments.cli", "sweep",
+    proc = subprocess.Popen([sys.executable, "-m", "pe_mujoco.commands.cli", "sweep",
                              str(spec_file), "--out", str(out), "--workers", "1",
                              "--no-progress"], env=env, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -173,7 +173,7 @@ def test_a_sweep_dir_of_another_spec_is_refused(straight, tmp_path, capsys):
 
 
 def test_a_spec_may_grow_on_a_saved_sweep(straight, tmp_path):
-    from pe_mujoco.experiments.sweep import prepare
+    from pe_mujoco.study.plan import prepare
 
     sweep_dir = tmp_path / "copy"
     sweep_dir.mkdir()
@@ -215,7 +215,7 @@ def test_workers_end_with_a_killed_sweep(tmp_path):
     import time
 
     script = ("import os, time\n"
-              "from pe_mujoco.experiments.sweep import LocalExecutor\n"
+              "from pe_mujoco.study.plan import LocalExecutor\n"
               "ex = LocalExecutor(1)\n"
               "print(ex.pool.submit(os.getpid).result(), flush=True)\n"
               "time.sleep(60)\n")
@@ -245,7 +245,7 @@ def test_workers_end_with_a_killed_sweep(tmp_path):
     ("ablation.toml", "docs/results/ablation"),  # four presets: not the first one's report
 ])
 def test_the_suggested_report_dir_is_the_committed_one(spec_file, report_dir):
-    from pe_mujoco.experiments.sweep_cmd import report_dir_hint
+    from pe_mujoco.commands.sweep import report_dir_hint
 
     root = Path(__file__).resolve().parents[1]
     spec_path = root / "train" / spec_file

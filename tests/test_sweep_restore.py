@@ -6,11 +6,11 @@ import shutil
 import pytest
 from conftest import VARIANT_SWEEP_SPEC, write_tiny_spec
 
-from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.report_cmd import build_report
-from pe_mujoco.experiments.sweep import plan
-from pe_mujoco.experiments.sweep_restore import restore
-from pe_mujoco.experiments.sweep_spec import load_spec
+from pe_mujoco.commands import cli
+from pe_mujoco.report.markdown import build_report
+from pe_mujoco.study.plan import plan
+from pe_mujoco.study.restore import restore
+from pe_mujoco.study.spec import load_spec
 from pe_mujoco.validate import ConfigError
 
 

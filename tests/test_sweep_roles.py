@@ -14,10 +14,10 @@ import pytest
 from conftest import TINY_SWEEP_SPEC
 from conftest import write_tiny_spec as write_spec
 
+from pe_mujoco.commands import cli
 from pe_mujoco.config import ConfigError, make_scenario
-from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.sweep import LocalExecutor, plan, prepare, run_sweep
-from pe_mujoco.experiments.sweep_spec import load_spec
+from pe_mujoco.study.plan import LocalExecutor, plan, prepare, run_sweep
+from pe_mujoco.study.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 PLUS_SCENARIO = {"memory": True, "stay_norm": 0.5}
@@ -151,7 +151,7 @@ def test_roles_json_equals_a_direct_situation_weights_call(variant_sweep, run, o
                                                            heads):
     from pe_mujoco.algos import make_policy
     from pe_mujoco.config import make_scenario
-    from pe_mujoco.role_situations import situation_weights
+    from pe_mujoco.evaluation.roles import situation_weights
 
     found = _json(variant_sweep / "results" / run / "roles.json")
     meta = found.pop("meta")
@@ -169,7 +169,7 @@ def test_roles_json_equals_a_direct_situation_weights_call(variant_sweep, run, o
 
 
 def test_heuristic_roles_equal_a_direct_call(variant_sweep):
-    from pe_mujoco.role_situations import situation_weights
+    from pe_mujoco.evaluation.roles import situation_weights
 
     for name in ("pursuit-only", "equal-weights"):
         found = _json(variant_sweep / "results" / name / "roles-paper.json")

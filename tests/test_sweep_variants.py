@@ -15,9 +15,9 @@ import pytest
 from conftest import TINY_SWEEP_SPEC, VARIANT_SWEEP_SPEC
 from conftest import write_tiny_spec as write_spec
 
-from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.sweep import plan
-from pe_mujoco.experiments.sweep_spec import load_spec
+from pe_mujoco.commands import cli
+from pe_mujoco.study.plan import plan
+from pe_mujoco.study.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SIX_HEADS = ["goal", "coh", "sep", "flank", "search", "hold"]
@@ -70,7 +70,7 @@ def test_a_spec_without_variants_saves_the_spec_json_it_always_did(tmp_path):
 
 
 def test_the_reference_is_saved_only_when_set_and_may_change_on_a_saved_sweep(tmp_path):
-    from pe_mujoco.experiments.sweep import prepare
+    from pe_mujoco.study.plan import prepare
 
     spec = load_spec(write_spec(tmp_path, VARIANT_SWEEP_SPEC))
     assert spec.reference == "mhddpg" and "reference" not in spec.to_dict()
@@ -87,7 +87,7 @@ def test_the_reference_is_saved_only_when_set_and_may_change_on_a_saved_sweep(tm
 def test_the_readme_variant_example_is_a_valid_spec(tmp_path):
     import tomllib
 
-    from pe_mujoco.experiments.sweep_spec import parse_spec
+    from pe_mujoco.study.spec import parse_spec
 
     page = (ROOT / "docs" / "sweeps.md").read_text()
     block = re.search(r"```toml\n(.*?)```", page, re.S).group(1)
@@ -206,7 +206,7 @@ def test_variant_runs_train_with_its_heads_run_settings_and_scenario(variant_swe
 def test_variant_policies_are_evaluated_under_its_scenario(variant_sweep):
     from pe_mujoco.algos import make_policy
     from pe_mujoco.config import make_scenario
-    from pe_mujoco.evaluation import evaluate
+    from pe_mujoco.evaluation.episodes import evaluate
 
     for preset in ("paper", "fast-evaders"):
         ev = _json(variant_sweep / f"results/mhddpg-plus-paper-s0/{preset}-grid.json")

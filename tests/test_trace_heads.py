@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from pe_mujoco.algos import load_run_policy
+from pe_mujoco.commands import cli
 from pe_mujoco.config import make_scenario
-from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.trace_cmd import record_trace
+from pe_mujoco.evaluation.roles import SITUATIONS
+from pe_mujoco.evaluation.trace import record_trace
 from pe_mujoco.policies import make_heuristic
-from pe_mujoco.role_situations import SITUATIONS
 from tests.conftest import SIX_HEADS
 
 # Ten pursuers among eight evaders that need all four sides: most pursuers see an evader and

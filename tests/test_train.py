@@ -22,9 +22,9 @@ from pe_mujoco.algos.ddpg import DDPGConfig
 from pe_mujoco.algos.mhddpg import MHDDPGConfig, MultiHeadDDPG
 from pe_mujoco.algos.run_config import RunConfig
 from pe_mujoco.algos.trainer import TrainingDivergedError, env_spec, train
+from pe_mujoco.commands import cli
 from pe_mujoco.config import ConfigError, make_scenario
-from pe_mujoco.evaluation import evaluate
-from pe_mujoco.experiments import cli
+from pe_mujoco.evaluation.episodes import evaluate
 
 torch.set_num_threads(1)
 # 10x10, 3 pursuers, 1 evader, 30 steps: the untrained Multi-Head actor (about equal
@@ -89,7 +89,7 @@ def test_killed_cli_run_resumes_to_the_same_weights(tmp_path):
     out = tmp_path / "killed"
     args = ["train", "--out", str(out), "--episodes", "8", "--checkpoint-every", "2",
             "--eval-every", "0", "--no-progress", "--no-tensorboard", *TINY_FLAGS]
-    proc = subprocess.Popen([sys.executable, "-m", "pe_mujoco.experiments.cli", *args],
+    proc = subprocess.Popen([sys.executable, "-m", "pe_mujoco.commands.cli", *args],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.time() + 120
     while not (out / "checkpoint.pt").exists() and proc.poll() is None:
@@ -204,7 +204,7 @@ def test_unparsable_flags_are_argparse_errors(tmp_path, capsys, argv, flag):
 
 
 def test_config_file_then_flags(tmp_path):
-    from pe_mujoco.experiments.train_cmd import resolve_configs
+    from pe_mujoco.commands.train import resolve_configs
 
     cfg_file = tmp_path / "c.toml"
     cfg_file.write_text('algo = "ddpg"\nepisodes = 7\n[hyperparameters]\nnoise_sigma = 0.2\n'
@@ -221,7 +221,7 @@ def test_config_file_then_flags(tmp_path):
 
 
 def test_train_presets_parse(tmp_path):
-    from pe_mujoco.experiments.train_cmd import resolve_configs
+    from pe_mujoco.commands.train import resolve_configs
 
     parser = cli.build_parser(["train"])
     root = Path(__file__).resolve().parents[1] / "train"

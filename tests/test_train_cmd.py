@@ -12,9 +12,9 @@ import pytest
 from pe_mujoco.algos.ddpg import DDPGConfig
 from pe_mujoco.algos.dqn import DQNConfig
 from pe_mujoco.algos.ppo import PPOConfig
+from pe_mujoco.commands import cli
+from pe_mujoco.commands.train import resolve_configs
 from pe_mujoco.config import ConfigError
-from pe_mujoco.experiments import cli
-from pe_mujoco.experiments.train_cmd import resolve_configs
 
 PAPER = Path(__file__).resolve().parents[1] / "train" / "paper.toml"
 # Keys of train/paper.toml that PPO has no field for.

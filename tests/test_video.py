@@ -7,15 +7,15 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
+from pe_mujoco.commands.cli import main
 from pe_mujoco.config import make_scenario
 from pe_mujoco.envs.core import GameFront
-from pe_mujoco.experiments.cli import main
-from pe_mujoco.experiments.video.compose import side_by_side
-from pe_mujoco.experiments.video.palette import ROLE_COLOURS, display_arrows, dominant_roles
-from pe_mujoco.experiments.video.player import EpisodePlayer, VideoStyle
 from pe_mujoco.physics.backend import MujocoBackend
 from pe_mujoco.physics.render import project_to_pixels
 from pe_mujoco.policies import make_heuristic
+from pe_mujoco.video.compose import side_by_side
+from pe_mujoco.video.palette import ROLE_COLOURS, display_arrows, dominant_roles
+from pe_mujoco.video.player import EpisodePlayer, VideoStyle
 from tests.conftest import RIGHT, scenario_for, state_options
 
 BACKENDS = ("grid", "mujoco")
@@ -195,7 +195,7 @@ def test_role_colours_are_the_dominant_traced_weights(backend):
 
 
 def test_display_arrows_keep_direction_on_the_documented_scale():
-    from pe_mujoco.experiments.video.palette import ARROW_GAIN, ARROW_MAX, TOTAL_MIN
+    from pe_mujoco.video.palette import ARROW_GAIN, ARROW_MAX, TOTAL_MIN
 
     weights = np.array([[1.0, 0.1, 0.0]])
     forces = np.array([[[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]])
@@ -394,7 +394,7 @@ def test_follow_camera_keeps_the_evader_in_the_middle():
 
 
 def test_bench_video_times_both_videos_of_one_episode():
-    from pe_mujoco.experiments.bench_video import bench_video
+    from pe_mujoco.bench.video import bench_video
 
     report = bench_video(steps=3, frames_per_step=2, width=96, height=96, rounds=1)
     assert report["frames"] == 3 * 2 + 1 and report["steps"] == 3

@@ -13,10 +13,12 @@ import torch
 
 from pe_mujoco.algos import load_run_policy
 from pe_mujoco.algos.common.nets import HEADS, PAPER_HEADS
+from pe_mujoco.commands.cli import main
 from pe_mujoco.config import make_scenario
 from pe_mujoco.envs.render_grid import COLOURS
-from pe_mujoco.experiments.cli import main
-from pe_mujoco.experiments.video.palette import (
+from pe_mujoco.physics.render import project_to_pixels
+from pe_mujoco.policies import DEFAULT_HEADS
+from pe_mujoco.video.palette import (
     EVADER_COLOUR,
     HOLDING_COLOUR,
     NEUTRAL_COLOUR,
@@ -25,9 +27,7 @@ from pe_mujoco.experiments.video.palette import (
     dominant_roles,
     role_colours,
 )
-from pe_mujoco.experiments.video.player import EpisodePlayer, VideoStyle
-from pe_mujoco.physics.render import project_to_pixels
-from pe_mujoco.policies import DEFAULT_HEADS
+from pe_mujoco.video.player import EpisodePlayer, VideoStyle
 from tests.conftest import SIX_HEADS, scenario_for, state_options
 
 BACKENDS = ("grid", "mujoco")

@@ -139,7 +139,7 @@ def _check_resume(saved: dict[str, Any], run: RunConfig, algo_cfg: AlgoConfig) -
 
 
 def _evaluate(learner: Any, run: RunConfig) -> dict[str, Any]:
-    from ..evaluation import evaluate
+    from ..evaluation.episodes import evaluate
 
     res = evaluate(learner.policy(), scenario=run.scenario_value(), backend=run.backend,
                    episodes=run.eval_episodes, seeds="validation")

@@ -1,0 +1,1 @@
+"""``pe-mujoco bench``: one module per benchmark and the shared goal table."""

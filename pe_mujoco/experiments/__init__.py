@@ -1,1 +1,0 @@
-"""Entry points: evaluate, train, trace, render, bench, export-xml (``pe-mujoco --help``)."""

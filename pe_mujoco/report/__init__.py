@@ -1,0 +1,1 @@
+"""A study's report: its data, statistics, tables, figures and markdown."""

@@ -1,0 +1,342 @@
+"""``pe-mujoco report SWEEP_DIR --out docs/results``: the study's tables and figures.
+
+Reads only the sweep's result JSONs (or a report's own ``data/`` copy) and writes
+``OUT/README.md`` (Table 3 and Table 4 analogs, statistics, the paper's numbers beside ours,
+findings in sentences, the robustness curves of a SPEC with ``[robustness]``, the role
+weights by situation of a sweep with roles results),
+``OUT/figures/*.png`` (the few a reader needs, ``report_catalogue``) and ``OUT/data/`` (the
+results it was built from, so it can be rebuilt and checked without the checkpoints). The
+same results give the same bytes. ``--readme README.md`` also rewrites the block between
+the markers ``<!-- results:start -->`` and ``<!-- results:end -->`` of that file.
+``--figure KIND --out FILE.png`` draws one figure, kept or not, instead of the report
+(``--figure list`` names every figure the results can give).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from ..files import atomic_directory, atomic_write_json, atomic_write_text
+from ..validate import ConfigError
+
+START, END = "<!-- results:start -->", "<!-- results:end -->"
+
+
+def markers(name: str = "") -> tuple[str, str]:
+    """The README markers of the block of report ``name`` (several reports, several
+    blocks)."""
+    if not name:
+        return START, END
+    return f"<!-- results:{name}:start -->", f"<!-- results:{name}:end -->"
+
+
+def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
+    """Write the whole report; returns its summary (what ``summary.json`` holds)."""
+    from .data import copy_data, load_study
+    from .tables import summarise
+
+    data = out / "data"
+    copy_data(sweep_dir, data)
+    study = load_study(data)  # the report is built from its own copy: rebuildable from it
+    summary = summarise(study)
+    with atomic_directory(out / "figures") as figures:  # a killed report keeps the old ones
+        shown, robustness, roles = _draw_figures(study, summary, figures)
+    atomic_write_json(out / "summary.json", _plain(summary))
+    atomic_write_text(out / "README.md",
+                      report_markdown(study, summary, shown, robustness, roles))
+    return summary
+
+
+def report_texts(data: Path) -> dict[str, str]:
+    """``summary.json`` and ``README.md`` as ``build_report`` writes them from a report's
+    ``data/``, without drawing a figure (the README names the figures the drawing gives);
+    ``tests/test_report.py`` checks the committed reports with it."""
+    from .data import load_study
+    from .tables import summarise
+
+    study = load_study(data)
+    summary = summarise(study)
+    shown, robustness, roles = _draw_figures(study, summary, None)
+    return {"summary.json": json.dumps(_plain(summary), indent=2, allow_nan=False) + "\n",
+            "README.md": report_markdown(study, summary, shown, robustness, roles)}
+
+
+def _draw_figures(study: Any, summary: dict[str, Any], figures: Path | None
+                  ) -> tuple[dict[str, list[tuple[str, str]]], dict[str, dict[str, str]],
+                             dict[str, str]]:
+    """The figures the report keeps (``report_catalogue``) into ``figures``; returns what
+    the README shows: the (caption, file) items per scenario, the robustness figures per
+    body and the role-situation figure of each scenario. ``figures`` None: nothing is
+    drawn, and every kept figure is listed (a kept figure always has rows to draw)."""
+    from .catalogue import Catalogue
+
+    catalogue = Catalogue(study)
+    shown: dict[str, list[tuple[str, str]]] = {s: [] for s in summary}
+    robustness: dict[str, dict[str, str]] = {}
+    roles: dict[str, str] = {}
+    for f in (f for f in catalogue.figures if f.kept):
+        if figures is not None and not catalogue.draw(f, figures / f.file):
+            continue
+        if f.kind == "robustness":
+            robustness.setdefault(f.scenario, {})[f.body] = f.file
+        elif f.kind == "role-situations":
+            roles[f.scenario] = f.file
+        else:
+            shown.setdefault(f.scenario, []).append((f.caption, f.file))
+    return shown, robustness, roles
+
+
+def _plain(x: Any) -> Any:
+    return json.loads(json.dumps(x))
+
+
+def report_markdown(study: Any, summary: dict[str, Any],
+                    shown: dict[str, list[tuple[str, str]]],
+                    robustness: dict[str, dict[str, str]] | None = None,
+                    roles: dict[str, str] | None = None) -> str:
+    """The report's README; ``robustness``: per scenario, body -> robustness figure;
+    ``roles``: per scenario, the figure of its role weights by situation."""
+    from .robustness import robustness_markdown
+    from .roles import roles_markdown
+    from .tables import (
+        aggregate_markdown,
+        findings,
+        gap_markdown,
+        labels_of,
+        name,
+        paper_table3_markdown,
+        paper_table4_markdown,
+        reference_of,
+        table3_markdown,
+        table4_markdown,
+    )
+
+    spec = study.spec
+    ev = spec["evaluate"]
+    n_files = len(study.evaluations)
+    lines = [
+        "# Results", "",
+        f"Generated by `pe-mujoco report` from {n_files} evaluation files of one sweep "
+        f"(`data/spec.json`): {', '.join(spec['algos'])} on {', '.join(spec['scenarios'])}, "
+        f"seeds {', '.join(map(str, spec['seeds']))}, {spec['episodes']} training episodes "
+        f"each; heuristics {', '.join(spec['heuristics'])}. Do not edit by hand: rerun "
+        f"`pe-mujoco report` instead.", "",
+        f"Every trained policy is its run's `best.pt` (best validation success on the seeds "
+        f"20000+i during training), evaluated without exploration noise on the evaluation "
+        f"seeds 10000+i: {ev['episodes']} episodes per grid evaluation, "
+        f"{ev['mujoco_episodes']} per MuJoCo evaluation. On the MuJoCo arena the evaluations "
+        f"use `conflicts=\"physics\"` (every move sent at once, collisions decide); reserve "
+        f"mode is not run again because it equals the grid step for step (the parity tests "
+        f"prove it). Success is a percentage; ± is the standard deviation over seeds and the "
+        f"interval a Student-t 95 % interval of the mean over seeds.", ""]
+    lines += _variants_markdown(study)
+    lines += _selection_markdown(study)
+    for scenario in summary:
+        lines += [f"## `{scenario}`", "", "### What the numbers say", ""]
+        lines += [f"- {s}" for s in findings(summary, scenario)]
+        ref = name(reference_of(summary, scenario), labels_of(summary, scenario))
+        lines += ["", "### Table 3 analog (grid, training preset)", "",
+                  table3_markdown(summary, scenario), "",
+                  f"p: Welch's t-test (scipy) of {ref}'s seeds against each learner's seeds, "
+                  "and against each heuristic's per-episode outcomes (0 or 1 each), so a "
+                  "heuristic's rate keeps its binomial uncertainty; its interval is Wilson's "
+                  "over its episodes. Holm: the same p-values after Holm's step-down "
+                  "correction over the table. Steps to capture: the mean over the successful "
+                  "episodes only. Avg reward: the mean over pursuers of the undiscounted return of "
+                  "our Eq. 6 rewards (DESIGN §2); the paper does not say how it normalised "
+                  "its own, so the two are on different scales and not comparable.", ""]
+        if scenario == "paper":
+            lines += ["The paper's own Table 3, as printed (not measured here; its average "
+                      "reward is on the paper's own scale, not comparable with ours):", "",
+                      paper_table3_markdown(), ""]
+        ood = len(summary[scenario]["presets"]) > 1
+        lines += [f"### Aggregates (rliable, grid, training preset"
+                  f"{' and OOD presets' if ood else ''})", "",
+                  aggregate_markdown(summary, scenario), "",
+                  f"IQM: interquartile mean over runs{' × presets' if ood else ''} with "
+                  f"stratified-bootstrap 95 % intervals; P(·): probability of improvement.", "",
+                  f"### Table 4 analog: {'out of distribution, ' if ood else ''}grid"
+                  f"{' and MuJoCo arena' if 'mujoco' in study.backends() else ''}", "",
+                  table4_markdown(summary, scenario, study.backends()), "",
+                  f"▲ / ▼ (grid): above / below {ref}, significant at 5 % after Holm over "
+                  f"every grid cell of this table (Welch's t-test against its seeds, or "
+                  f"against a heuristic's episodes).", "",
+                  "### Transfer gap: MuJoCo arena minus grid, success points", "",
+                  gap_markdown(summary, scenario), ""]
+        if scenario == "paper":
+            lines += ["The paper's own Table 4, as printed (grid only; not measured here):", "",
+                      paper_table4_markdown(), ""]
+        if "robustness" in summary[scenario]:
+            lines += robustness_markdown(summary[scenario]["robustness"],
+                                         [*study.algos(), *study.heuristics()],
+                                         (robustness or {}).get(scenario, {}),
+                                         study.labels())
+        if "roles" in summary[scenario]:
+            lines += roles_markdown(summary[scenario]["roles"], scenario, study.labels(),
+                                    (roles or {}).get(scenario))
+        if shown.get(scenario):
+            lines += ["### Figures", ""]
+            for caption, file in shown[scenario]:
+                lines += [f"**{caption}**", "", f"![{caption}](figures/{file})", ""]
+    lines += _on_demand_markdown()
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _on_demand_markdown() -> list[str]:
+    """How to draw the figures the report does not keep."""
+    from .catalogue import KINDS
+
+    return ["## More figures", "",
+            "The report keeps the figures of the reference and the algorithms; every other "
+            "one (each variant beside the reference, each traced row's role weights on each "
+            "scenario) is drawn on demand from `data/`, from this folder:", "", "```bash",
+            "pe-mujoco report data --figure list  # every figure, with its command",
+            "pe-mujoco report data --figure KIND --scenario NAME --policy ENTRY "
+            "--out FILE.png", "```", "",
+            f"KIND: {', '.join(f'`{k}`' for k in KINDS)}.", ""]
+
+
+def _variants_markdown(study: Any) -> list[str]:
+    """What each variant of the SPEC changes from its algorithm (nothing without variants)."""
+    variants = study.variants()
+    if not variants:
+        return []
+    lines = ["Variants (a row and a curve each, under their label):", ""]
+    for v, d in variants.items():
+        parts = [f"{k} {_settings(d[k])}" for k in ("hyperparameters", "run") if d[k]]
+        if d["scenario"]:
+            parts.append(f"scenario {_settings(d['scenario'])} (training and every evaluation)")
+        lines.append(f"- **{study.labels()[v]}** (`{v}`): `{d['algo']}`"
+                     + (f" with {'; '.join(parts)}" if parts else "") + ".")
+    return [*lines, ""]
+
+
+def _selection_markdown(study: Any) -> list[str]:
+    """Where a choice among the SPEC's variants stands: every row here is measured on the
+    evaluation seeds, so a choice made from these tables was made on them (``select`` makes
+    it on the validation seeds, once their evaluations exist)."""
+    if not study.variants():
+        return []
+    if any(e.get("seeds") == "validation" for e in study.evaluations):
+        return []
+    return ["Selection: every row here is measured on the evaluation seeds 10000+i only. A "
+            "choice made from these tables (a preset, a variant, an aid kept or dropped, such "
+            "as `train/mhddpg-plus.toml`'s) was made on the evaluation seeds, not on held-out "
+            "validation seeds (20000+i), and its margin is not confirmed: the same choice "
+            "remade on validation seeds, with the evaluation seeds only reporting it, is "
+            "still to be done.", ""]
+
+
+def _settings(table: dict[str, Any]) -> str:
+    return ", ".join(f"`{k} = {json.dumps(v)}`" for k, v in table.items())
+
+
+BLOCK_LINES = 30
+"""The most lines a README block holds, its markers included."""
+BLOCK_FINDINGS = 8
+
+
+def readme_block(summary: dict[str, Any], link: str, name: str = "") -> str:
+    """The README's results block: one table (rows: policies and variants; columns: the
+    presets, grid, and each training preset on the MuJoCo arena), marked where the
+    reference differs after Holm, then only the differences significant after Holm."""
+    from .tables import name as policy_name
+    from .tables import reference_of
+
+    start, end = markers(name)
+    first = next(iter(summary))
+    labels = summary[first].get("labels")
+    ref = policy_name(reference_of(summary, first), labels)
+    columns = [(s, pr, "grid") for s, v in summary.items() for pr in v["presets"]]
+    columns += [(s, s, "mujoco") for s, v in summary.items() if "mujoco" in v["table4"][s]]
+    rows = list(dict.fromkeys(p for v in summary.values() for p in v["table3"]))
+    lines = [start, f"Generated by `pe-mujoco report` ([full report]({link})): success % on "
+                    f"the evaluation seeds, mean over seeds (heuristics: over their episodes). "
+                    f"▲ / ▼: above / below {ref}, significant at 5 % after Holm (Welch's "
+                    f"t-test, grid); (n/N): seeds evaluated so far.", "",
+             "| policy | " + " | ".join(_column(c, len(summary)) for c in columns) + " |",
+             "|---|" + "---|" * len(columns)]
+    for p in rows:
+        cells = [_block_cell(summary, c, p) for c in columns]
+        lines.append(f"| {policy_name(p, labels)} | " + " | ".join(cells) + " |")
+    found = _significant(summary)
+    room = min(BLOCK_FINDINGS, BLOCK_LINES - len(lines) - 3)
+    if len(found) > room:
+        found = [*found[:room - 1], f"… and {len(found) - room + 1} more significant "
+                                    f"differences in the full report."]
+    lines += [""] + [f"- {f}" for f in found] + ([""] if found else []) + [end]
+    return "\n".join(lines)
+
+
+def _column(c: tuple[str, str, str], scenarios: int) -> str:
+    scenario, preset, backend = c
+    where = f"`{preset}`" + (" MuJoCo" if backend == "mujoco" else "")
+    return where if scenarios == 1 or preset == scenario else f"{where} (from `{scenario}`)"
+
+
+def _block_cell(summary: dict[str, Any], c: tuple[str, str, str], p: str) -> str:
+    from .tables import mark, pct
+
+    scenario, preset, backend = c
+    s = summary[scenario]
+    v = s["table4"][preset][backend].get(p)
+    if v is None or v["mean"] is None:
+        return "–"
+    cell = pct(v["mean"])
+    if backend == "grid":
+        cell += mark(summary, scenario, preset, p)
+    if s["table3"].get(p, {}).get("kind") == "trained":
+        most = max(w["n"] for q, w in s["table4"][preset][backend].items()
+                   if s["table3"].get(q, {}).get("kind") == "trained")
+        if v["n"] < most:
+            cell += f" ({v['n']}/{most})"
+    return cell
+
+
+def _significant(summary: dict[str, Any]) -> list[str]:
+    """The reference's differences significant after Holm, on the training presets first,
+    the largest first."""
+    from .tables import name as policy_name
+    from .tables import p_phrase, pct, reference_of
+
+    found = []
+    for scenario, s in summary.items():
+        labels, ref = s.get("labels"), reference_of(summary, scenario)
+        for preset, tests in s.get("tests", {}).items():
+            grid = s["table4"][preset]["grid"]
+            for p, t in tests.items():
+                if t["p_holm"] is None or t["p_holm"] >= 0.05:
+                    continue
+                diff = grid[ref]["mean"] - grid[p]["mean"]
+                where = f"`{preset}`" if preset == scenario or len(summary) == 1 else \
+                    f"`{preset}` (trained on `{scenario}`)"
+                found.append(((preset != scenario, -abs(diff)), (
+                    f"{policy_name(ref, labels)} is {pct(abs(diff))} points "
+                    f"{'above' if diff > 0 else 'below'} {policy_name(p, labels)} on {where} "
+                    f"(Holm {p_phrase(t['p_holm'])}).")))
+    return [text for _, text in sorted(found, key=lambda f: f[0])]
+
+
+def update_readme(path: Path, block: str, name: str = "") -> None:
+    start, end = markers(name)
+    text = path.read_text()
+    if start not in text or end not in text:
+        raise ConfigError(f"--readme {str(path)!r} has no {start} ... {end} block to rewrite")
+    head, rest = text.split(start, 1)
+    _, tail = rest.split(end, 1)
+    atomic_write_text(path, head + block + tail)
+
+
+def readme_is_current(readme: Path, data: Path, link: str = "docs/results/README.md",
+                      name: str = "") -> bool:
+    """True when ``readme``'s block ``name`` is what the report's ``summary.json`` (beside
+    ``data``) gives."""
+    start, end = markers(name)
+    text = readme.read_text()
+    if start not in text or end not in text:
+        return False
+    current = start + text.split(start, 1)[1].split(end, 1)[0] + end
+    summary = json.loads((Path(data).parent / "summary.json").read_text())
+    return current == readme_block(summary, link, name)

@@ -1,0 +1,272 @@
+"""The jobs of a sweep and what each writes: one function per kind, run in any worker.
+
+A job is plain data (picklable for a process pool, serialisable for Ray) and is *done* when
+its output file exists; every output is written atomically, so a killed job leaves either
+nothing or its whole result. Layout of a SWEEP_DIR::
+
+    spec.json                                   the validated SPEC it was started with
+    <algo>-<scenario>-s<seed>/                  a run directory (checkpoints, logs); a
+                                                variant's runs are <variant>-<scenario>-s<seed>
+    results/<policy>/<preset>-<backend>.json    one evaluation (per-episode arrays included)
+    results/<run>/training.json                 learning curves of one run
+    results/<run>/trace.json                    role weights and force norms of 1,000 steps
+    results/<run>/roles.json                    role weights per situation (training preset)
+    results/<heuristic>/roles-<preset>.json     the same of a heuristic with role weights
+    results/<policy>/robustness.json            robustness curves ([robustness] SPECs)
+    robustness/<policy>/robustness.json         their points while they are measured
+    results/strip.json, results/strip.png       an episode strip from the MuJoCo renderer
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..files import atomic_write_json
+from .paths import STRIP_PNG, evaluation_output
+
+# The MuJoCo evaluations let collisions decide (DESIGN §5): reserve mode equals the grid
+# step for step, so running it again would only repeat the grid numbers.
+MUJOCO_OPTIONS = {"conflicts": "physics"}
+STRIP_FRAMES = 6
+TRACE_WEIGHTS = ("alpha", "beta", "gamma")  # the paper's heads; other heads trace as w_<head>
+
+
+@dataclass(frozen=True)
+class Job:
+    """``kind`` names the function of ``RUNNERS``; ``output`` (relative to SWEEP_DIR) marks
+    it done; ``needs`` are the keys of the jobs it waits for."""
+
+    kind: str
+    key: str
+    output: str
+    args: tuple[tuple[str, Any], ...]
+    needs: tuple[str, ...] = ()
+
+    def arguments(self) -> dict[str, Any]:
+        return dict(self.args)
+
+    def done(self, sweep_dir: Path) -> bool:
+        return (sweep_dir / self.output).is_file()
+
+
+def run_id(algo: str, scenario: str, seed: int) -> str:
+    """The run of ``algo`` (an algorithm or a variant name) on ``scenario`` with ``seed``."""
+    return f"{algo}-{scenario}-s{seed}"
+
+
+def _variant_fields(variant: str | None, overrides: dict[str, Any] | None) -> dict[str, Any]:
+    """What a variant's result files record of it (nothing for a plain algorithm)."""
+    if variant is None:
+        return {}
+    return {"variant": variant, "scenario_overrides": dict(overrides or {})}
+
+
+def _timing(start: float) -> dict[str, float]:
+    return {"wall_time_s": round(time.perf_counter() - start, 3)}
+
+
+def train_job(sweep_dir: Path, output: Path, algo: str, scenario: str, seed: int, episodes: int,
+              run: dict[str, Any], hyperparameters: dict[str, Any],
+              variant: str | None = None, overrides: dict[str, Any] | None = None
+              ) -> dict[str, Any]:
+    """Train one run (resuming its checkpoint if a killed sweep left one), then write its
+    learning curves. A variant's ``run`` already holds its scenario ``overrides``; they are
+    recorded beside its name."""
+    from ..algos.trainer import CHECKPOINT, train
+    from .spec import run_configs
+
+    start = time.perf_counter()
+    name = run_id(variant or algo, scenario, seed)
+    out = sweep_dir / name
+    run_cfg, algo_cfg = run_configs(algo, scenario, seed, episodes, run, hyperparameters)
+    result = train(run_cfg, algo_cfg, out, resume=(out / CHECKPOINT).is_file())
+    curves = learning_curves(out)
+    atomic_write_json(output, {
+        "run": name, "algo": algo, **_variant_fields(variant, overrides), "scenario": scenario,
+        "seed": seed, "episodes": episodes,
+        "env_steps": result.env_steps, "updates": result.updates,
+        "best_validation_success": result.best_validation_success, **curves,
+        "timing": _timing(start)})
+    return {"run": name}
+
+
+def _read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def learning_curves(run_dir: Path) -> dict[str, list]:
+    """Per-episode training return and success, and the periodic validation success."""
+    episodes = _read_csv(run_dir / "episodes.csv")
+    evaluations = _read_csv(run_dir / "eval.csv") if (run_dir / "eval.csv").is_file() else []
+    return {"episode": [int(r["episode"]) for r in episodes],
+            "return": [round(float(r["return"]), 6) for r in episodes],
+            "success": [int(r["success"] in ("1", "True", "true")) for r in episodes],
+            "eval_episode": [int(r["episode"]) for r in evaluations],
+            "eval_success": [float(r["success_rate"]) for r in evaluations]}
+
+
+def evaluate_job(sweep_dir: Path, output: Path, policy_id: str, policy: str, preset: str,
+                 backend: str, episodes: int, meta: dict[str, Any],
+                 overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Noise-free evaluation of a run's ``best.pt`` or a heuristic on one preset (with a
+    variant's scenario ``overrides``: its policy is executed under them)."""
+    from ..algos import make_policy
+    from ..config import make_scenario
+    from ..evaluation.episodes import evaluate
+
+    start = time.perf_counter()
+    spec = str(sweep_dir / policy) if meta.get("kind") == "trained" else policy
+    options = MUJOCO_OPTIONS if backend == "mujoco" else {}
+    scenario = make_scenario(preset, **(overrides or {}))
+    result = evaluate(make_policy(spec, scenario), scenario=scenario, backend=backend,
+                      episodes=episodes, seeds="evaluation", **options)
+    data = result.to_dict(per_episode=True)
+    data.pop("wall_time_s")  # the job's own time, policy loading included, is the timing
+    atomic_write_json(output, {
+        "policy_id": policy_id, "preset": preset, **meta, "backend_options": options,
+        **data, "timing": _timing(start)})
+    return {"policy": policy_id, "preset": preset, "backend": backend}
+
+
+def trace_job(sweep_dir: Path, output: Path, run: str, scenario: str, steps: int = 1000,
+              variant: str | None = None, overrides: dict[str, Any] | None = None
+              ) -> dict[str, Any]:
+    """Role weights and force norms of the noise-free policy over ``steps`` steps (a
+    variant's under its scenario ``overrides``).
+
+    Every weight series of the trace is kept, the paper's ``alpha`` ``beta`` ``gamma`` or
+    one ``w_<head>`` per head, and every force norm ``f_<name>``, in the trace's order."""
+    from ..algos import make_policy
+    from ..config import make_scenario
+    from ..evaluation.trace import record_trace
+
+    start = time.perf_counter()
+    sc = make_scenario(scenario, **(overrides or {}))
+    trace = record_trace(make_policy(str(sweep_dir / run), sc), sc, steps, 10_000)
+    keys = [k for k in trace if k in TRACE_WEIGHTS or k.startswith(("w_", "f_"))]
+    atomic_write_json(output, {
+        "run": run, **_variant_fields(variant, overrides), "scenario": scenario,
+        "steps": steps, "first_seed": 10_000, "episode": trace["episode"].tolist(),
+        **{k: np.round(trace[k], 4).tolist() for k in keys}, "timing": _timing(start)})
+    return {"run": run}
+
+
+def roles_job(sweep_dir: Path, output: Path, policy_id: str, policy: str, preset: str,
+              episodes: int, meta: dict[str, Any], overrides: dict[str, Any] | None = None
+              ) -> dict[str, Any]:
+    """Role weights per situation (``role_situations.situation_weights``) of a run's
+    ``best.pt`` or a heuristic over ``episodes`` noise-free grid episodes of the evaluation
+    seeds on ``preset`` (a variant's under its scenario ``overrides``). A policy without
+    role weights gets ``"heads"`` and ``"situations"`` None, so the job is done."""
+    from ..algos import make_policy
+    from ..config import make_scenario
+    from ..evaluation.roles import situation_weights
+
+    start = time.perf_counter()
+    spec = str(sweep_dir / policy) if meta.get("kind") == "trained" else policy
+    scenario = make_scenario(preset, **(overrides or {}))
+    loaded = make_policy(spec, scenario)
+    found = situation_weights(loaded, scenario, episodes=episodes, seeds="evaluation",
+                              backend="grid")
+    if found is None:
+        found = {"policy": loaded.name, "episodes": episodes, "heads": None,
+                 "situations": None}
+    atomic_write_json(output, {
+        "meta": {"policy_id": policy_id, "preset": preset, **meta}, **found,
+        "timing": _timing(start)})
+    return {"policy": policy_id, "preset": preset}
+
+
+def strip_job(sweep_dir: Path, output: Path, candidates: list[str], scenario: str
+              ) -> dict[str, Any]:
+    """Fig. 10: frames of one episode of the best Multi-Head DDPG run on the MuJoCo arena.
+
+    The run with the highest grid success on ``scenario`` (ties: the first listed) plays
+    the first evaluation seed on which it captures every evader; reserve mode equals the
+    grid, so that seed is read from the grid evaluation. Runs without a checkpoint (a
+    SWEEP_DIR restored from a report keeps none) are passed over."""
+    import imageio.v3 as iio
+
+    from ..algos import make_policy
+    from ..algos.runs import has_policy
+    from ..envs.gym_env import PursuitEvasionEnv
+    from ..files import atomic_path
+
+    start = time.perf_counter()
+    best, best_success, seed = None, -1.0, None
+    runs = [r for r in candidates if has_policy(sweep_dir / r)]
+    if not runs:
+        atomic_write_json(output, {"run": None, "reason": "no candidate run has a checkpoint"})
+        return {"run": None}
+    for run in runs:
+        data = json.loads((sweep_dir / evaluation_output(run, scenario, "grid")).read_text())
+        if data["success_rate"] > best_success and any(data["episode_success"]):
+            best, best_success = run, data["success_rate"]
+            seed = data["first_seed"] + data["episode_success"].index(True)
+    if best is None:
+        atomic_write_json(output, {"run": None, "reason": "no run captured every evader"})
+        return {"run": None}
+    env = PursuitEvasionEnv(scenario=scenario, backend="mujoco", render_mode="rgb_array",
+                            camera="top", frame_width=320, frame_height=320)
+    policy = make_policy(str(sweep_dir / best), scenario)
+    obs, _ = env.reset(seed=seed)
+    frames, steps = [], [0]
+    done = False
+    while not done:
+        env.set_overlay(policy.explain(obs))
+        frames.append(env.render())
+        obs, _, terminated, truncated, info = env.step(np.asarray(policy.act(obs), np.int64))
+        done = terminated or truncated
+        steps.append(int(info["step"]))
+    env.set_overlay(None)
+    frames.append(env.render())
+    env.close()
+    pick = np.unique(np.linspace(0, len(frames) - 1, STRIP_FRAMES).round().astype(int))
+    strip = np.concatenate([frames[i] for i in pick], axis=1)
+    with atomic_path(output.with_name(STRIP_PNG)) as tmp:
+        iio.imwrite(tmp, strip, extension=".png")
+    atomic_write_json(output, {
+        "run": best, "scenario": scenario, "seed": seed, "steps": [steps[i] for i in pick],
+        "success_rate": best_success, "timing": _timing(start)})
+    return {"run": best}
+
+
+def robustness_job(sweep_dir: Path, output: Path, policy_id: str, policy: str,
+                   meta: dict[str, Any], scenario: str, perturbations: list[str],
+                   levels: int | None, episodes: int, bodies: list[str],
+                   overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The robustness curves of one policy (``pe-mujoco robustness``; a variant's under its
+    scenario ``overrides``). The points accumulate in ``robustness/<policy>/`` (a killed
+    job resumes from them); the result file appears once every point is measured."""
+    from ..config import make_scenario
+    from .robustness import ROBUSTNESS_JSON, measure
+
+    spec = str(sweep_dir / policy) if meta.get("kind") == "trained" else policy
+    data = measure([spec], make_scenario(scenario, **(overrides or {})), scenario,
+                   sweep_dir / "robustness" / policy_id / ROBUSTNESS_JSON,
+                   perturbations=perturbations, levels=levels, bodies=bodies,
+                   episodes=episodes)
+    # The timing is the evaluations' own, summed over the attempts of a resumed job.
+    atomic_write_json(output, {"meta": {"policy_id": policy_id, **meta}, **data})
+    return {"policy": policy_id}
+
+
+RUNNERS = {"train": train_job, "evaluate": evaluate_job, "trace": trace_job,
+           "roles": roles_job, "strip": strip_job, "robustness": robustness_job}
+
+
+def run_job(sweep_dir: str, job: Job) -> dict[str, Any]:
+    """Entry point of every worker (local process or Ray task): one torch thread, since the
+    sweep runs one job per core."""
+    import torch
+
+    torch.set_num_threads(1)
+    return RUNNERS[job.kind](Path(sweep_dir), Path(sweep_dir) / job.output, **job.arguments())

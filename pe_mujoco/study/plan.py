@@ -1,0 +1,374 @@
+"""A sweep: plan every job of a SPEC, skip the finished ones, run the rest on an executor.
+
+Jobs are released as soon as the jobs they need are done (an evaluation or a robustness
+sweep waits for its training, the episode strip for the grid evaluations of Multi-Head
+DDPG), so the workers stay busy. Executors:
+
+- ``local``: a process pool, one job per worker (default: one worker per core), torch with
+  one thread each;
+- ``ray``: Ray tasks with ``num_cpus=1`` and retries, on a local ``ray.init()`` or the
+  cluster at ``ray_address`` (the SWEEP_DIR must then be on storage every node shares).
+
+A killed sweep loses at most the jobs in flight: a training resumes from its checkpoint, and
+every result file is written atomically, so the rerun's results equal an uninterrupted
+sweep's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import sys
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+from ..files import atomic_write_json
+from ..validate import ConfigError
+from .jobs import Job, run_id, run_job
+from .paths import (
+    evaluation_output,
+    robustness_output,
+    roles_output,
+    strip_output,
+    trace_output,
+    training_output,
+)
+from .spec import Entry, EvaluateSpec, SweepSpec
+
+EXECUTORS = ("local", "ray")
+
+
+def plan(spec: SweepSpec) -> list[Job]:
+    """Every job of the SPEC, in the order of priority: the heuristics' evaluations (short,
+    no dependencies), then entry by entry (the SPEC's ``algos`` order), scenario by scenario
+    and seed by seed, each training followed by the evaluations, trace and roles of its
+    run, so a sweep that spans several sittings reports its first entries whole early."""
+    from ..evaluation.roles import heuristic_has_role_weights
+
+    jobs: list[Job] = []
+    presets = tuple(dict.fromkeys(p for s in spec.scenarios for p in spec.presets_for(s)))
+    for heuristic in spec.heuristics:
+        meta = {"kind": "heuristic", "algo": heuristic, "train_scenario": None, "seed": None,
+                "checkpoint": None}
+        for preset in presets:
+            jobs += _evaluations(spec, heuristic, heuristic, preset, meta, (),
+                                 presets=(preset,))
+        if heuristic_has_role_weights(heuristic):
+            for scenario in spec.scenarios:
+                jobs += _roles_jobs(spec, heuristic, heuristic, scenario, meta, ())
+    for entry in spec.entries():
+        for scenario in spec.scenarios:
+            for seed in spec.seeds:
+                name = run_id(entry.name, scenario, seed)
+                train_key = f"train/{name}"
+                jobs.append(Job("train", train_key, training_output(name), (
+                    ("algo", entry.algo), ("scenario", scenario), ("seed", seed),
+                    ("episodes", spec.episodes), ("run", dict(entry.run)),
+                    ("hyperparameters", dict(entry.hyperparameters)),
+                    *_variant_args(entry))))
+                meta = entry.meta(scenario, seed)
+                jobs += _evaluations(spec, name, name, scenario, meta, (train_key,),
+                                     overrides=entry.scenario)
+                if entry.algo == "mhddpg":
+                    jobs.append(Job("trace", f"trace/{name}", trace_output(name),
+                                    (("run", name), ("scenario", scenario),
+                                     ("steps", spec.evaluate.trace_steps),
+                                     *_variant_args(entry)),
+                                    (train_key,)))
+                    jobs += _roles_jobs(spec, name, name, scenario, meta, (train_key,),
+                                        entry.scenario)
+    if spec.robustness is not None:
+        jobs += _robustness_jobs(spec)
+    if "mhddpg" in spec.algos and "grid" in spec.evaluate.backends:
+        scenario = spec.scenarios[0]
+        runs = [run_id("mhddpg", scenario, s) for s in spec.seeds]
+        jobs.append(Job("strip", "strip", strip_output(),
+                        (("candidates", runs), ("scenario", scenario)),
+                        tuple(f"evaluate/{r}/{scenario}-grid" for r in runs)))
+    return jobs
+
+
+def _variant_args(entry: Entry) -> tuple[tuple[str, Any], ...]:
+    """A variant's name and scenario fields for its jobs (none for a plain algorithm)."""
+    if not entry.variant:
+        return ()
+    return (("variant", entry.name), ("overrides", dict(entry.scenario)))
+
+
+def _evaluations(spec: SweepSpec, policy_id: str, policy: str, scenario: str,
+                 meta: dict[str, Any], needs: tuple[str, ...],
+                 presets: tuple[str, ...] | None = None,
+                 overrides: dict[str, Any] | None = None) -> list[Job]:
+    out = []
+    extra = (("overrides", dict(overrides)),) if overrides else ()
+    for preset in presets or spec.presets_for(scenario):
+        for backend in spec.evaluate.backends:
+            key = f"evaluate/{policy_id}/{preset}-{backend}"
+            out.append(Job("evaluate", key, evaluation_output(policy_id, preset, backend), (
+                ("policy_id", policy_id), ("policy", policy), ("preset", preset),
+                ("backend", backend), ("episodes", spec.episodes_for(backend)),
+                ("meta", dict(meta)), *extra), needs))
+    return out
+
+
+def _roles_jobs(spec: SweepSpec, policy_id: str, policy: str, preset: str,
+                meta: dict[str, Any], needs: tuple[str, ...],
+                overrides: dict[str, Any] | None = None) -> list[Job]:
+    """The role weights per situation of one policy on ``preset`` (none when the SPEC's
+    ``roles_episodes`` is 0): a trained run's on its training preset, under its variant's
+    scenario fields."""
+    episodes = spec.evaluate.roles_episodes
+    if not episodes:
+        return []
+    extra = (("overrides", dict(overrides)),) if overrides else ()
+    key = (f"roles/{policy_id}" if meta["kind"] == "trained" else
+           f"roles/{policy_id}/{preset}")
+    return [Job("roles", key, roles_output(policy_id, meta["kind"], preset), (
+        ("policy_id", policy_id), ("policy", policy), ("preset", preset),
+        ("episodes", episodes), ("meta", dict(meta)), *extra), needs)]
+
+
+def _robustness_jobs(spec: SweepSpec) -> list[Job]:
+    """One robustness job per policy: every trained run (after its training), then every
+    heuristic, all on the ``[robustness]`` scenario (with a variant's scenario fields)."""
+    rb = spec.robustness
+    settings = (("scenario", rb.scenario), ("perturbations", list(rb.perturbations)),
+                ("levels", rb.levels), ("episodes", rb.episodes), ("bodies", list(rb.bodies)))
+    jobs = []
+    for scenario in spec.scenarios:
+        for entry in spec.entries():
+            extra = (("overrides", dict(entry.scenario)),) if entry.scenario else ()
+            for seed in spec.seeds:
+                name = run_id(entry.name, scenario, seed)
+                jobs.append(Job("robustness", f"robustness/{name}",
+                                robustness_output(name),
+                                (("policy_id", name), ("policy", name),
+                                 ("meta", entry.meta(scenario, seed)), *settings, *extra),
+                                (f"train/{name}",)))
+    for heuristic in spec.heuristics:
+        meta = {"kind": "heuristic", "algo": heuristic, "train_scenario": None, "seed": None,
+                "checkpoint": None}
+        jobs.append(Job("robustness", f"robustness/{heuristic}",
+                        robustness_output(heuristic),
+                        (("policy_id", heuristic), ("policy", heuristic), ("meta", meta),
+                         *settings)))
+    return jobs
+
+
+# SPEC keys whose lists may grow on a saved sweep: more entries only add jobs.
+GROWING_KEYS = ("algos", "scenarios", "seeds", "heuristics")
+
+
+def _grown(old: dict, new: dict) -> bool:
+    """Whether ``new`` is ``old`` with entries added to ``GROWING_KEYS`` lists, variants
+    added, a ``[robustness]`` section added and role weights turned on, its ``reference``
+    (the report's, no job's) set to any entry; nothing changed or removed (both with every
+    ``[evaluate]`` key, ``_with_defaults``)."""
+    old, new = dict(old), dict(new)
+    old.pop("reference", None)
+    new.pop("reference", None)
+    for key in GROWING_KEYS:
+        if not set(old.get(key, [])) <= set(new.get(key, [])):
+            return False
+        old.pop(key, None)
+        new.pop(key, None)
+    old_variants, new_variants = old.pop("variants", {}), new.pop("variants", {})
+    if any(new_variants.get(name) != v for name, v in old_variants.items()):
+        return False
+    if "robustness" not in old:
+        new.pop("robustness", None)
+    if old["evaluate"]["roles_episodes"] == 0:  # role weights turned on where they were off
+        old["evaluate"] = {**old["evaluate"], "roles_episodes": new["evaluate"]["roles_episodes"]}
+    return old == new
+
+
+def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
+    """Create SWEEP_DIR with its ``spec.json``, or check that it holds this same SPEC.
+
+    A SPEC may grow on a saved sweep: more algorithms, variants, scenarios, seeds or
+    heuristics, a ``[robustness]`` section where it had none, or ``roles_episodes`` where
+    it was 0, and it may name another ``reference``. That only adds jobs, so the finished
+    ones stay valid and ``spec.json`` takes the grown SPEC. Any other change is refused."""
+    saved = sweep_dir / "spec.json"
+    data = spec.to_dict()
+    if saved.is_file():
+        old = json.loads(saved.read_text())
+        changed = spec_changes(old, data)
+        if changed:
+            raise ConfigError(f"SWEEP_DIR {str(sweep_dir)!r} holds a different SPEC (keys "
+                              f"{changed} differ; a SPEC may only add algos, variants, "
+                              f"scenarios, seeds, heuristics, [robustness] or "
+                              f"roles_episodes, or change reference); choose another "
+                              f"--out or remove it")
+        if _with_defaults(old) != _with_defaults(data):  # grown
+            atomic_write_json(saved, data)
+    else:
+        atomic_write_json(saved, data)
+
+
+def spec_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """The keys in which the SPEC data ``new`` differs from the saved ``old`` (both with
+    every ``[evaluate]`` key); none when it is ``old`` or ``old`` grown (``prepare``)."""
+    old, new = _with_defaults(old), _with_defaults(new)
+    if old == new or _grown(old, new):
+        return []
+    return sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+
+
+def _with_defaults(data: dict[str, Any]) -> dict[str, Any]:
+    """A ``spec.json``'s data with every ``[evaluate]`` key: one saved before a key existed,
+    or left out because it holds the default (``SweepSpec.to_dict``), holds the default."""
+    defaults = json.loads(json.dumps(dataclasses.asdict(EvaluateSpec())))
+    return {**data, "evaluate": {**defaults, **data.get("evaluate", {})}}
+
+
+def timing_breakdown(spec: SweepSpec, sweep_dir: Path) -> dict[str, dict[str, float]]:
+    """Worker seconds per kind of job (MuJoCo and grid evaluations apart), read from the
+    ``timing`` field of every finished job's result."""
+    out: dict[str, dict[str, float]] = {}
+    for job in plan(spec):
+        path = sweep_dir / job.output
+        if not path.is_file():
+            continue
+        seconds = json.loads(path.read_text()).get("timing", {}).get("wall_time_s", 0.0)
+        kind = job.kind
+        if kind == "evaluate":
+            kind = f"evaluate ({job.arguments()['backend']})"
+        row = out.setdefault(kind, {"jobs": 0, "worker_s": 0.0})
+        row["jobs"] += 1
+        row["worker_s"] += float(seconds)
+    return out
+
+
+# ------------------------------------------------------------------------------ executors
+class LocalExecutor:
+    """A process pool; each worker runs one job at a time with one torch thread."""
+
+    def __init__(self, workers: int):
+        import multiprocessing
+
+        # spawn: a clean interpreter per worker (no forked GL contexts or torch threads).
+        self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                                        initializer=_init_worker)
+        self.workers = workers
+
+    def submit(self, sweep_dir: Path, job: Job) -> Future:
+        return self.pool.submit(run_job, str(sweep_dir), job)
+
+    def wait_any(self, pending: dict[Any, Job]) -> Iterator[tuple[Job, Any]]:
+        done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+        for future in done:
+            yield pending.pop(future), future.result()
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _init_worker() -> None:
+    # Before any library starts its OpenMP pool (torch's own threads are set per job).
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _die_with_parent()
+
+
+def _die_with_parent() -> None:
+    """On Linux, end this worker when the sweep process ends, however it was killed: a
+    worker left behind would train a run that the resumed sweep trains again beside it."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
+    except (OSError, AttributeError):
+        return
+    if os.getppid() == 1:  # the parent ended before the request took effect
+        os._exit(1)
+
+
+class RayExecutor:
+    """Ray tasks of one CPU each, retried when a worker dies."""
+
+    def __init__(self, workers: int | None, address: str | None):
+        try:
+            import ray
+        except ImportError:
+            raise ConfigError("--executor ray needs Ray: pip install 'pe-mujoco[ray]'") from None
+        self.ray = ray
+        if not ray.is_initialized():
+            kwargs: dict[str, Any] = {"address": address} if address else {
+                "num_cpus": workers or os.cpu_count()}
+            if not address:
+                # A local Ray starts its workers at nice 15; the sweep's jobs are the work
+                # itself, so they run at the caller's priority.
+                os.environ.setdefault("RAY_worker_niceness", "0")
+            ray.init(include_dashboard=False, log_to_driver=False, **kwargs)
+        self.task = ray.remote(num_cpus=1, max_retries=2)(run_job)
+        self.workers = int(ray.cluster_resources().get("CPU", 1))
+
+    def submit(self, sweep_dir: Path, job: Job) -> Any:
+        return self.task.remote(str(sweep_dir), job)
+
+    def wait_any(self, pending: dict[Any, Job]) -> Iterator[tuple[Job, Any]]:
+        done, _ = self.ray.wait(list(pending), num_returns=1)
+        for ref in done:
+            yield pending.pop(ref), self.ray.get(ref)
+
+    def close(self) -> None:
+        pass
+
+
+def make_executor(name: str, workers: int | None, ray_address: str | None = None):
+    if name not in EXECUTORS:
+        raise ConfigError(f"--executor must be one of {EXECUTORS}, got {name!r}")
+    if name == "ray":
+        return RayExecutor(workers, ray_address)
+    if ray_address:
+        raise ConfigError("--ray-address goes with --executor ray")
+    return LocalExecutor(workers or os.cpu_count() or 1)
+
+
+# ----------------------------------------------------------------------------------- run
+def run_sweep(spec: SweepSpec, sweep_dir: str | Path, executor: Any,
+              progress: bool = True, on_done: Callable[[Job, Any], None] | None = None
+              ) -> dict[str, int]:
+    """Run every unfinished job; returns counts of ``planned``, ``skipped`` and ``ran``."""
+    from tqdm import tqdm
+
+    sweep_dir = Path(sweep_dir)
+    prepare(spec, sweep_dir)
+    jobs = plan(spec)
+    finished = {j.key for j in jobs if j.done(sweep_dir)}
+    todo = [j for j in jobs if j.key not in finished]
+    pending: dict[Any, Job] = {}
+    bar = tqdm(total=len(jobs), initial=len(finished), unit="job", desc="sweep",
+               disable=not progress, file=sys.stderr, dynamic_ncols=True)
+    ran = 0
+    try:
+        while todo or pending:
+            ready = [j for j in todo if all(n in finished for n in j.needs)]
+            # No job waits in a queue: each free worker takes the first ready job in plan
+            # order, so a finished training's evaluations run before the next training and a
+            # sweep stopped at any time leaves at most one run per worker unevaluated.
+            for job in ready[: max(0, executor.workers - len(pending))]:
+                pending[executor.submit(sweep_dir, job)] = job
+                todo.remove(job)
+            if not pending:
+                missing = sorted({n for j in todo for n in j.needs} - finished)
+                raise RuntimeError(f"sweep is stuck: jobs wait for {missing[:5]}")
+            for job, result in executor.wait_any(pending):
+                finished.add(job.key)
+                ran += 1
+                bar.update(1)
+                bar.set_postfix_str(job.key, refresh=False)
+                if on_done is not None:
+                    on_done(job, result)
+    finally:
+        bar.close()
+        executor.close()
+    return {"planned": len(jobs), "skipped": len(jobs) - ran - len(todo), "ran": ran}
