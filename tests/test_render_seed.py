@@ -9,14 +9,18 @@ import pytest
 
 from pe_mujoco.algos import make_policy
 from pe_mujoco.commands.cli import main
+from pe_mujoco.config import Scenario, make_scenario
 from pe_mujoco.envs.gym_env import PursuitEvasionEnv
+from pe_mujoco.policies import start_episodes
 
 
-def _wins(policy: str, seed: int, steps: int, backend: str = "grid") -> bool:
+def _wins(policy: str, seed: int, steps: int, backend: str = "grid",
+          scenario: Scenario | str = "paper") -> bool:
     """Play one episode on the gymnasium front: every evader captured within ``steps``?"""
-    env = PursuitEvasionEnv("paper", backend=backend)
+    env = PursuitEvasionEnv(scenario, backend=backend)
     actor = make_policy(policy, env.scenario)
     obs, _ = env.reset(seed=seed)
+    start_episodes(actor, [seed], env.scenario.n_pursuers)  # as the evaluator does
     try:
         for _ in range(steps):
             obs, _, terminated, truncated, _ = env.step(np.asarray(actor.act(obs), np.int64))
@@ -46,6 +50,16 @@ def test_renders_the_first_evaluation_seed_the_policy_wins(tmp_path, capsys):
     assert out.stat().st_size > 0
 
 
+def test_a_random_policy_renders_the_first_episode_it_wins(tmp_path, capsys):
+    """Its moves come from each episode's seed, so the searched episode replays as found."""
+    out = tmp_path / "won.gif"
+    assert main(["render", "--policy", "random", "--backend", "grid", "--set", "n_evaders=1",
+                 "--seed", "first-success", "--width", "64", "--height", "64",
+                 "--out", str(out)]) == 0
+    seed = _first_success_printed(capsys.readouterr().out)
+    assert _wins("random", seed, 100, scenario=make_scenario("paper", n_evaders=1))
+
+
 def test_first_success_on_the_arena_is_a_won_arena_episode(tmp_path, capsys):
     """The grid search stands in for the reserve-mode arena: that seed is won there too."""
     out = tmp_path / "won.mp4"
@@ -71,7 +85,6 @@ def test_no_success_within_the_search_is_a_clear_error(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv,message", [
-    (["--policy", "random", "--seed", "first-success"], "needs a deterministic policy"),
     (["--policy", "pursuit-only", "--seed", "first"], "--seed: must be an int or"),
     (["--policy", "pursuit-only", "--seed", "first-success", "--search", "0"], "--search"),
 ])

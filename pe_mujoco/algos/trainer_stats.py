@@ -1,7 +1,7 @@
 """Per-env episode accumulators of the trainer: returns, invalid moves, losses, role weights
 and, with ``--shaping``, the learner's shaping terms.
 
-Role weights are averaged twice (issue 4): over all pursuer-steps, and over the steps where
+Role weights are averaged twice: over all pursuer-steps, and over the steps where
 an evader is within r_s (F_goal != 0). Without an evader in range α multiplies a zero force,
 so the plain mean says little about pursuit.
 """

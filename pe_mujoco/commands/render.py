@@ -297,9 +297,6 @@ def run(args: argparse.Namespace) -> int:
     scenario = make_scenario(args.scenario, **parse_set_overrides(args.set))
     style = check_style(args, scenario, sides)
     search = args.seed == FIRST_SUCCESS
-    if search and sides[0].policy == "random":
-        raise ValueError(f"--seed {FIRST_SUCCESS} needs a deterministic policy: 'random' "
-                         "plays other moves every time; give --seed N")
     seed = 0 if search else args.seed
     policies = [make_policy(s.policy, scenario, seed=seed) for s in sides]
     steps = args.steps or scenario.max_steps

@@ -10,7 +10,7 @@ A pursuer's *situation* at a step is read from the game state it acts on:
 pursuer-steps, averages every head's weight over them, names the head of the largest mean
 (the dominant head) and gives the share of pursuer-steps on which each head holds the
 largest weight. The plain mean over all steps hides the split: with no evader in range the
-pursuit weight multiplies a zero force and says nothing about pursuit (issue 4's finding).
+pursuit weight multiplies a zero force and says nothing about pursuit.
 """
 
 from __future__ import annotations

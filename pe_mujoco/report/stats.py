@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from ..evaluation.episodes import wilson_interval
+
 BOOTSTRAP_REPS = 2000
 # The probability of improvement runs a Mann-Whitney test per task and replicate, and the
 # profiles a threshold sweep: fewer replicates keep a report within seconds.
@@ -75,15 +77,10 @@ class Episodes:
         return cls(round(rate * episodes), episodes)
 
 
-Z95 = float(stats.norm.ppf(0.975))
-
-
 def wilson(e: Episodes) -> tuple[float, float]:
-    """Wilson's 95 % score interval of a success rate over independent episodes."""
-    n, p = e.episodes, e.successes / e.episodes
-    centre = (p + Z95 ** 2 / (2 * n)) / (1 + Z95 ** 2 / n)
-    half = Z95 / (1 + Z95 ** 2 / n) * math.sqrt(p * (1 - p) / n + Z95 ** 2 / (4 * n ** 2))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    """Wilson's 95 % score interval of a success rate over independent episodes (the
+    evaluator's own, so a report and ``pe-mujoco evaluate`` print the same interval)."""
+    return wilson_interval(e.successes, e.episodes)
 
 
 def welch_episodes(a: Sequence[float], e: Episodes) -> float | None:
