@@ -1,4 +1,4 @@
-"""Bad input to the MuJoCo backend (issue 3): constants, options, assets, cameras; and the
+"""Bad input to the MuJoCo backend: constants, options, assets, cameras; and the
 MJCF export that ``python -m mujoco.viewer`` opens."""
 
 from __future__ import annotations

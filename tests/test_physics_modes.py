@@ -1,4 +1,4 @@
-"""The cell-snapping arena (issue 3): crowding in physics mode, snapping, determinism,
+"""The cell-snapping arena: crowding in physics mode, snapping, determinism,
 invalid moves when collisions decide, and the fronts taking ``backend="mujoco"``."""
 
 from __future__ import annotations

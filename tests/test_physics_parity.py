@@ -1,4 +1,4 @@
-"""Parity (issue 3): ``conflicts="reserve"`` without disturbances plays the grid game exactly.
+"""Parity: ``conflicts="reserve"`` without disturbances plays the grid game exactly.
 
 For each scenario, >= 50 full episodes of random and >= 50 of heuristic actions: at every
 step the cells the discretisation layer reads off the bodies, the captures, the rewards,

@@ -1,4 +1,4 @@
-"""Rendering (issue 3): frames, colours where the agents are, overlays, captured evaders,
+"""Rendering: frames, colours where the agents are, overlays, captured evaders,
 the GL error, and written MP4 / GIF files that decode to the expected frame count."""
 
 from __future__ import annotations
