@@ -7,6 +7,7 @@ choices (permutation order, evader ties, dynamic-obstacle turns).
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -140,9 +141,7 @@ def one_torch_thread():
 
 # One tiny real sweep shared by the sweep and report tests: Multi-Head DDPG on a small game,
 # two seeds, the training preset and one OOD preset, both backends.
-TINY_SWEEP_SPEC = """
-algos = ["mhddpg"]
-scenarios = ["paper"]
+_TINY_GAME = """scenarios = ["paper"]
 seeds = [0, 1]
 episodes = 4
 [hyperparameters]
@@ -153,7 +152,8 @@ eval_episodes = 4
 checkpoint_every = 2
 tensorboard = false
 scenario_overrides = {width = 8, height = 8, n_pursuers = 4, n_evaders = 1, max_steps = 20}
-[evaluate]
+"""
+TINY_SWEEP_SPEC = '\nalgos = ["mhddpg"]\n' + _TINY_GAME + """[evaluate]
 presets = ["fast-evaders"]
 backends = ["grid", "mujoco"]
 episodes = 12
@@ -168,15 +168,34 @@ def write_tiny_spec(folder, text: str = TINY_SWEEP_SPEC):
     return path
 
 
-@pytest.fixture(scope="session")
-def tiny_sweep(tmp_path_factory):
-    """A finished local sweep of ``TINY_SWEEP_SPEC`` (its SWEEP_DIR)."""
+def sweep_refused(tmp_path, capsys, text: str, message: str) -> None:
+    """``pe-mujoco sweep`` of the SPEC ``text`` exits 2 with ``message`` (a regular
+    expression) on stderr before any run writes its output folder."""
+    from pe_mujoco.commands import cli
+
+    spec = write_tiny_spec(tmp_path, text)
+    rc = cli.main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--no-progress"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert re.search(message, err), err
+    assert not (tmp_path / "out").exists()
+
+
+def _finished_sweep(tmp_path_factory, name: str, text: str):
+    """The SWEEP_DIR of a finished local sweep of the SPEC ``text``."""
     from pe_mujoco.study.plan import LocalExecutor, run_sweep
     from pe_mujoco.study.spec import load_spec
 
-    tmp = tmp_path_factory.mktemp("tiny-sweep")
-    run_sweep(load_spec(write_tiny_spec(tmp)), tmp / "sweep", LocalExecutor(2), progress=False)
+    tmp = tmp_path_factory.mktemp(name)
+    run_sweep(load_spec(write_tiny_spec(tmp, text)), tmp / "sweep", LocalExecutor(2),
+              progress=False)
     return tmp / "sweep"
+
+
+@pytest.fixture(scope="session")
+def tiny_sweep(tmp_path_factory):
+    """A finished local sweep of ``TINY_SWEEP_SPEC`` (its SWEEP_DIR)."""
+    return _finished_sweep(tmp_path_factory, "tiny-sweep", TINY_SWEEP_SPEC)
 
 
 SIX_HEADS = ("goal", "coh", "sep", "flank", "search", "hold")
@@ -199,26 +218,15 @@ def six_head_run(tmp_path_factory):
 
 # The same tiny game with a variant beside Multi-Head DDPG (an ablation table of two rows):
 # more heads, a scenario its policies train and are executed under, and its own run setting.
-VARIANT_SWEEP_SPEC = """
-algos = ["mhddpg", "mhddpg-plus"]
-scenarios = ["paper"]
-seeds = [0, 1]
-episodes = 4
-[hyperparameters]
-batch_size = 32
-[run]
-eval_every = 2
-eval_episodes = 4
-checkpoint_every = 2
-tensorboard = false
-scenario_overrides = {width = 8, height = 8, n_pursuers = 4, n_evaders = 1, max_steps = 20}
-[variants.mhddpg-plus]
+VARIANT_TABLE = """[variants.mhddpg-plus]
 algo = "mhddpg"
 label = "MH-DDPG + flank/search/hold"
 hyperparameters = {heads = ["goal", "coh", "sep", "flank", "search", "hold"]}
 run = {eval_every = 4}
 scenario = {memory = true, stay_norm = 0.5}
-[evaluate]
+"""
+VARIANT_SWEEP_SPEC = ('\nalgos = ["mhddpg", "mhddpg-plus"]\n' + _TINY_GAME + VARIANT_TABLE
+                      + """[evaluate]
 presets = ["fast-evaders"]
 backends = ["grid"]
 episodes = 12
@@ -228,19 +236,13 @@ perturbations = ["obs_noise"]
 levels = 2
 episodes = 2
 bodies = ["holonomic"]
-"""
+""")
 
 
 @pytest.fixture(scope="session")
 def variant_sweep(tmp_path_factory):
     """A finished local sweep of ``VARIANT_SWEEP_SPEC`` (its SWEEP_DIR)."""
-    from pe_mujoco.study.plan import LocalExecutor, run_sweep
-    from pe_mujoco.study.spec import load_spec
-
-    tmp = tmp_path_factory.mktemp("variant-sweep")
-    run_sweep(load_spec(write_tiny_spec(tmp, VARIANT_SWEEP_SPEC)), tmp / "sweep",
-              LocalExecutor(2), progress=False)
-    return tmp / "sweep"
+    return _finished_sweep(tmp_path_factory, "variant-sweep", VARIANT_SWEEP_SPEC)
 
 
 def cli_error(argv: list[str], capsys) -> str:

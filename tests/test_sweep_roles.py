@@ -6,15 +6,13 @@ values); sweeps saved before the key existed."""
 from __future__ import annotations
 
 import json
-import re
 import shutil
 from pathlib import Path
 
 import pytest
-from conftest import TINY_SWEEP_SPEC
+from conftest import TINY_SWEEP_SPEC, sweep_refused
 from conftest import write_tiny_spec as write_spec
 
-from pe_mujoco.commands import cli
 from pe_mujoco.config import ConfigError, make_scenario
 from pe_mujoco.study.plan import LocalExecutor, plan, prepare, run_sweep
 from pe_mujoco.study.spec import load_spec
@@ -134,12 +132,7 @@ def test_roles_may_be_turned_on_in_a_saved_sweep_but_not_changed(tmp_path):
 def test_bad_roles_episodes_is_refused_before_any_run(tmp_path, capsys, value, message):
     text = TINY_SWEEP_SPEC.replace("trace_steps = 60", f"trace_steps = 60\nroles_episodes = "
                                                        f"{value}")
-    spec = write_spec(tmp_path, text)
-    rc = cli.main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--no-progress"])
-    assert rc == 2
-    err = capsys.readouterr().err
-    assert re.search(message, err), err
-    assert not (tmp_path / "out").exists()
+    sweep_refused(tmp_path, capsys, text, message)
 
 
 # --------------------------------------------------------------------- the real sweep

@@ -12,10 +12,9 @@ import re
 from pathlib import Path
 
 import pytest
-from conftest import TINY_SWEEP_SPEC, VARIANT_SWEEP_SPEC
+from conftest import TINY_SWEEP_SPEC, VARIANT_SWEEP_SPEC, VARIANT_TABLE, sweep_refused
 from conftest import write_tiny_spec as write_spec
 
-from pe_mujoco.commands import cli
 from pe_mujoco.study.plan import plan
 from pe_mujoco.study.spec import load_spec
 
@@ -23,13 +22,6 @@ ROOT = Path(__file__).resolve().parents[1]
 SIX_HEADS = ["goal", "coh", "sep", "flank", "search", "hold"]
 PLUS_SCENARIO = {"memory": True, "stay_norm": 0.5}
 TRAINING_GAME = {"width": 8, "height": 8, "n_pursuers": 4, "n_evaders": 1, "max_steps": 20}
-VARIANT_TABLE = """[variants.mhddpg-plus]
-algo = "mhddpg"
-label = "MH-DDPG + flank/search/hold"
-hyperparameters = {heads = ["goal", "coh", "sep", "flank", "search", "hold"]}
-run = {eval_every = 4}
-scenario = {memory = true, stay_norm = 0.5}
-"""
 
 
 def test_variant_spec_gives_each_entry_its_settings(tmp_path):
@@ -168,12 +160,7 @@ def _with(table: str, algos: str = '["mhddpg", "mhddpg-plus"]') -> str:
      r"\[variants.mhddpg-plus\]'s too"),
 ])
 def test_bad_variant_is_refused_before_any_run(tmp_path, capsys, text, message):
-    spec = write_spec(tmp_path, text)
-    rc = cli.main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--no-progress"])
-    assert rc == 2
-    err = capsys.readouterr().err
-    assert re.search(message, err), err
-    assert not (tmp_path / "out").exists()
+    sweep_refused(tmp_path, capsys, text, message)
 
 
 # --------------------------------------------------------------------- the real sweep
