@@ -12,10 +12,13 @@ from numba import njit
 
 from .config import EXTRA_FORCES
 from .forces import (
+    FLANK_NONE,
     behaviour_forces,
     flank_one,
+    flank_target_one,
     forces_one,
     herd_one,
+    herd_target_one,
     move_free,
     search_one,
     separation_pursuers_one,
@@ -366,6 +369,29 @@ def read_walls(row, r_s, walls):
     ``walls`` (4,): what ``forces.herd_target_one`` takes (``r_s`` where capped)."""
     for w in range(4):
         walls[w] = row[_WALLS0 + w] * r_s
+
+
+@njit(cache=True)
+def row_scratch():
+    """Empty arrays for ``row_target``: (rel_p, pres_p, rel_e, pres_e, patch, walls,
+    target)."""
+    return (np.zeros((N_OBS_PURSUERS, 2)), np.zeros(N_OBS_PURSUERS, np.bool_),
+            np.zeros((N_OBS_EVADERS, 2)), np.zeros(N_OBS_EVADERS, np.bool_),
+            np.zeros((PATCH_SIDE, PATCH_SIDE)), np.zeros(4), np.zeros(2))
+
+
+@njit(cache=True)
+def row_target(row, r_s, herd, rel_p, pres_p, rel_e, pres_e, patch, walls, target):
+    """Reads one observation row into the ``row_scratch`` arrays and puts into ``target`` the
+    offset the ``encircle`` heuristic heads for (``forces.flank_target_one``); with ``herd``
+    the beater's cell instead when ``forces.herd_target_one`` makes the row the beater.
+    False when the row sees no evader (``target`` then means nothing)."""
+    read_row(row, r_s, rel_p, pres_p, rel_e, pres_e, patch)
+    if herd:
+        read_walls(row, r_s, walls)
+        if herd_target_one(rel_p, pres_p, rel_e, pres_e, patch, walls, r_s, target):
+            return True
+    return flank_target_one(rel_p, pres_p, rel_e, pres_e, patch, target) != FLANK_NONE
 
 
 def decode_neighbours(obs: np.ndarray, r_s: float):

@@ -28,8 +28,7 @@ import numpy as np
 from numba import njit
 
 from ..config import Scenario
-from ..forces import FLANK_NONE, flank_target_one, herd_target_one
-from ..observe import N_OBS_EVADERS, N_OBS_PURSUERS, PATCH_SIDE, read_row, read_walls
+from ..observe import row_scratch, row_target
 from .common.learner import Transition
 from .run_config import SHAPING_TARGETS
 
@@ -44,24 +43,12 @@ def _flank_distances(obs, r_s, none_distance, herd, out):
     """``out[i]`` = Manhattan length of row i's flank target offset (``herd``: its beater
     cell's when row i is the beater; ``none_distance`` when the row sees no evader);
     ``obs`` (N, D)."""
-    rel_p = np.zeros((N_OBS_PURSUERS, 2))
-    pres_p = np.zeros(N_OBS_PURSUERS, np.bool_)
-    rel_e = np.zeros((N_OBS_EVADERS, 2))
-    pres_e = np.zeros(N_OBS_EVADERS, np.bool_)
-    patch = np.zeros((PATCH_SIDE, PATCH_SIDE))
-    target = np.zeros(2)
-    walls = np.zeros(4)
+    rel_p, pres_p, rel_e, pres_e, patch, walls, target = row_scratch()
     for i in range(obs.shape[0]):
-        read_row(obs[i], r_s, rel_p, pres_p, rel_e, pres_e, patch)
-        if herd:
-            read_walls(obs[i], r_s, walls)
-            if herd_target_one(rel_p, pres_p, rel_e, pres_e, patch, walls, r_s, target):
-                out[i] = abs(target[0]) + abs(target[1])
-                continue
-        if flank_target_one(rel_p, pres_p, rel_e, pres_e, patch, target) == FLANK_NONE:
-            out[i] = none_distance
-        else:
+        if row_target(obs[i], r_s, herd, rel_p, pres_p, rel_e, pres_e, patch, walls, target):
             out[i] = abs(target[0]) + abs(target[1])
+        else:
+            out[i] = none_distance
 
 
 def flank_distance(obs: np.ndarray, r_s: float, target: str = "flank") -> np.ndarray:

@@ -29,16 +29,9 @@ import math
 import numpy as np
 from numba import njit
 
-from ..forces import FLANK_NONE, flank_target_one, herd_target_one, move_free
+from ..forces import move_free
 from ..grid.rules import STAY
-from ..observe import (
-    MEMORY_LAYOUT,
-    N_OBS_EVADERS,
-    N_OBS_PURSUERS,
-    PATCH_SIDE,
-    read_row,
-    read_walls,
-)
+from ..observe import MEMORY_LAYOUT, row_scratch, row_target
 from .heuristics import ObservationLayout
 from .streams import RowStreams
 
@@ -79,24 +72,10 @@ def step_toward(tx, ty, rel_p, pres_p, rel_e, pres_e, patch):
 def _encircle_rows(obs, r_s, has_memory, herd, heading, actions, free_dirs):
     """Moves of every row of ``obs`` (``herd``: with a beater); -1 marks a wanderer whose
     heading must be redrawn among ``free_dirs`` (N, 4)."""
-    rel_p = np.zeros((N_OBS_PURSUERS, 2))
-    pres_p = np.zeros(N_OBS_PURSUERS, np.bool_)
-    rel_e = np.zeros((N_OBS_EVADERS, 2))
-    pres_e = np.zeros(N_OBS_EVADERS, np.bool_)
-    patch = np.zeros((PATCH_SIDE, PATCH_SIDE))
-    target = np.zeros(2)
-    walls = np.zeros(4)
+    rel_p, pres_p, rel_e, pres_e, patch, walls, target = row_scratch()
     for i in range(obs.shape[0]):
         row = obs[i]
-        read_row(row, r_s, rel_p, pres_p, rel_e, pres_e, patch)
-        if herd:
-            read_walls(row, r_s, walls)
-            if herd_target_one(rel_p, pres_p, rel_e, pres_e, patch, walls, r_s, target):
-                actions[i] = step_toward(round(target[0]), round(target[1]), rel_p, pres_p,
-                                         rel_e, pres_e, patch)
-                continue
-        kind = flank_target_one(rel_p, pres_p, rel_e, pres_e, patch, target)
-        if kind != FLANK_NONE:
+        if row_target(row, r_s, herd, rel_p, pres_p, rel_e, pres_e, patch, walls, target):
             actions[i] = step_toward(round(target[0]), round(target[1]), rel_p, pres_p, rel_e,
                                      pres_e, patch)
             continue
