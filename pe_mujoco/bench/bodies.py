@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import re
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +39,7 @@ from ..grid.rules import FREE
 from ..physics.backend import MujocoBackend
 from ..physics.config import BODIES, CONFLICT_MODES, DEFAULT_SUBSTEPS, PhysicsConfig
 from ..physics.profiles import PHYSICS_PROFILES
-from .goals import goal, goal_table, machine_header, machine_now
+from .goals import goal, goal_table, scenario_names, start_bench
 from .physics import time_grid_steps
 from .realism import bench_crowd, crowd_goals, shared_cells
 
@@ -246,12 +245,8 @@ def run(args: argparse.Namespace) -> int:
                          "--crowd-steps >= 0")
     profiles = _names(args.profiles, PHYSICS_PROFILES, "--profiles")
     budget = _budget(args.budget)
-    scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
-    for name in scenarios:
-        make_scenario(name)  # unknown presets fail before any timing
-    out = sys.stderr if args.json == "-" else sys.stdout  # '-': stdout holds only the JSON
-    machine = machine_now()
-    print(machine_header("bodies", machine) + "\n", file=out, flush=True)
+    scenarios = scenario_names(args.scenarios)
+    machine, out = start_bench("bodies", args.json)
     report: dict[str, Any] = {"machine": machine, "default_substeps": DEFAULT_SUBSTEPS,
                               "speed": [], "reach": [], "budget": [], "crowd": []}
     for mode in CONFLICT_MODES:

@@ -11,9 +11,11 @@ never as a missed goal.
 from __future__ import annotations
 
 import os
-from typing import Any
+import sys
+from typing import Any, TextIO
 
 from ..commands.output import format_table
+from ..config import make_scenario
 
 # How a goal is judged: "ratio" goals compare two figures of the same run, "count" goals a
 # machine-independent tally (warnings, shared cells) with its bound, both judged; "absolute"
@@ -43,6 +45,24 @@ def machine_header(what: str, machine: dict[str, Any]) -> str:
         lines.append("the cores are busy with other processes: absolute figures are lower "
                      "than on an idle machine")
     return "\n".join(lines)
+
+
+def start_bench(what: str, json_to: str | None) -> tuple[dict[str, Any], TextIO]:
+    """The machine now and the stream the tables go to, its header printed there first:
+    stderr when the JSON goes to stdout (``--json -``), so stdout holds only the JSON."""
+    out = sys.stderr if json_to == "-" else sys.stdout
+    machine = machine_now()
+    print(machine_header(what, machine) + "\n", file=out, flush=True)
+    return machine, out
+
+
+def scenario_names(text: str) -> list[str]:
+    """The presets of a comma-separated ``--scenarios``; an unknown one fails here, before
+    any timing."""
+    names = [s.strip() for s in text.split(",") if s.strip()]
+    for name in names:
+        make_scenario(name)
+    return names
 
 
 def goal(name: str, value: float, target: float, unit: str, kind: str,

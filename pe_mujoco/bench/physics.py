@@ -18,7 +18,6 @@ them (a ratio, judged).
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from collections.abc import Callable
 from typing import Any
@@ -30,7 +29,7 @@ from ..commands.output import format_table, write_json
 from ..config import make_scenario
 from ..physics.backend import MujocoBackend
 from ..physics.config import CONFLICT_MODES
-from .goals import goal, goal_table, machine_header, machine_now
+from .goals import goal, goal_table, scenario_names, start_bench
 from .video import GOAL_OVERLAY_RATIO, bench_video
 
 GOAL_RATIO, GOAL_PAPER_SPS, GOAL_FPS = 1.3, 1500.0, 100.0
@@ -208,12 +207,8 @@ def run(args: argparse.Namespace) -> int:
     if args.batch < 0 or args.threads < 0:
         raise ValueError(f"--batch and --threads must be >= 0, got {args.batch} and "
                          f"{args.threads}")
-    scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
-    for name in scenarios:
-        make_scenario(name)  # unknown presets fail before any timing
-    out = sys.stderr if args.json == "-" else sys.stdout  # '-': stdout holds only the JSON
-    machine = machine_now()
-    print(machine_header("physics", machine) + "\n", file=out, flush=True)
+    scenarios = scenario_names(args.scenarios)
+    machine, out = start_bench("physics", args.json)
     report: dict[str, Any] = {"machine": machine, "stepping": [], "batched": [],
                               "render": [], "video": []}
     for name in scenarios:

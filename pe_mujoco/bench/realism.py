@@ -14,7 +14,6 @@ cell or an agent stands on an obstacle, and the deepest penetration (goals 0, 0,
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
 import numpy as np
@@ -25,7 +24,7 @@ from ..envs.core import GameFront
 from ..grid.rules import is_obstacle
 from ..physics.config import CONFLICT_MODES
 from ..physics.profiles import PROFILES, REALISM_FIELDS
-from .goals import goal, goal_table, machine_header, machine_now
+from .goals import goal, goal_table, start_bench
 from .physics import time_grid_steps
 
 GOAL_ALL_ON = 1.3
@@ -148,9 +147,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--modes: unknown conflict mode {mode!r}; allowed: "
                              f"{list(CONFLICT_MODES)}")
     make_scenario(args.scenario)
-    out = sys.stderr if args.json == "-" else sys.stdout
-    machine = machine_now()
-    print(machine_header("realism", machine) + "\n", file=out, flush=True)
+    machine, out = start_bench("realism", args.json)
     report: dict[str, Any] = {"machine": machine, "scenario": args.scenario, "cost": [],
                               "crowd": []}
     cases = []
