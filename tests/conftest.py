@@ -272,3 +272,42 @@ def rebuilt_without(report, tmp_path, pattern: str):
     out = tmp_path / "rebuilt"
     build_report(data, out)
     return out
+
+
+# Eight pursuers on a 20 x 20 grid, spread so that their dominant heads differ.
+ROLE_STATE = {"pursuers": [[3, 3], [4, 3], [9, 9], [10, 10], [15, 4], [15, 6], [2, 16],
+                           [12, 15]],
+              "evaders": [[5, 5], [16, 5]]}
+
+
+def role_state_colours(backend: str, policy_for) -> tuple[np.ndarray, np.ndarray, Any]:
+    """The pixel under each pursuer of the first 480 x 480 frame ``backend`` films of
+    ``ROLE_STATE`` (P, 3), the pursuers' observation there (P, D) and the policy
+    ``policy_for(scenario)`` that played it."""
+    from pe_mujoco.physics.render import project_to_pixels
+    from pe_mujoco.video.player import EpisodePlayer, VideoStyle
+
+    sc = scenario_for(ROLE_STATE["pursuers"], ROLE_STATE["evaders"], width=20, height=20)
+    start = state_options(ROLE_STATE["pursuers"], ROLE_STATE["evaders"])
+    policy = policy_for(sc)
+    player = EpisodePlayer(sc, backend, {}, policy, 0, 1,
+                           VideoStyle(frames_per_step=1, arrows=False, width=480,
+                                      height=480), start_state=start)
+    try:
+        frame = player.start()
+        obs = player.front.observe()[0].copy()
+        if backend == "mujoco":
+            arena = player.backend.arenas[0]
+            points = np.c_[arena.positions[: sc.n_pursuers], np.full(sc.n_pursuers, 0.55)]
+            pixels = project_to_pixels(arena.model, arena.data, "top", points, 480, 480)
+    finally:
+        player.close()
+    top = player.hud.header_height
+    arena_px = frame[top: top + 480]
+    if backend == "grid":
+        cell = 480 // 21
+        off = (480 - 20 * cell) // 2
+        pixels = np.array([(off + (x + 0.5) * cell, off + (19.5 - y) * cell)
+                           for x, y in ROLE_STATE["pursuers"]])
+    colours = np.array([arena_px[row, col] for col, row in np.rint(pixels).astype(int)])
+    return colours, obs, policy

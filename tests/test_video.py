@@ -16,7 +16,7 @@ from pe_mujoco.policies import make_heuristic
 from pe_mujoco.video.compose import side_by_side
 from pe_mujoco.video.palette import ROLE_COLOURS, display_arrows, dominant_roles
 from pe_mujoco.video.player import EpisodePlayer, VideoStyle
-from tests.conftest import RIGHT, scenario_for, state_options
+from tests.conftest import RIGHT, role_state_colours, scenario_for, state_options
 
 BACKENDS = ("grid", "mujoco")
 SMALL = {"width": 96, "height": 96}
@@ -144,11 +144,6 @@ def _untrained_mhddpg(sc, seed):
     return policy
 
 
-ROLE_STATE = {"pursuers": [[3, 3], [4, 3], [9, 9], [10, 10], [15, 4], [15, 6], [2, 16],
-                           [12, 15]],
-              "evaders": [[5, 5], [16, 5]]}
-
-
 def _nearest_role(rgb) -> int:
     """Index of the role colour nearest in hue to a (lit, shaded) pixel."""
     table = np.array([c for _, c in ROLE_COLOURS.values()], np.float64)
@@ -158,35 +153,10 @@ def _nearest_role(rgb) -> int:
 
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_role_colours_are_the_dominant_traced_weights(backend):
-    sc = scenario_for(ROLE_STATE["pursuers"], ROLE_STATE["evaders"], width=20, height=20)
-    start = state_options(ROLE_STATE["pursuers"], ROLE_STATE["evaders"])
-    policy = _untrained_mhddpg(sc, seed=0)
-    front = GameFront(sc, "grid", 1, {})
-    front.backend.reset(seeds=[0], options=[start])
-    weights = policy.explain(front.observe()[0].copy())["weights"]
-    front.close()
-    roles = dominant_roles(weights)
+    colours, obs, policy = role_state_colours(backend, lambda sc: _untrained_mhddpg(sc, 0))
+    roles = dominant_roles(policy.explain(obs)["weights"])
     assert len(set(roles.tolist())) >= 2  # the state tells colours apart
-    player = EpisodePlayer(sc, backend, {}, policy, 0, 1,
-                           VideoStyle(frames_per_step=1, arrows=False, width=480,
-                                      height=480), start_state=start)
-    try:
-        frame = player.start()
-        if backend == "mujoco":
-            arena = player.backend.arenas[0]
-            points = np.c_[arena.positions[: sc.n_pursuers], np.full(sc.n_pursuers, 0.55)]
-            pixels = project_to_pixels(arena.model, arena.data, "top", points, 480, 480)
-    finally:
-        player.close()
-    top = player.hud.header_height
-    arena_px = frame[top: top + 480]
-    if backend == "grid":
-        cell = 480 // 21
-        off = (480 - 20 * cell) // 2
-        pixels = np.array([(off + (x + 0.5) * cell, off + (19.5 - y) * cell)
-                           for x, y in ROLE_STATE["pursuers"]])
-    for p, (col, row) in enumerate(np.rint(pixels).astype(int)):
-        rgb = arena_px[row, col].astype(np.float64)
+    for p, rgb in enumerate(colours.astype(np.float64)):
         expected = list(ROLE_COLOURS.values())[roles[p]][1]
         if backend == "grid":
             assert tuple(rgb.astype(int)) == expected, (p, rgb, expected)

@@ -16,7 +16,6 @@ from pe_mujoco.algos.common.nets import HEADS, PAPER_HEADS
 from pe_mujoco.commands.cli import main
 from pe_mujoco.config import make_scenario
 from pe_mujoco.envs.render_grid import COLOURS
-from pe_mujoco.physics.render import project_to_pixels
 from pe_mujoco.policies import DEFAULT_HEADS
 from pe_mujoco.video.palette import (
     EVADER_COLOUR,
@@ -28,7 +27,7 @@ from pe_mujoco.video.palette import (
     role_colours,
 )
 from pe_mujoco.video.player import EpisodePlayer, VideoStyle
-from tests.conftest import SIX_HEADS, scenario_for, state_options
+from tests.conftest import SIX_HEADS, role_state_colours
 
 BACKENDS = ("grid", "mujoco")
 SCENE_COLOURS = {"neutral pursuer": NEUTRAL_COLOUR, "evader": EVADER_COLOUR,
@@ -121,41 +120,15 @@ def test_panel_draws_a_line_and_a_legend_entry_per_head(backend, six_head_run):
                                   np.tile(ROLE_COLOURS["hold"][1], (sc.n_pursuers, 1)))
 
 
-ROLE_STATE = {"pursuers": [[3, 3], [4, 3], [9, 9], [10, 10], [15, 4], [15, 6], [2, 16],
-                           [12, 15]],
-              "evaders": [[5, 5], [16, 5]]}
-
-
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_pursuers_take_their_dominant_heads_colour(backend, six_head_run):
-    sc = scenario_for(ROLE_STATE["pursuers"], ROLE_STATE["evaders"], width=20, height=20)
-    start = state_options(ROLE_STATE["pursuers"], ROLE_STATE["evaders"])
-    policy = load_run_policy(six_head_run, sc)
-    player = EpisodePlayer(sc, backend, {}, policy, 0, 1,
-                           VideoStyle(frames_per_step=1, arrows=False, width=480,
-                                      height=480), start_state=start)
-    try:
-        frame = player.start()
-        obs = player.front.observe()[0].copy()
-        if backend == "mujoco":
-            arena = player.backend.arenas[0]
-            points = np.c_[arena.positions[: sc.n_pursuers], np.full(sc.n_pursuers, 0.55)]
-            pixels = project_to_pixels(arena.model, arena.data, "top", points, 480, 480)
-    finally:
-        player.close()
+    colours, obs, policy = role_state_colours(
+        backend, lambda sc: load_run_policy(six_head_run, sc))
     explained = policy.explain(obs)
     assert tuple(explained["heads"]) == SIX_HEADS
     dominant = [SIX_HEADS[k] for k in dominant_roles(explained["weights"])]
     assert len(set(dominant)) >= 2, dominant  # the state tells colours apart
-    top = player.hud.header_height
-    arena_px = frame[top: top + 480]
-    if backend == "grid":
-        cell = 480 // 21
-        off = (480 - 20 * cell) // 2
-        pixels = np.array([(off + (x + 0.5) * cell, off + (19.5 - y) * cell)
-                           for x, y in ROLE_STATE["pursuers"]])
-    for p, (col, row) in enumerate(np.rint(pixels).astype(int)):
-        rgb = arena_px[row, col]
+    for p, rgb in enumerate(colours):
         if backend == "grid":
             assert tuple(rgb.astype(int)) == ROLE_COLOURS[dominant[p]][1], (p, rgb)
         else:
