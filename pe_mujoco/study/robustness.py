@@ -61,41 +61,37 @@ class Perturbation:
 
 # Each range runs from the ideal arena to the field's documented bound (PhysicsConfig),
 # or to where both heuristics have clearly broken on `paper` when that comes first.
-PERTURBATIONS: dict[str, Perturbation] = {
-    "mass_spread": Perturbation("mass_spread", (0, 0.1, 0.2, 0.3, 0.4, 0.5),
-                                "mass x U(1 - s, 1 + s)"),
-    "gain_spread": Perturbation("gain_spread", (0, 0.1, 0.2, 0.3, 0.4, 0.5),
-                                "actuator kp x U(1 - s, 1 + s)"),
-    "damping_spread": Perturbation("damping_spread", (0, 0.1, 0.2, 0.3, 0.4, 0.5),
-                                   "damping ratio x U(1 - s, 1 + s)"),
-    "radius_spread": Perturbation("radius_spread", (0, 0.1, 0.2, 0.3, 0.4, 0.5),
-                                  "radius x U(1 - s, 1)"),
-    "floor_friction": Perturbation("floor_friction", (0, 0.25, 0.5, 1.0, 1.5, 2.0),
-                                   "floor friction mu"),
-    "wall_friction": Perturbation("wall_friction", (0, 0.25, 0.5, 1.0, 1.5, 2.0),
-                                  "wall friction mu"),
-    "agent_friction": Perturbation("agent_friction", (0, 0.25, 0.5, 1.0, 1.5, 2.0),
-                                   "body-body friction mu"),
+SPREAD_LEVELS = (0, 0.1, 0.2, 0.3, 0.4, 0.5)
+FRICTION_LEVELS = (0, 0.25, 0.5, 1.0, 1.5, 2.0)
+
+
+def _by_field(*perturbations: Perturbation) -> dict[str, Perturbation]:
+    return {p.field: p for p in perturbations}
+
+
+PERTURBATIONS: dict[str, Perturbation] = _by_field(
+    Perturbation("mass_spread", SPREAD_LEVELS, "mass x U(1 - s, 1 + s)"),
+    Perturbation("gain_spread", SPREAD_LEVELS, "actuator kp x U(1 - s, 1 + s)"),
+    Perturbation("damping_spread", SPREAD_LEVELS, "damping ratio x U(1 - s, 1 + s)"),
+    Perturbation("radius_spread", SPREAD_LEVELS, "radius x U(1 - s, 1)"),
+    Perturbation("floor_friction", FRICTION_LEVELS, "floor friction mu"),
+    Perturbation("wall_friction", FRICTION_LEVELS, "wall friction mu"),
+    Perturbation("agent_friction", FRICTION_LEVELS, "body-body friction mu"),
     # Two kicks per agent per second (about 40 in a 100-step episode) of a growing impulse.
-    "push_impulse": Perturbation("push_impulse", (0, 1, 2, 5, 10, 20),
-                                 "kick impulse N s (2 kicks / s)", {"push_rate": 2.0}),
-    "position_noise": Perturbation("position_noise", (0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5),
-                                   "position noise sigma, cells"),
-    "obs_noise": Perturbation("obs_noise", (0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0),
-                              "observation noise sigma, cells"),
-    "obs_delay": Perturbation("obs_delay", (0, 1, 2, 4, 8, 16), "observation delay, steps"),
-    "obs_dropout": Perturbation("obs_dropout", (0, 0.1, 0.2, 0.4, 0.6, 0.8),
-                                "neighbour dropout p"),
+    Perturbation("push_impulse", (0, 1, 2, 5, 10, 20), "kick impulse N s (2 kicks / s)",
+                 {"push_rate": 2.0}),
+    Perturbation("position_noise", (0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5),
+                 "position noise sigma, cells"),
+    Perturbation("obs_noise", (0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0), "observation noise sigma, cells"),
+    Perturbation("obs_delay", (0, 1, 2, 4, 8, 16), "observation delay, steps"),
+    Perturbation("obs_dropout", (0, 0.1, 0.2, 0.4, 0.6, 0.8), "neighbour dropout p"),
     # Up to a whole grid step (40 substeps): a move then starts one step late.
-    "command_latency": Perturbation("command_latency", (0, 5, 10, 20, 30, 40),
-                                    "command latency, substeps"),
+    Perturbation("command_latency", (0, 5, 10, 20, 30, 40), "command latency, substeps"),
     # At a tenth of the force a move no longer ends within its step (at 0.3 it still does).
-    "weak_actuator_prob": Perturbation("weak_actuator_prob", (0, 0.2, 0.4, 0.6, 0.8, 1.0),
-                                       "P(pursuer at 0.1 force)",
-                                       {"weak_actuator_gain": 0.1}),
-    "dead_actuator_prob": Perturbation("dead_actuator_prob", (0, 0.1, 0.2, 0.3, 0.4, 0.5),
-                                       "P(pursuer dead)"),
-}
+    Perturbation("weak_actuator_prob", (0, 0.2, 0.4, 0.6, 0.8, 1.0), "P(pursuer at 0.1 force)",
+                 {"weak_actuator_gain": 0.1}),
+    Perturbation("dead_actuator_prob", SPREAD_LEVELS, "P(pursuer dead)"),
+)
 PROFILE_LABEL = "physics profile"
 SETTINGS = ("scenario", "scenario_fields", "conflicts", "seeds", "first_seed", "episodes")
 
