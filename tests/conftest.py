@@ -258,6 +258,48 @@ def cli_error(argv: list[str], capsys) -> str:
     return capsys.readouterr().err
 
 
+def built_report(sweep_dir, tmp_path_factory, name: str):
+    """The results/ folder ``pe-mujoco report`` writes of ``sweep_dir`` into a new folder."""
+    from pe_mujoco.commands import cli
+
+    out = tmp_path_factory.mktemp(name) / "results"
+    assert cli.main(["report", str(sweep_dir), "--out", str(out)]) == 0
+    return out
+
+
+def tree(root) -> dict[str, bytes]:
+    """Every file below ``root`` by its relative path: two reports compared byte for byte."""
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file()}
+
+
+def episode_rows(run_dir) -> list[dict[str, str]]:
+    """The rows of a run's episodes.csv less its wall-clock columns, the only ones two
+    equal trainings may differ in."""
+    import csv
+
+    with (run_dir / "episodes.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        r.pop("sps"), r.pop("wall_time_s")
+    return rows
+
+
+# Bad input every command that plays a POLICY refuses alike.
+POLICY_ARGV_ERRORS = [
+    (["no-such-policy"], "POLICY no-such-policy: unknown policy"),
+    (["pursuit-only", "--episodes", "0"], "--episodes: must be an int >= 1"),
+    ([], "POLICY"),
+]
+
+
+def policy_command_error(command: str, argv: list[str], capsys) -> str:
+    """What ``pe-mujoco COMMAND ARGV`` (two episodes unless ARGV sets them) prints on
+    stderr, asserting that it fails with exit code 2."""
+    extra = [] if "--episodes" in argv else ["--episodes", "2"]
+    return cli_error([command, *argv, *extra], capsys)
+
+
 def rebuilt_without(report, tmp_path, pattern: str):
     """The report rebuilt from a copy of ``report``'s data less the files matching
     ``pattern``: a sweep that has not written them (yet)."""

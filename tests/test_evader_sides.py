@@ -12,7 +12,12 @@ from pe_mujoco.commands.cli import main
 from pe_mujoco.config import make_scenario
 from pe_mujoco.evaluation.episodes import evaluate
 from pe_mujoco.evaluation.sides import evader_sides, takeable_sides
-from tests.conftest import cli_error, scenario_for, state_options
+from tests.conftest import (
+    POLICY_ARGV_ERRORS,
+    policy_command_error,
+    scenario_for,
+    state_options,
+)
 
 # 20 x 20. A corner, a wall, a cell beside an obstacle, the open floor.
 EVADERS = [[0, 0], [0, 7], [7, 7], [12, 12]]
@@ -77,11 +82,8 @@ def test_the_command_prints_a_row_per_policy_and_writes_json(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv,message", [
-    (["no-such-policy"], "POLICY no-such-policy: unknown policy"),
-    (["pursuit-only", "--episodes", "0"], "--episodes: must be an int >= 1"),
+    *POLICY_ARGV_ERRORS,
     (["pursuit-only", "--backend-option", "k=3"], "scenario fields go through --set"),
-    ([], "POLICY"),
 ])
 def test_bad_input_names_the_flag(argv, message, capsys):
-    extra = [] if "--episodes" in argv else ["--episodes", "2"]
-    assert message in cli_error(["evaders", *argv, *extra], capsys)
+    assert message in policy_command_error("evaders", argv, capsys)

@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import csv
 import math
-import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from conftest import episode_rows
 
 from pe_mujoco.algos.checkpoint import CheckpointError, load_checkpoint
 from pe_mujoco.algos.common.learner import ActOutput, Transition
@@ -45,14 +45,6 @@ def _run(episodes=4, **kw) -> RunConfig:
     return RunConfig(**{**base, **kw})
 
 
-def _rows(run_dir: Path) -> list[dict[str, str]]:
-    with (run_dir / "episodes.csv").open() as f:
-        rows = list(csv.DictReader(f))
-    for r in rows:  # wall-clock columns are the only ones allowed to differ
-        r.pop("sps"), r.pop("wall_time_s")
-    return rows
-
-
 def _buffer(run_dir: Path) -> dict[str, np.ndarray]:
     data = load_checkpoint(run_dir / "checkpoint.pt")["learner"]["buffer"]["data"]
     return {k: v.numpy() for k, v in data.items()}
@@ -66,7 +58,7 @@ def _assert_same_training(a: Path, b: Path) -> None:
             assert torch.equal(v, sb["learner"][net][k]), f"{net}.{k}"
     ba, bb = sa["learner"]["buffer"]["data"], sb["learner"]["buffer"]["data"]
     assert all(torch.equal(ba[k], bb[k]) for k in ba)
-    assert _rows(a) == _rows(b)
+    assert episode_rows(a) == episode_rows(b)
 
 
 # --- Φ on hand-built observations -----------------------------------------------------------
@@ -194,7 +186,7 @@ def test_learner_records_the_shaped_reward_and_no_potential_after_termination(tm
     np.testing.assert_allclose(shaped["reward"][terminated],
                                plain["reward"][terminated] - phi[terminated], atol=1e-5)
     # The logs keep the env's return and add the episode's shaping sum.
-    rows_plain, rows_shaped = _rows(tmp_path / "plain"), _rows(tmp_path / "shaped")
+    rows_plain, rows_shaped = episode_rows(tmp_path / "plain"), episode_rows(tmp_path / "shaped")
     assert [r["return"] for r in rows_plain] == [r["return"] for r in rows_shaped]
     assert "shaping" not in rows_plain[0]
     logged = sum(float(r["shaping"]) for r in rows_shaped)
@@ -210,7 +202,7 @@ def test_every_algorithm_trains_with_every_aid(tmp_path, algo, cfg):
     run = _run(episodes=4, algo=algo, shaping=1.0, penalty_warmup=1,
                curriculum={"width": 8, "height": 8}, curriculum_episodes=1)
     result = train(run, cfg, tmp_path / algo)
-    rows = _rows(tmp_path / algo)
+    rows = episode_rows(tmp_path / algo)
     assert result.episodes == 4 and [r["curriculum"] for r in rows] == ["1", "1", "0", "0"]
     assert all(r["shaping"] for r in rows)
 
@@ -224,8 +216,8 @@ def test_warmup_removes_the_penalty_from_the_learner_reward_only_during_warmup(t
           tmp_path / "warm")
     plain, warm = _buffer(tmp_path / "plain"), _buffer(tmp_path / "warm")
     np.testing.assert_array_equal(plain["obs"], warm["obs"])
-    rows = _rows(tmp_path / "warm")
-    assert [r["return"] for r in rows] == [r["return"] for r in _rows(tmp_path / "plain")]
+    rows = episode_rows(tmp_path / "warm")
+    assert [r["return"] for r in rows] == [r["return"] for r in episode_rows(tmp_path / "plain")]
     # One env: the warm-up's samples are the first episodes' steps, one per pursuer.
     n_warm = TINY["n_pursuers"] * sum(int(r["steps"]) for r in rows[:warmup])
     penalty = make_scenario("paper", **TINY).invalid_move_penalty
@@ -256,7 +248,7 @@ def test_curriculum_stage_plays_first_and_validation_plays_the_run_scenario(tmp_
     # 3 stage episodes, rounded up to the segment of 2: episodes 1-4 play 3-step games.
     train(_run(episodes=8, eval_every=2, eval_episodes=20, **STAGE), MHDDPGConfig(),
           tmp_path / "c")
-    rows = _rows(tmp_path / "c")
+    rows = episode_rows(tmp_path / "c")
     assert [r["curriculum"] for r in rows] == ["1"] * 4 + ["0"] * 4
     assert all(int(r["steps"]) <= 3 for r in rows[:4])
     assert any(int(r["steps"]) > 3 for r in rows[4:])
@@ -278,7 +270,7 @@ def test_resume_across_the_curriculum_switch_equals_the_straight_run(tmp_path, s
 
 def test_a_run_without_aids_logs_what_it_always_logged(tmp_path):
     train(_run(episodes=2), MHDDPGConfig(), tmp_path / "a")
-    assert not {"shaping", "curriculum"} & set(_rows(tmp_path / "a")[0])
+    assert not {"shaping", "curriculum"} & set(episode_rows(tmp_path / "a")[0])
 
 
 def test_resume_with_another_aid_is_refused(tmp_path):
@@ -346,21 +338,6 @@ def test_cli_flags_and_files_give_the_aids(tmp_path):
     assert run.curriculum_scenario().k == 2
 
 
-@pytest.mark.parametrize("argv,message", [
-    (["--curriculum", "k=two", "--curriculum-episodes", "5"],
-     "--curriculum k=two: k must be an int"),
-    (["--curriculum", "kk=2"], "--curriculum kk: unknown scenario field"),
-    (["--curriculum", "k"], "--curriculum expects FIELD=VALUE"),
-    (["--shaping", "-1"], "--shaping must be >= 0.0"),
-    (["--penalty-warmup", "-3"], "--penalty-warmup must be >= 0"),
-])
-def test_bad_cli_input_names_the_flag(tmp_path, capsys, argv, message):
-    rc = cli.main(["train", "--out", str(tmp_path / "x"), "--no-progress", *argv])
-    assert rc == 2
-    err = capsys.readouterr().err
-    assert re.search(message, err), err
-
-
 def test_train_help_documents_the_aids(capsys):
     with pytest.raises(SystemExit):
         cli.main(["train", "--help"])
@@ -380,5 +357,5 @@ def test_cli_run_with_the_aids_resumes_from_its_own_config(tmp_path):
     assert cli.main(args) == 0
     assert cli.main(["train", "--out", str(out), "--episodes", "6", "--resume",
                      "--no-progress"]) == 0
-    rows = _rows(out)
+    rows = episode_rows(out)
     assert [r["curriculum"] for r in rows] == ["1", "1", "0", "0", "0", "0"]

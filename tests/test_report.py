@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import built_report, tree
 from scipy import stats
 
 from pe_mujoco.commands import cli
@@ -52,14 +53,7 @@ def sweep(tiny_sweep) -> Path:
 
 @pytest.fixture(scope="module")
 def report(sweep, tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("out") / "results"
-    assert cli.main(["report", str(sweep), "--out", str(out)]) == 0
-    return out
-
-
-def tree(root: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
-            if p.is_file()}
+    return built_report(sweep, tmp_path_factory, "out")
 
 
 def test_report_has_every_table_and_figure(report):

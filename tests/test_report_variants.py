@@ -9,7 +9,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from conftest import rebuilt_without
+from conftest import built_report, rebuilt_without, tree
 
 from pe_mujoco.commands import cli
 from pe_mujoco.report.data import reduce_trace
@@ -22,14 +22,7 @@ POLICIES = ["mhddpg", "mhddpg-plus", "pursuit-only", "equal-weights"]
 
 @pytest.fixture(scope="module")
 def report(variant_sweep, tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("variant-report") / "results"
-    assert cli.main(["report", str(variant_sweep), "--out", str(out)]) == 0
-    return out
-
-
-def tree(root: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
-            if p.is_file()}
+    return built_report(variant_sweep, tmp_path_factory, "variant-report")
 
 
 def _gz_json(path: Path) -> dict:

@@ -15,7 +15,13 @@ from pe_mujoco.config import make_scenario
 from pe_mujoco.envs.core import GameFront
 from pe_mujoco.evaluation.roles import SITUATIONS, situation_weights, situations
 from pe_mujoco.policies import make_heuristic, observed_scenario
-from tests.conftest import SIX_HEADS, cli_error, scenario_for, state_options
+from tests.conftest import (
+    POLICY_ARGV_ERRORS,
+    SIX_HEADS,
+    policy_command_error,
+    scenario_for,
+    state_options,
+)
 
 # r_s = 5. Evader A at (10, 10), evader B at (2, 2).
 #   p0 (10, 11): beside A                      -> adjacent
@@ -174,15 +180,12 @@ def test_roles_command_prints_a_row_per_policy_and_situation(six_head_run, tmp_p
 
 
 @pytest.mark.parametrize("argv,message", [
-    (["no-such-policy"], "POLICY no-such-policy: unknown policy"),
-    (["pursuit-only", "--episodes", "0"], "--episodes: must be an int >= 1"),
+    *POLICY_ARGV_ERRORS,
     (["pursuit-only", "--scenario", "tiny"], "--scenario"),
     (["pursuit-only", "--backend-option", "n_pursuers=3"], "scenario fields go through --set"),
-    ([], "POLICY"),
 ])
 def test_roles_bad_input_names_the_flag(argv, message, capsys):
-    extra = [] if "--episodes" in argv else ["--episodes", "2"]
-    assert message in cli_error(["roles", *argv, *extra], capsys)
+    assert message in policy_command_error("roles", argv, capsys)
 
 
 def test_the_arena_in_reserve_mode_counts_as_the_grid():

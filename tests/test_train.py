@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import episode_rows
 
 from pe_mujoco.algos import load_run_learner, load_run_policy
 from pe_mujoco.algos.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -52,19 +53,11 @@ def _assert_same_weights(a: Path, b: Path) -> None:
         assert torch.equal(wa[k], wb[k]), k
 
 
-def _episode_rows(run_dir: Path) -> list[dict[str, str]]:
-    with (run_dir / "episodes.csv").open() as f:
-        rows = list(csv.DictReader(f))
-    for r in rows:  # wall-clock columns are the only ones allowed to differ
-        r.pop("sps"), r.pop("wall_time_s")
-    return rows
-
-
 def test_two_trainings_with_one_seed_give_identical_weights(tmp_path):
     train(_run(), MHDDPGConfig(), tmp_path / "a")
     train(_run(), MHDDPGConfig(), tmp_path / "b")
     _assert_same_weights(tmp_path / "a" / "checkpoint.pt", tmp_path / "b" / "checkpoint.pt")
-    assert _episode_rows(tmp_path / "a") == _episode_rows(tmp_path / "b")
+    assert episode_rows(tmp_path / "a") == episode_rows(tmp_path / "b")
     train(_run(seed=1), MHDDPGConfig(), tmp_path / "c")
     with pytest.raises(AssertionError):
         _assert_same_weights(tmp_path / "a" / "checkpoint.pt", tmp_path / "c" / "checkpoint.pt")
@@ -77,7 +70,7 @@ def test_resume_equals_straight_run(tmp_path):
     assert result.episodes == 6
     _assert_same_weights(tmp_path / "straight" / "checkpoint.pt",
                          tmp_path / "split" / "checkpoint.pt")
-    assert _episode_rows(tmp_path / "straight") == _episode_rows(tmp_path / "split")
+    assert episode_rows(tmp_path / "straight") == episode_rows(tmp_path / "split")
     straight = load_checkpoint(tmp_path / "straight" / "checkpoint.pt")
     split = load_checkpoint(tmp_path / "split" / "checkpoint.pt")
     assert straight["counters"] == split["counters"]
@@ -101,7 +94,7 @@ def test_killed_cli_run_resumes_to_the_same_weights(tmp_path):
     assert cli.main([*args, "--resume"]) == 0
     train(_run(episodes=8), MHDDPGConfig(), tmp_path / "straight")
     _assert_same_weights(tmp_path / "straight" / "checkpoint.pt", out / "checkpoint.pt")
-    assert _episode_rows(tmp_path / "straight") == _episode_rows(out)
+    assert episode_rows(tmp_path / "straight") == episode_rows(out)
     assert killed_at >= 2
 
 
@@ -185,6 +178,13 @@ def test_nan_loss_stops_training_and_keeps_the_last_good_checkpoint(tmp_path, ca
     (["--clip-coef", "0.1"], "--clip-coef is not a hyperparameter of --algo mhddpg"),
     (["--set", "n_pursuer=3"], "unknown scenario field"),
     (["--noise", "pink"], "--noise must be one of"),
+    # the learning aids' flags
+    (["--curriculum", "k=two", "--curriculum-episodes", "5"],
+     "--curriculum k=two: k must be an int"),
+    (["--curriculum", "kk=2"], "--curriculum kk: unknown scenario field"),
+    (["--curriculum", "k"], "--curriculum expects FIELD=VALUE"),
+    (["--shaping", "-1"], "--shaping must be >= 0.0"),
+    (["--penalty-warmup", "-3"], "--penalty-warmup must be >= 0"),
 ])
 def test_bad_cli_input_names_the_flag(tmp_path, capsys, argv, message):
     rc = cli.main(["train", "--out", str(tmp_path / "x"), "--no-progress", *argv])
