@@ -111,53 +111,50 @@ def _with(table: str, algos: str = '["mhddpg", "mhddpg-plus"]') -> str:
     return TINY_SWEEP_SPEC.replace('algos = ["mhddpg"]', f"algos = {algos}") + table
 
 
+V = r"\[variants.mhddpg-plus\]"
+# Edits of the variant's table, each with the error its SPEC is refused with.
+TABLE_EDITS = [
+    ('label = ', 'labl = ', rf"unknown {V} key\(s\) \['labl'\]"),
+    ('algo = "mhddpg"\n', '', rf"{V} lacks the key 'algo'"),
+    ('algo = "mhddpg"', 'algo = "sac"',
+     rf"{V} algo must be one of \('ddpg', 'dqn', 'mhddpg', 'ppo'\)"),
+    ('label = "MH-DDPG + flank/search/hold"', 'label = ""',
+     rf"{V} label must be a non-empty string"),
+    ("{heads = ", "{headz = ", rf"unknown {V} hyperparameters key\(s\) of mhddpg \['headz'\]"),
+    ('"hold"]}', '"fly"]}', rf"{V}: --heads: unknown name\(s\) fly"),
+    ('"hold"]}', '"hold"], epsilon_decay_steps = 9}',
+     rf"unknown {V} hyperparameters key\(s\) of mhddpg \['epsilon_decay_steps'\]"),
+    ("run = {eval_every = 4}", "run = {seed = 3}", rf"unknown {V} run key\(s\) \['seed'\]"),
+    ("run = {eval_every = 4}", "run = {eval_every = -1}", rf"{V}: --eval-every must be >= 0"),
+    ("run = {eval_every = 4}", "run = {scenario_overrides = 3}",
+     rf"{V} run scenario_overrides must be a table"),
+    ("{memory = true,", "{memroy = true,", rf"unknown {V} scenario field\(s\) \['memroy'\]"),
+    ("stay_norm = 0.5", "stay_norm = -1", rf"{V}: .*stay_norm must be > 0"),
+    ("run = {eval_every = 4}", "run = 4", rf"{V} run must be a table"),
+]
+
+
+def _renamed(header: str, name: str) -> str:
+    """The SPEC with the variant's table named ``header`` and listed in algos as ``name``."""
+    return _with(VARIANT_TABLE.replace("[variants.mhddpg-plus]", header), f'["mhddpg", "{name}"]')
+
+
 @pytest.mark.parametrize(("text", "message"), [
-    (_with(VARIANT_TABLE.replace('label = ', 'labl = ')),
-     r"unknown \[variants.mhddpg-plus\] key\(s\) \['labl'\]"),
-    (_with(VARIANT_TABLE.replace('algo = "mhddpg"\n', '')),
-     r"\[variants.mhddpg-plus\] lacks the key 'algo'"),
-    (_with(VARIANT_TABLE.replace('algo = "mhddpg"', 'algo = "sac"')),
-     r"\[variants.mhddpg-plus\] algo must be one of \('ddpg', 'dqn', 'mhddpg', 'ppo'\)"),
-    (_with(VARIANT_TABLE.replace("[variants.mhddpg-plus]", "[variants.dqn]"),
-           '["mhddpg", "dqn"]'),
+    *((_with(VARIANT_TABLE.replace(old, new)), message) for old, new, message in TABLE_EDITS),
+    (_renamed("[variants.dqn]", "dqn"),
      r"\[variants.dqn\]: a variant may not be named like an algorithm"),
-    (_with(VARIANT_TABLE.replace("[variants.mhddpg-plus]", "[variants.pursuit-only]"),
-           '["mhddpg", "pursuit-only"]'),
+    (_renamed("[variants.pursuit-only]", "pursuit-only"),
      r"\[variants.pursuit-only\]: a variant may not be named like a heuristic"),
-    (_with(VARIANT_TABLE.replace("[variants.mhddpg-plus]", '[variants."mh plus"]'),
-           '["mhddpg", "mh plus"]'),
+    (_renamed('[variants."mh plus"]', "mh plus"),
      r"\[variants.mh plus\]: a variant name is letters, digits"),
-    (_with(VARIANT_TABLE, '["mhddpg"]'),
-     r"\[variants.mhddpg-plus\] is not listed in algos \['mhddpg'\]"),
+    (_with(VARIANT_TABLE, '["mhddpg"]'), rf"{V} is not listed in algos \['mhddpg'\]"),
     (_with(VARIANT_TABLE, '["mhddpg", "mhddpg-pluss"]'), "algos entry must be one of"),
-    (_with(VARIANT_TABLE.replace('label = "MH-DDPG + flank/search/hold"', 'label = ""')),
-     r"\[variants.mhddpg-plus\] label must be a non-empty string"),
-    (_with(VARIANT_TABLE.replace("{heads = ", "{headz = ")),
-     r"unknown \[variants.mhddpg-plus\] hyperparameters key\(s\) of mhddpg \['headz'\]"),
-    (_with(VARIANT_TABLE.replace('"hold"]}', '"fly"]}')),
-     r"\[variants.mhddpg-plus\]: --heads: unknown name\(s\) fly"),
-    (_with(VARIANT_TABLE.replace('"hold"]}', '"hold"], epsilon_decay_steps = 9}')),
-     r"unknown \[variants.mhddpg-plus\] hyperparameters key\(s\) of mhddpg "
-     r"\['epsilon_decay_steps'\]"),
-    (_with(VARIANT_TABLE.replace("run = {eval_every = 4}", "run = {seed = 3}")),
-     r"unknown \[variants.mhddpg-plus\] run key\(s\) \['seed'\]"),
-    (_with(VARIANT_TABLE.replace("run = {eval_every = 4}", "run = {eval_every = -1}")),
-     r"\[variants.mhddpg-plus\]: --eval-every must be >= 0"),
-    (_with(VARIANT_TABLE.replace("run = {eval_every = 4}", "run = {scenario_overrides = 3}")),
-     r"\[variants.mhddpg-plus\] run scenario_overrides must be a table"),
-    (_with(VARIANT_TABLE.replace("{memory = true,", "{memroy = true,")),
-     r"unknown \[variants.mhddpg-plus\] scenario field\(s\) \['memroy'\]"),
-    (_with(VARIANT_TABLE.replace("stay_norm = 0.5", "stay_norm = -1")),
-     r"\[variants.mhddpg-plus\]: .*stay_norm must be > 0"),
-    (_with(VARIANT_TABLE.replace("run = {eval_every = 4}", "run = 4")),
-     r"\[variants.mhddpg-plus\] run must be a table"),
     ("variants = 3\n" + TINY_SWEEP_SPEC, r"\[variants\] must be a table"),
     ('reference = "mhddpg-pluss"\n' + _with(VARIANT_TABLE),
      r"reference must be one of \('mhddpg', 'mhddpg-plus'\), got 'mhddpg-pluss'"),
     (_with(VARIANT_TABLE + VARIANT_TABLE.replace("[variants.mhddpg-plus]", "[variants.twin]"),
            '["mhddpg", "mhddpg-plus", "twin"]'),
-     r"\[variants.twin\]: its label 'MH-DDPG \+ flank/search/hold' is "
-     r"\[variants.mhddpg-plus\]'s too"),
+     rf"\[variants.twin\]: its label 'MH-DDPG \+ flank/search/hold' is {V}'s too"),
 ])
 def test_bad_variant_is_refused_before_any_run(tmp_path, capsys, text, message):
     sweep_refused(tmp_path, capsys, text, message)
