@@ -7,6 +7,7 @@ choices (permutation order, evader ties, dynamic-obstacle turns).
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -140,9 +141,7 @@ def one_torch_thread():
 
 # One tiny real sweep shared by the sweep and report tests: Multi-Head DDPG on a small game,
 # two seeds, the training preset and one OOD preset, both backends.
-TINY_SWEEP_SPEC = """
-algos = ["mhddpg"]
-scenarios = ["paper"]
+_TINY_GAME = """scenarios = ["paper"]
 seeds = [0, 1]
 episodes = 4
 [hyperparameters]
@@ -153,7 +152,8 @@ eval_episodes = 4
 checkpoint_every = 2
 tensorboard = false
 scenario_overrides = {width = 8, height = 8, n_pursuers = 4, n_evaders = 1, max_steps = 20}
-[evaluate]
+"""
+TINY_SWEEP_SPEC = '\nalgos = ["mhddpg"]\n' + _TINY_GAME + """[evaluate]
 presets = ["fast-evaders"]
 backends = ["grid", "mujoco"]
 episodes = 12
@@ -168,15 +168,34 @@ def write_tiny_spec(folder, text: str = TINY_SWEEP_SPEC):
     return path
 
 
-@pytest.fixture(scope="session")
-def tiny_sweep(tmp_path_factory):
-    """A finished local sweep of ``TINY_SWEEP_SPEC`` (its SWEEP_DIR)."""
+def sweep_refused(tmp_path, capsys, text: str, message: str) -> None:
+    """``pe-mujoco sweep`` of the SPEC ``text`` exits 2 with ``message`` (a regular
+    expression) on stderr before any run writes its output folder."""
+    from pe_mujoco.commands import cli
+
+    spec = write_tiny_spec(tmp_path, text)
+    rc = cli.main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--no-progress"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert re.search(message, err), err
+    assert not (tmp_path / "out").exists()
+
+
+def _finished_sweep(tmp_path_factory, name: str, text: str):
+    """The SWEEP_DIR of a finished local sweep of the SPEC ``text``."""
     from pe_mujoco.study.plan import LocalExecutor, run_sweep
     from pe_mujoco.study.spec import load_spec
 
-    tmp = tmp_path_factory.mktemp("tiny-sweep")
-    run_sweep(load_spec(write_tiny_spec(tmp)), tmp / "sweep", LocalExecutor(2), progress=False)
+    tmp = tmp_path_factory.mktemp(name)
+    run_sweep(load_spec(write_tiny_spec(tmp, text)), tmp / "sweep", LocalExecutor(2),
+              progress=False)
     return tmp / "sweep"
+
+
+@pytest.fixture(scope="session")
+def tiny_sweep(tmp_path_factory):
+    """A finished local sweep of ``TINY_SWEEP_SPEC`` (its SWEEP_DIR)."""
+    return _finished_sweep(tmp_path_factory, "tiny-sweep", TINY_SWEEP_SPEC)
 
 
 SIX_HEADS = ("goal", "coh", "sep", "flank", "search", "hold")
@@ -199,26 +218,15 @@ def six_head_run(tmp_path_factory):
 
 # The same tiny game with a variant beside Multi-Head DDPG (an ablation table of two rows):
 # more heads, a scenario its policies train and are executed under, and its own run setting.
-VARIANT_SWEEP_SPEC = """
-algos = ["mhddpg", "mhddpg-plus"]
-scenarios = ["paper"]
-seeds = [0, 1]
-episodes = 4
-[hyperparameters]
-batch_size = 32
-[run]
-eval_every = 2
-eval_episodes = 4
-checkpoint_every = 2
-tensorboard = false
-scenario_overrides = {width = 8, height = 8, n_pursuers = 4, n_evaders = 1, max_steps = 20}
-[variants.mhddpg-plus]
+VARIANT_TABLE = """[variants.mhddpg-plus]
 algo = "mhddpg"
 label = "MH-DDPG + flank/search/hold"
 hyperparameters = {heads = ["goal", "coh", "sep", "flank", "search", "hold"]}
 run = {eval_every = 4}
 scenario = {memory = true, stay_norm = 0.5}
-[evaluate]
+"""
+VARIANT_SWEEP_SPEC = ('\nalgos = ["mhddpg", "mhddpg-plus"]\n' + _TINY_GAME + VARIANT_TABLE
+                      + """[evaluate]
 presets = ["fast-evaders"]
 backends = ["grid"]
 episodes = 12
@@ -228,19 +236,13 @@ perturbations = ["obs_noise"]
 levels = 2
 episodes = 2
 bodies = ["holonomic"]
-"""
+""")
 
 
 @pytest.fixture(scope="session")
 def variant_sweep(tmp_path_factory):
     """A finished local sweep of ``VARIANT_SWEEP_SPEC`` (its SWEEP_DIR)."""
-    from pe_mujoco.study.plan import LocalExecutor, run_sweep
-    from pe_mujoco.study.spec import load_spec
-
-    tmp = tmp_path_factory.mktemp("variant-sweep")
-    run_sweep(load_spec(write_tiny_spec(tmp, VARIANT_SWEEP_SPEC)), tmp / "sweep",
-              LocalExecutor(2), progress=False)
-    return tmp / "sweep"
+    return _finished_sweep(tmp_path_factory, "variant-sweep", VARIANT_SWEEP_SPEC)
 
 
 def cli_error(argv: list[str], capsys) -> str:
@@ -254,6 +256,48 @@ def cli_error(argv: list[str], capsys) -> str:
         rc = exit_info.code
     assert rc == 2
     return capsys.readouterr().err
+
+
+def built_report(sweep_dir, tmp_path_factory, name: str):
+    """The results/ folder ``pe-mujoco report`` writes of ``sweep_dir`` into a new folder."""
+    from pe_mujoco.commands import cli
+
+    out = tmp_path_factory.mktemp(name) / "results"
+    assert cli.main(["report", str(sweep_dir), "--out", str(out)]) == 0
+    return out
+
+
+def tree(root) -> dict[str, bytes]:
+    """Every file below ``root`` by its relative path: two reports compared byte for byte."""
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file()}
+
+
+def episode_rows(run_dir) -> list[dict[str, str]]:
+    """The rows of a run's episodes.csv less its wall-clock columns, the only ones two
+    equal trainings may differ in."""
+    import csv
+
+    with (run_dir / "episodes.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        r.pop("sps"), r.pop("wall_time_s")
+    return rows
+
+
+# Bad input every command that plays a POLICY refuses alike.
+POLICY_ARGV_ERRORS = [
+    (["no-such-policy"], "POLICY no-such-policy: unknown policy"),
+    (["pursuit-only", "--episodes", "0"], "--episodes: must be an int >= 1"),
+    ([], "POLICY"),
+]
+
+
+def policy_command_error(command: str, argv: list[str], capsys) -> str:
+    """What ``pe-mujoco COMMAND ARGV`` (two episodes unless ARGV sets them) prints on
+    stderr, asserting that it fails with exit code 2."""
+    extra = [] if "--episodes" in argv else ["--episodes", "2"]
+    return cli_error([command, *argv, *extra], capsys)
 
 
 def rebuilt_without(report, tmp_path, pattern: str):
@@ -270,3 +314,42 @@ def rebuilt_without(report, tmp_path, pattern: str):
     out = tmp_path / "rebuilt"
     build_report(data, out)
     return out
+
+
+# Eight pursuers on a 20 x 20 grid, spread so that their dominant heads differ.
+ROLE_STATE = {"pursuers": [[3, 3], [4, 3], [9, 9], [10, 10], [15, 4], [15, 6], [2, 16],
+                           [12, 15]],
+              "evaders": [[5, 5], [16, 5]]}
+
+
+def role_state_colours(backend: str, policy_for) -> tuple[np.ndarray, np.ndarray, Any]:
+    """The pixel under each pursuer of the first 480 x 480 frame ``backend`` films of
+    ``ROLE_STATE`` (P, 3), the pursuers' observation there (P, D) and the policy
+    ``policy_for(scenario)`` that played it."""
+    from pe_mujoco.physics.render import project_to_pixels
+    from pe_mujoco.video.player import EpisodePlayer, VideoStyle
+
+    sc = scenario_for(ROLE_STATE["pursuers"], ROLE_STATE["evaders"], width=20, height=20)
+    start = state_options(ROLE_STATE["pursuers"], ROLE_STATE["evaders"])
+    policy = policy_for(sc)
+    player = EpisodePlayer(sc, backend, {}, policy, 0, 1,
+                           VideoStyle(frames_per_step=1, arrows=False, width=480,
+                                      height=480), start_state=start)
+    try:
+        frame = player.start()
+        obs = player.front.observe()[0].copy()
+        if backend == "mujoco":
+            arena = player.backend.arenas[0]
+            points = np.c_[arena.positions[: sc.n_pursuers], np.full(sc.n_pursuers, 0.55)]
+            pixels = project_to_pixels(arena.model, arena.data, "top", points, 480, 480)
+    finally:
+        player.close()
+    top = player.hud.header_height
+    arena_px = frame[top: top + 480]
+    if backend == "grid":
+        cell = 480 // 21
+        off = (480 - 20 * cell) // 2
+        pixels = np.array([(off + (x + 0.5) * cell, off + (19.5 - y) * cell)
+                           for x, y in ROLE_STATE["pursuers"]])
+    colours = np.array([arena_px[row, col] for col, row in np.rint(pixels).astype(int)])
+    return colours, obs, policy
