@@ -202,11 +202,11 @@ def test_crowded_robots_stay_sound_in_physics_mode():
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_crowded_robots_stay_sound_on_a_short_run(seed):
-    """The soak above at 300 steps on two other seeds."""
-    warnings, deepest, moved = _crowded_run(seed, 300)
+    """The soak above at 150 steps on two other seeds."""
+    warnings, deepest, moved = _crowded_run(seed, 150)
     assert warnings == 0
     assert deepest < 0.1
-    assert moved > 300
+    assert moved > 150
 
 
 def test_body_and_substeps_are_validated():

@@ -13,6 +13,7 @@ import pytest
 from scipy import stats
 
 from pe_mujoco.commands import cli
+from pe_mujoco.report import stats as report_stats
 from pe_mujoco.report.markdown import (
     BLOCK_LINES,
     END,
@@ -25,10 +26,7 @@ from pe_mujoco.report.markdown import (
     update_readme,
 )
 from pe_mujoco.report.stats import (
-    BOOTSTRAP_REPS,
     BOOTSTRAP_SEED,
-    POI_REPS,
-    PROFILE_REPS,
     PROFILE_TAUS,
     Episodes,
     aggregate,
@@ -238,14 +236,15 @@ def _rliable_aggregate(scores: dict[str, np.ndarray], reference: str) -> dict:
     np.random.seed(BOOTSTRAP_SEED)
     try:
         iqm, iqm_ci = rly.get_interval_estimates(
-            scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=BOOTSTRAP_REPS,
-            random_state=rng())
+            scores, lambda x: np.array([metrics.aggregate_iqm(x)]),
+            reps=report_stats.BOOTSTRAP_REPS, random_state=rng())
         profile, profile_ci = rly.get_interval_estimates(
-            scores, lambda x: rly.score_distributions(x, PROFILE_TAUS), reps=PROFILE_REPS,
-            random_state=rng())
+            scores, lambda x: rly.score_distributions(x, PROFILE_TAUS),
+            reps=report_stats.PROFILE_REPS, random_state=rng())
         pairs = {k: (scores[reference], v) for k, v in scores.items() if k != reference}
         poi, poi_ci = rly.get_interval_estimates(
-            pairs, metrics.probability_of_improvement, reps=POI_REPS, random_state=rng())
+            pairs, metrics.probability_of_improvement, reps=report_stats.POI_REPS,
+            random_state=rng())
     finally:
         np.random.set_state(saved)
     return {"iqm": {k: float(v[0]) for k, v in iqm.items()},
@@ -259,11 +258,14 @@ def _rliable_aggregate(scores: dict[str, np.ndarray], reference: str) -> dict:
 
 
 @pytest.mark.filterwarnings("ignore::FutureWarning", "ignore::RuntimeWarning")
-def test_vectorised_bootstrap_equals_rliable_float_for_float():
+def test_vectorised_bootstrap_equals_rliable_float_for_float(monkeypatch):
     """The report's bootstrap gives rliable's numbers exactly (==, not approx): the same
     draws from the global RNG, IQM by the same partition and sum, U statistics exact in
     halves, arch's percentiles. Shapes as in the reports: learners of 5 and 10 seeds,
-    a heuristic's single row, ties within and across rows, a task where two rows agree."""
+    a heuristic's single row, ties within and across rows, a task where two rows agree.
+    The equality holds draw by draw, so both sides run a tenth of the report's replicates."""
+    for name in ("BOOTSTRAP_REPS", "PROFILE_REPS", "POI_REPS"):
+        monkeypatch.setattr(report_stats, name, getattr(report_stats, name) // 10)
     rng = np.random.default_rng(1)
     scores = {"ref": np.round(rng.random((5, 4)), 2), "b": rng.random((5, 4)),
               "c": np.round(rng.random((10, 4)) * 4) / 4, "h": rng.random((1, 4)),

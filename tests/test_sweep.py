@@ -79,7 +79,11 @@ def test_straight_sweep_writes_one_directory_per_run_and_every_result(straight):
     assert len(trace["alpha"]) == 60
 
 
-def test_killed_sweep_resumes_and_equals_a_straight_one(straight, tmp_path):
+def test_killed_sweep_resumes_in_plan_order_and_equals_a_straight_one(straight, tmp_path):
+    """A sweep killed after its first training resumes what it lacks, and one worker runs
+    those jobs in plan order: no job is queued ahead, so a training's evaluations, trace
+    and roles run before the next training and a sweep stopped between runs leaves none of
+    them trained but unevaluated."""
     spec_file = write_spec(tmp_path)
     out = tmp_path / "sweep"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
@@ -96,26 +100,16 @@ def test_killed_sweep_resumes_and_equals_a_straight_one(straight, tmp_path):
     proc.wait()
     assert first.is_file(), "the first run did not finish in time"
     done_before = {str(p.relative_to(out)) for p in (out / "results").rglob("*.json")}
-    trained = []
-    counts = run_sweep(load_spec(spec_file), out, LocalExecutor(2), progress=False,
-                       on_done=lambda job, _: trained.append(job.key)
-                       if job.kind == "train" else None)
-    assert "train/mhddpg-paper-s0" not in trained
-    assert trained == ["train/mhddpg-paper-s1"]
+    spec = load_spec(spec_file)
+    finished = {job.key for job in plan(spec) if job.done(out)}
+    order = []
+    counts = run_sweep(spec, out, LocalExecutor(1), progress=False,
+                       on_done=lambda job, _: order.append(job.key))
+    assert [key for key in order if key.startswith("train/")] == ["train/mhddpg-paper-s1"]
+    assert order == [job.key for job in plan(spec) if job.key not in finished]
+    assert order.index("train/mhddpg-paper-s1") > order.index("roles/mhddpg-paper-s0")
     assert counts["skipped"] >= len(done_before)
     assert results(out) == results(straight)
-
-
-def test_one_worker_runs_the_jobs_in_plan_order(straight, tmp_path):
-    """No job is queued ahead: a training's evaluations, trace and roles run before the next
-    training, so a sweep stopped between runs leaves none of them trained but unevaluated."""
-    spec = load_spec(write_spec(tmp_path))
-    order = []
-    run_sweep(spec, tmp_path / "sweep", LocalExecutor(1), progress=False,
-              on_done=lambda job, _: order.append(job.key))
-    assert order == [job.key for job in plan(spec)]
-    assert order.index("train/mhddpg-paper-s1") > order.index("roles/mhddpg-paper-s0")
-    assert results(tmp_path / "sweep") == results(straight)
 
 
 def test_ray_executor_gives_the_local_results(straight, tmp_path):
