@@ -37,31 +37,35 @@ def tree(root: Path) -> dict[str, bytes]:
             if p.is_file()}
 
 
-def drawn(data: Path, tmp: Path) -> dict[str, bytes]:
-    """Every figure the results in ``data`` can give, kept or not, by file name."""
-    catalogue = Catalogue(load_study(data))
+def drawn(catalogue: Catalogue, files: set[str], tmp: Path) -> dict[str, bytes]:
+    """The figures of ``files`` that the catalogue's results can give, kept or not."""
     out = {}
     for f in catalogue.figures:
-        if catalogue.draw(f, tmp / f.file):
+        if f.file in files and catalogue.draw(f, tmp / f.file):
             out[f.file] = (tmp / f.file).read_bytes()
     return out
 
 
 def test_a_row_more_rewrites_only_the_figures_of_that_row(report, tmp_path):
     """The report of a sweep that has not trained the variant yet, then of the whole sweep:
-    every figure that does not show the variant, kept or drawn on demand, is the same PNG;
-    the variant's figures are new ones, beside the reference."""
+    every figure that does not show the variant, kept or drawn on demand, is the same PNG
+    (one of each kind drawn from both: the figures of a kind share their drawing code); the
+    variant's figures are new ones, beside the reference."""
     smaller = rebuilt_without(report, tmp_path, f"{VARIANT}-paper-s*/*")
     assert tree(smaller / "figures") == tree(report / "figures")
-    before = drawn(smaller / "data", tmp_path / "before")
-    after = drawn(report / "data", tmp_path / "after")
-    assert set(before) < set(after)
+    first, whole = (Catalogue(load_study(d / "data")) for d in (smaller, report))
+    listed = {f.file for f in first.figures}
+    assert listed < {f.file for f in whole.figures}
+    one_per_kind = {f.kind: f.file for f in reversed(first.figures)}
+    assert set(one_per_kind) == set(KINDS)
+    before = drawn(first, set(one_per_kind.values()), tmp_path / "before")
+    new = {f.file for f in whole.figures} - listed
+    after = drawn(whole, set(before) | new, tmp_path / "after")
+    assert set(before) == set(one_per_kind.values()) and set(after) == set(before) | new
     for file, png in before.items():
         assert after[file] == png, f"{file} changed although it does not show {VARIANT}"
-    new = sorted(set(after) - set(before))
-    assert new and all(file.endswith(f"-{VARIANT}.png") for file in new), new
-    kinds = {f.kind for f in Catalogue(load_study(report / "data")).figures
-             if f.policy == VARIANT}
+    assert new and all(file.endswith(f"-{VARIANT}.png") for file in new), sorted(new)
+    kinds = {f.kind for f in whole.figures if f.policy == VARIANT}
     assert kinds == {"learning-curves", "profile", "role-situations", "robustness",
                      "role-weights", "weight-heatmap", "weights-vs-forces"}
 
