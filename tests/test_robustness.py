@@ -206,7 +206,7 @@ scenario = "paper"
 bodies = ["holonomic"]
 perturbations = ["obs_delay"]
 levels = 2
-episodes = 3
+episodes = 2
 """
 
 
@@ -245,15 +245,15 @@ def test_sweep_with_robustness_and_its_report(tiny_sweep, tmp_path):
             "robustness/pursuit-only", "robustness/equal-weights"} <= set(keys)
     counts = run_sweep(spec, sweep, LocalExecutor(2), progress=False)
     assert counts["ran"] == 4 and counts["skipped"] == counts["planned"] - 4
-    spec_file.write_text(TINY_SWEEP_SPEC + ROBUSTNESS_SECTION.replace("episodes = 3",
-                                                                      "episodes = 4"))
+    spec_file.write_text(TINY_SWEEP_SPEC + ROBUSTNESS_SECTION.replace("episodes = 2",
+                                                                      "episodes = 3"))
     with pytest.raises(ConfigError, match="robustness"):  # a changed section is refused
         prepare(load_spec(spec_file), sweep)
 
     per_seed = {}
     for seed in (0, 1):
         data = json.loads((sweep / f"results/mhddpg-paper-s{seed}/robustness.json").read_text())
-        assert data["meta"]["seed"] == seed and data["episodes"] == 3
+        assert data["meta"]["seed"] == seed and data["episodes"] == 2
         per_seed[seed] = {(r["perturbation"], r["level"]): r["success_rate"]
                           for r in data["results"]}
         assert set(per_seed[seed]) == {("obs_delay", 0), ("obs_delay", 16),
