@@ -154,3 +154,29 @@ def test_osmesa_takes_over_when_egl_cannot_start():
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["osmesa", "(64,", "64,", "3)", "1"]
+
+
+def test_a_frame_does_not_depend_on_what_the_scene_slots_held():
+    """The marks take scene slots past the model's, which MuJoCo never clears: what a slot
+    held before (here a pursuer's geom, as a freed scene of an earlier renderer may leave in
+    the heap) leaves the frame as it was."""
+    import mujoco
+
+    sc = make_scenario("paper")
+    backend = MujocoBackend(sc, 1, frame_width=96, frame_height=96)
+    try:
+        backend.reset(seeds=[3])
+        P = sc.n_pursuers
+        cells = backend.pursuers[0].astype(np.float64)
+        overlay = {"colours": np.tile([200, 40, 30], (P, 1)), "holding": np.ones(P, bool),
+                   "trails": np.stack([cells + 1, cells], axis=1), "sensing": 2.0,
+                   "forces": np.ones((P, 3, 2))}
+        first = backend.render(0, overlay=overlay)
+        arena = backend._renderers[0]
+        (renderer,) = arena._renderers.values()
+        owner = next(iter(arena._pursuer_visuals))
+        for geom in renderer.scene.geoms:
+            geom.objtype, geom.objid = mujoco.mjtObj.mjOBJ_GEOM, owner
+        np.testing.assert_array_equal(backend.render(0, overlay=overlay), first)
+    finally:
+        backend.close()

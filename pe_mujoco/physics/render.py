@@ -29,7 +29,7 @@ import numpy as np
 
 from .config import CAMERAS, PhysicsConfig, check_camera
 from .framing import arena_corners, follow_camera, fovy_to_fit, top_extent
-from .scene_marks import MARK_KEYS, draw_marks
+from .scene_marks import MARK_KEYS, draw_marks, init_decor
 
 GL_BACKENDS = ("egl", "osmesa")
 DEBIAN_PACKAGES = {"egl": "libegl1 libgl1-mesa-dri", "osmesa": "libosmesa6"}
@@ -143,8 +143,8 @@ def _add_arrow(scene: mujoco.MjvScene, start: np.ndarray, vec: np.ndarray, rgba,
     if scene.ngeom >= scene.maxgeom or float(np.hypot(vec[0], vec[1])) < 1e-3:
         return
     geom = scene.geoms[scene.ngeom]
-    mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3),
-                        np.zeros(9), np.asarray(rgba, np.float32))
+    init_decor(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.zeros(9),
+               np.asarray(rgba, np.float32))
     # An mjGEOM_ARROW connector is drawn over half the from-to distance (measured with
     # MuJoCo 4.0.1; tests/test_render.py checks where the tip lands).
     end = start + 2.0 * ARROW_SCALE * np.array([vec[0], vec[1], 0.0])
@@ -162,8 +162,8 @@ def draw_grid_lines(scene: mujoco.MjvScene, width: int, height: int, rgba) -> No
     for (x, y), (sx, sy) in lines:
         if scene.ngeom >= scene.maxgeom:
             return
-        mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_BOX,
-                            np.array([sx, sy, 0.001]), np.array([x, y, 0.002]), rot, rgba)
+        init_decor(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_BOX,
+                   np.array([sx, sy, 0.001]), np.array([x, y, 0.002]), rot, rgba)
         scene.ngeom += 1
 
 

@@ -32,14 +32,27 @@ def _room(scene: mujoco.MjvScene) -> bool:
     return scene.ngeom < scene.maxgeom
 
 
+def init_decor(geom: mujoco.MjvGeom, kind: int, size: np.ndarray, pos: np.ndarray,
+               mat: np.ndarray, rgba: np.ndarray) -> None:
+    """``mjv_initGeom`` and the owner fields it leaves as they were. A scene's geom slots
+    past those of the model are never cleared, so they hold whatever the heap held: an
+    ``objtype`` / ``objid`` left from there would make a mark pass for a pursuer's geom
+    (``recolour``) or change how MuJoCo draws it, and a frame would depend on what the
+    process allocated before."""
+    mujoco.mjv_initGeom(geom, kind, size, pos, mat, rgba)
+    geom.objtype = mujoco.mjtObj.mjOBJ_UNKNOWN
+    geom.objid = -1
+    geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+    geom.segid = -1
+
+
 def add_disc(scene: mujoco.MjvScene, xy, radius: float, z: float, rgba) -> None:
     """A flat disc on the floor (a cylinder two millimetres high: size = radius, half-height)."""
     if not _room(scene):
         return
-    mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_CYLINDER,
-                        np.array([radius, 0.001, 0.0]),
-                        np.array([float(xy[0]), float(xy[1]), z]), _FLAT,
-                        np.asarray(rgba, np.float32))
+    init_decor(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_CYLINDER,
+               np.array([radius, 0.001, 0.0]), np.array([float(xy[0]), float(xy[1]), z]),
+               _FLAT, np.asarray(rgba, np.float32))
     scene.ngeom += 1
 
 
@@ -49,7 +62,7 @@ def add_connector(scene: mujoco.MjvScene, kind: int, start: np.ndarray, end: np.
     if not _room(scene) or math.dist(start, end) < 1e-3:
         return
     geom = scene.geoms[scene.ngeom]
-    mujoco.mjv_initGeom(geom, kind, _ZERO3, _ZERO3, _ZERO9, rgba)
+    init_decor(geom, kind, _ZERO3, _ZERO3, _ZERO9, rgba)
     mujoco.mjv_connector(geom, kind, width, start, end)
     scene.ngeom += 1
 
