@@ -39,25 +39,22 @@ def _first_success_printed(text: str) -> int:
     return int(found.group(1))
 
 
-def test_renders_the_first_evaluation_seed_the_policy_wins(tmp_path, capsys):
+@pytest.mark.parametrize("policy,steps,overrides", [
+    ("equal-weights", 20, {}),
+    ("random", 100, {"n_evaders": 1}),  # its moves come from each episode's seed
+])
+def test_renders_the_first_evaluation_seed_the_policy_wins(policy, steps, overrides, tmp_path,
+                                                           capsys):
     out = tmp_path / "won.gif"
-    assert main(["render", "--policy", "equal-weights", "--backend", "grid", "--steps", "20",
-                 "--seed", "first-success", "--width", "96", "--height", "96",
+    sets = [a for k, v in overrides.items() for a in ("--set", f"{k}={v}")]
+    assert main(["render", "--policy", policy, "--backend", "grid", "--steps", str(steps),
+                 *sets, "--seed", "first-success", "--width", "64", "--height", "64",
                  "--out", str(out)]) == 0
     seed = _first_success_printed(capsys.readouterr().out)
-    expected = next(s for s in range(10_000, 10_100) if _wins("equal-weights", s, 20))
+    scenario = make_scenario("paper", **overrides)
+    expected = next(s for s in range(10_000, 10_100) if _wins(policy, s, steps, "grid", scenario))
     assert seed == expected and seed > 10_000  # the seeds before it were lost
     assert out.stat().st_size > 0
-
-
-def test_a_random_policy_renders_the_first_episode_it_wins(tmp_path, capsys):
-    """Its moves come from each episode's seed, so the searched episode replays as found."""
-    out = tmp_path / "won.gif"
-    assert main(["render", "--policy", "random", "--backend", "grid", "--set", "n_evaders=1",
-                 "--seed", "first-success", "--width", "64", "--height", "64",
-                 "--out", str(out)]) == 0
-    seed = _first_success_printed(capsys.readouterr().out)
-    assert _wins("random", seed, 100, scenario=make_scenario("paper", n_evaders=1))
 
 
 def test_first_success_on_the_arena_is_a_won_arena_episode(tmp_path, capsys):
