@@ -16,7 +16,13 @@ import numpy as np
 
 from ..files import atomic_path
 from .data import Study, entry_of, weight_series
-from .stats import BOOTSTRAP_SEED, PROFILE_REPS, PROFILE_TAUS, seed_summary
+from .stats import (
+    BOOTSTRAP_SEED,
+    PROFILE_REPS,
+    PROFILE_TAUS,
+    score_distributions,
+    seed_summary,
+)
 
 COLOURS = {"mhddpg": "tab:blue", "ddpg": "tab:orange", "ppo": "tab:green", "dqn": "tab:red",
            "pursuit-only": "0.25", "equal-weights": "0.6", "random": "0.8"}
@@ -246,9 +252,8 @@ def profile_band(scores: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     taus = np.asarray(PROFILE_TAUS)
     runs, tasks = scores.shape
     picks = rng.integers(0, runs, size=(PROFILE_REPS, runs, tasks))
-    resampled = np.take_along_axis(scores[None], picks, axis=1).reshape(PROFILE_REPS, -1)
-    reps = (resampled[:, :, None] > taus).mean(axis=1)
-    profile = (scores.ravel()[:, None] > taus).mean(axis=0)
+    reps = score_distributions(np.take_along_axis(scores[None], picks, axis=1), taus)
+    profile = score_distributions(scores, taus)
     return profile, np.percentile(reps, 2.5, axis=0), np.percentile(reps, 97.5, axis=0)
 
 

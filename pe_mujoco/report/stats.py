@@ -28,8 +28,8 @@ from scipy import stats
 from ..evaluation.episodes import wilson_interval
 
 BOOTSTRAP_REPS = 2000
-# The probability of improvement runs a Mann-Whitney test per task and replicate, and the
-# profiles a threshold sweep: fewer replicates keep a report within seconds.
+# Fewer replicates for the probability of improvement and the profiles than for the IQM:
+# the counts every committed report was built with, so a rebuild gives its numbers.
 POI_REPS = 500
 PROFILE_REPS = 500
 BOOTSTRAP_SEED = 0

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .data import Study
+from .figures import profile_scores
 from .robustness import robustness_summary
 from .roles import roles_summary
 from .stats import Episodes, aggregate, clip_unit, compare, holm, seed_summary, wilson
@@ -137,12 +138,9 @@ def summarise(study: Study) -> dict[str, Any]:
                        and table4[pr]["grid"][p]["mean"] is not None}
                 gaps[p] = {"per_preset": per,
                            "mean": float(np.mean(list(per.values()))) if per else None}
-        scores = {}
+        scores = {p: m for p in _policies(study)
+                  if (m := profile_scores(study, scenario, p)) is not None}
         presets = study.presets_for(scenario)
-        for p in _policies(study):
-            cols = [_values(study, p, scenario, pr, "grid", "success_rate") for pr in presets]
-            if cols and all(cols) and len({len(c) for c in cols}) == 1:
-                scores[p] = np.asarray(cols, np.float64).T
         out[scenario] = {"table3": table3, "table4": table4, "gaps": gaps,
                          "aggregate": aggregate(scores, ref) if scores else None,
                          "presets": presets, "tests": _grid_tests(study, scenario, presets)}
