@@ -81,6 +81,12 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     atomic_write(path, lambda f: f.write(text.encode("utf-8")))
 
 
+def json_text(data: Any) -> str:
+    """The text of every JSON file we write: indented, NaN refused (so every file is
+    standard JSON), with a final newline."""
+    return json.dumps(data, indent=2, allow_nan=False) + "\n"
+
+
 def atomic_write_json(path: str | Path, data: Any) -> None:
-    """Indented JSON (NaN refused, so every file is standard JSON) with a final newline."""
-    atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
+    """``json_text(data)`` into ``path``, atomically."""
+    atomic_write_text(path, json_text(data))

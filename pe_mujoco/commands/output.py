@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ..files import atomic_write_text
+from ..files import atomic_write_text, json_text
 
 
 def write_json(path: str | Path, data: Any) -> None:
     """Write ``data`` as JSON to ``path`` atomically (temp file + os.replace); ``-`` = stdout."""
-    text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+    text = json_text(data)
     if str(path) == "-":
         sys.stdout.write(text)
         sys.stdout.flush()

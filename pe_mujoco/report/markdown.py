@@ -18,7 +18,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ..files import atomic_directory, atomic_write_json, atomic_write_text
+from ..files import atomic_directory, atomic_write_json, atomic_write_text, json_text
 from ..validate import ConfigError
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
@@ -59,7 +59,7 @@ def report_texts(data: Path) -> dict[str, str]:
     study = load_study(data)
     summary = summarise(study)
     shown, robustness, roles = _draw_figures(study, summary, None)
-    return {"summary.json": json.dumps(_plain(summary), indent=2, allow_nan=False) + "\n",
+    return {"summary.json": json_text(_plain(summary)),
             "README.md": report_markdown(study, summary, shown, robustness, roles)}
 
 
