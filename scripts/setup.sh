@@ -34,6 +34,17 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 . .venv/bin/activate
+# uv resolves and unpacks in parallel, several times faster than pip on a fresh venv. It is
+# used only where pip is told of a folder of local wheels (where the CPU build of torch lies;
+# uv does not read pip's configuration, so it is handed over) and where uv installs; otherwise,
+# or with PE_MUJOCO_PIP=1, pip does the same install.
+uv_installer() {
+  [ -z "${PE_MUJOCO_PIP:-}" ] || return 1
+  links=${PIP_FIND_LINKS:-$(python -m pip config get global.find-links 2>/dev/null || true)}
+  [ -n "$links" ] || return 1
+  python -m uv --version >/dev/null 2>&1 \
+    || python -m pip install -q --no-compile "uv>=0.13,<1" >/dev/null 2>&1
+}
 # The dev stamp says the dev extras are in too; a plain install is then up to date as well.
 stamp=.venv/.pe-mujoco-installed${extras:+-dev}
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
@@ -41,7 +52,12 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   # --no-compile: Python compiles the modules it imports on first use, not the tens of
   # thousands that pip would compile up front (most of them never imported).
   step "installing torch 2.13.0 and pe-mujoco (editable)${extras:+ with its dev extras}"
-  python -m pip install --no-compile "torch==2.13.0" -e ".$extras"
+  if uv_installer; then
+    python -m uv pip install --python "$(command -v python)" --find-links "$links" \
+      "torch==2.13.0" -e ".$extras"
+  else
+    python -m pip install --no-compile "torch==2.13.0" -e ".$extras"
+  fi
   touch .venv/.pe-mujoco-installed "$stamp"
 else
   step ".venv is up to date (nothing changed in pyproject.toml since the last install)"

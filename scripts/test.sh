@@ -17,5 +17,9 @@ workers=(-n "${PE_TEST_WORKERS:-2}" --dist loadgroup)
 bash scripts/setup.sh --dev
 . .venv/bin/activate
 export MUJOCO_GL=${MUJOCO_GL:-egl}
+# The suite starts dozens of Python processes (xdist workers, sweep pools, CLI runs);
+# with PYTHONDONTWRITEBYTECODE set, each would compile torch, scipy and the project from
+# source again. The first import writes the bytecode; every later process reads it.
+unset PYTHONDONTWRITEBYTECODE
 ruff check .
 python -m pytest "${tier[@]}" "${workers[@]}" "$@"
