@@ -187,7 +187,9 @@ def _finished_sweep(tmp_path_factory, name: str, text: str):
     from pe_mujoco.study.spec import load_spec
 
     tmp = tmp_path_factory.mktemp(name)
-    run_sweep(load_spec(write_tiny_spec(tmp, text)), tmp / "sweep", LocalExecutor(2),
+    # One pool worker: the suite's own workers already fill both cores, and each pool
+    # process would import torch and load the compiled kernels once more.
+    run_sweep(load_spec(write_tiny_spec(tmp, text)), tmp / "sweep", LocalExecutor(1),
               progress=False)
     return tmp / "sweep"
 

@@ -243,7 +243,7 @@ def test_sweep_with_robustness_and_its_report(tiny_sweep, tmp_path):
     keys = [j.key for j in plan(spec)]
     assert {"robustness/mhddpg-paper-s0", "robustness/mhddpg-paper-s1",
             "robustness/pursuit-only", "robustness/equal-weights"} <= set(keys)
-    counts = run_sweep(spec, sweep, LocalExecutor(2), progress=False)
+    counts = run_sweep(spec, sweep, LocalExecutor(1), progress=False)
     assert counts["ran"] == 4 and counts["skipped"] == counts["planned"] - 4
     spec_file.write_text(TINY_SWEEP_SPEC + ROBUSTNESS_SECTION.replace("episodes = 2",
                                                                       "episodes = 3"))

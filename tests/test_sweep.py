@@ -112,18 +112,37 @@ def test_killed_sweep_resumes_in_plan_order_and_equals_a_straight_one(straight, 
     assert results(out) == results(straight)
 
 
-def test_ray_executor_gives_the_local_results(straight, tmp_path):
+def _ray_sweep(spec_text: str, tmp_path: Path, workers: int) -> Path:
+    """The SWEEP_DIR of the SPEC ``spec_text`` run on a local Ray of ``workers`` CPUs."""
     import ray
 
     os.environ.setdefault("RAY_worker_niceness", "0")  # as the sweep's own local Ray does
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+    ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
              runtime_env={"env_vars": {"PYTHONPATH": str(ROOT)}})
     try:
-        run_sweep(load_spec(write_spec(tmp_path)), tmp_path / "sweep",
-                  make_executor("ray", 2), progress=False)
+        run_sweep(load_spec(write_spec(tmp_path, spec_text)), tmp_path / "sweep",
+                  make_executor("ray", workers), progress=False)
     finally:
         ray.shutdown()
-    assert results(tmp_path / "sweep") == results(straight)
+    return tmp_path / "sweep"
+
+
+@pytest.mark.slow
+def test_ray_executor_gives_the_local_results(straight, tmp_path):
+    assert results(_ray_sweep(TINY_SPEC, tmp_path, 2)) == results(straight)
+
+
+def test_ray_executor_gives_the_local_results_of_a_smaller_sweep(straight, tmp_path):
+    """One seed on the grid through a one-CPU Ray: each job's result equals the same job's
+    in the straight local sweep (a job's result depends on its own settings only; the strip
+    figure, which draws every run, is left out)."""
+    small = TINY_SPEC.replace("seeds = [0, 1]", "seeds = [0]").replace(
+        'backends = ["grid", "mujoco"]', 'backends = ["grid"]')
+    ours = results(_ray_sweep(small, tmp_path, 1))
+    ours.pop("results/strip.json")
+    assert "results/mhddpg-paper-s0/fast-evaders-grid.json" in ours and len(ours) == 11
+    local = results(straight)
+    assert ours == {key: local[key] for key in ours}
 
 
 def test_rerun_of_a_finished_sweep_runs_nothing(straight, tmp_path):
