@@ -131,3 +131,27 @@ def test_bench_train_header_and_goal(capsys):
     _check_header(text, "train")
     goal_line = next(line for line in text.splitlines() if line.startswith("dqn: 1,000"))
     assert goal_line.endswith("(this machine, now)")
+
+
+def test_bench_train_arena_alternates_and_judges_the_ratio(capsys):
+    """``--arena`` trains on the arena with the options given and judges arena / grid as a
+    ratio of this run (not an absolute figure of the machine)."""
+    assert main(["bench", "train", "--algo", "dqn", "--steps", "5", "--arena", "--rounds", "1",
+                 "--arena-option", "conflicts=physics",
+                 "--arena-option", "physics_profile=realistic"]) == 0
+    text = capsys.readouterr().out
+    assert "arena (conflicts=physics physics_profile=realistic) against the grid" in text
+    row = next(line.split() for line in text.splitlines() if line.startswith("dqn ")
+               and line.rstrip().endswith("x") and "ratio" not in line)
+    grid, arena, ratio = float(row[1]), float(row[2]), float(row[3].rstrip("x"))
+    assert ratio == pytest.approx(grid / arena, rel=0.02, abs=0.01)
+    goal_line = next(line for line in text.splitlines()
+                     if line.startswith("dqn: arena / grid wall per training step"))
+    assert "ratio, same run" in goal_line
+    assert goal_line.split()[-1] in ("met", "missed")
+
+
+def test_bench_train_arena_option_is_validated(capsys):
+    assert main(["bench", "train", "--algo", "dqn", "--steps", "5", "--arena", "--rounds", "1",
+                 "--arena-option", "no_such_option=1"]) == 2
+    assert "no_such_option" in capsys.readouterr().err

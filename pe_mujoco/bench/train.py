@@ -6,6 +6,12 @@ Reported: env steps/s of the whole training loop (act + env step + learning), gr
 updates/s, and the projected wall time of one paper-protocol seed (1,000 episodes) against
 the 5-minute goal, for the worst case (every episode runs its 100 steps) and for
 ``--mean-episode-steps`` (what trained policies on ``paper`` take, measured in the logs).
+
+``--arena`` also trains each algorithm on the MuJoCo arena (default: physics mode, the
+``harsh`` profile; ``--arena-option`` changes it), alternating grid and arena rounds in one
+run, and reports the arena's cost per training step as a ratio to the grid's against the
+1.3x goal: the training loop is the learner's update plus one env step, so the ratio says
+what the arena adds to a seed's training.
 """
 
 from __future__ import annotations
@@ -15,6 +21,8 @@ import time
 from typing import Any
 
 GOAL_S = 300.0
+ARENA_GOAL = 1.3  # arena / grid wall time of the same training steps
+DEFAULT_ARENA = ("conflicts=physics", "physics_profile=harsh")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,10 +39,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mean-episode-steps", type=float, default=25.0,
                         help="typical episode length for the second projection (default: 25, "
                              "the mean of mhddpg training episodes on paper)")
+    parser.add_argument("--arena", action="store_true",
+                        help="also train on the MuJoCo arena, alternating with the grid, and "
+                             "report the arena / grid cost ratio per training step")
+    parser.add_argument("--arena-option", action="append", metavar="KEY=VALUE", default=None,
+                        help="a backend option of the arena (repeatable; default: "
+                             + " ".join(DEFAULT_ARENA) + ")")
+    parser.add_argument("--rounds", type=positive_int, default=2,
+                        help="alternated grid/arena rounds with --arena; the median counts "
+                             "(default: 2)")
 
 
-def measure(algo: str, steps: int, scenario: str = "paper", seed: int = 0) -> dict[str, Any]:
-    """Env steps/s and updates/s of ``steps`` training steps of ``algo`` (after warm-up)."""
+def measure(algo: str, steps: int, scenario: str = "paper", seed: int = 0,
+            backend: str = "grid", **backend_options: Any) -> dict[str, Any]:
+    """Env steps/s and updates/s of ``steps`` training steps of ``algo`` (after warm-up) on
+    ``backend`` with ``backend_options``."""
     from ..algos.common.learner import Transition
     from ..algos.run_config import RunConfig
     from ..algos.trainer import env_spec, resolve_algorithm, segment_seeds
@@ -44,7 +63,8 @@ def measure(algo: str, steps: int, scenario: str = "paper", seed: int = 0) -> di
     learner_cls, cfg_cls = resolve_algorithm(algo)
     cfg = cfg_cls()
     learner = learner_cls(cfg, env_spec(run), seed)
-    env = PursuitEvasionVectorEnv(1, run.scenario_value(), autoreset_mode="SameStep")
+    env = PursuitEvasionVectorEnv(1, run.scenario_value(), autoreset_mode="SameStep",
+                                  backend=backend, **backend_options)
     obs, infos = env.reset(seed=segment_seeds(seed, 0, 1))
     state = infos["state"]
     warmup = max(1, -(-cfg.batch_size // run.scenario_value().n_pursuers)) + 20
@@ -96,5 +116,35 @@ def run(args: argparse.Namespace) -> int:
     print(format_table(["algo", "train steps/s", "updates/s", "env-only steps/s",
                         "1000 eps x 100 steps", f"1000 eps x {args.mean_episode_steps:g}"],
                        rows))
+    if args.arena:
+        goals += _arena_ratios(algos, args)
     print("\n" + goal_table(goals))
     return 0
+
+
+def _arena_ratios(algos: list[str], args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Grid and arena rounds alternated per algorithm; the table and one ratio goal each."""
+    from statistics import median
+
+    from ..commands.arguments import parse_backend_options
+    from ..commands.output import format_table
+    from .goals import goal
+
+    options = parse_backend_options(args.arena_option or list(DEFAULT_ARENA))
+    shown = " ".join(f"{k}={v}" for k, v in options.items())
+    print(f"\narena ({shown}) against the grid, {args.rounds} alternated rounds of "
+          f"{args.steps} steps each, median\n", flush=True)
+    rows, goals = [], []
+    for algo in algos:
+        walls: dict[str, list[float]] = {"grid": [], "mujoco": []}
+        for _ in range(args.rounds):
+            walls["grid"].append(measure(algo, args.steps, args.scenario)["wall_s"])
+            walls["mujoco"].append(measure(algo, args.steps, args.scenario,
+                                           backend="mujoco", **options)["wall_s"])
+        grid, arena = median(walls["grid"]), median(walls["mujoco"])
+        rows.append([algo, f"{args.steps / grid:.0f}", f"{args.steps / arena:.0f}",
+                     f"{arena / grid:.2f}x"])
+        goals.append(goal(f"{algo}: arena / grid wall per training step", arena / grid,
+                          ARENA_GOAL, "x", "ratio", at_most=True))
+    print(format_table(["algo", "grid steps/s", "arena steps/s", "arena / grid"], rows))
+    return goals
