@@ -20,7 +20,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pe_mujoco"
 # layers:start (DESIGN §1, lowest first; modules of one layer may import each other)
 LAYERS: list[tuple[str, ...]] = [
     ("config", "files", "validate", "jit_cache", "assets"),
-    ("grid", "forces", "observe"),
+    ("grid", "forces", "observe", "sensing"),
     ("physics",),
     ("envs",),
     ("policies",),
@@ -33,7 +33,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("commands", "bench"),
 ]
 # The order as DESIGN §1 states it.
-DESIGN_ORDER = [("config",), ("grid", "forces", "observe"), ("physics",), ("envs",),
+DESIGN_ORDER = [("config",), ("grid", "forces", "observe", "sensing"), ("physics",), ("envs",),
                 ("policies",), ("evaluation",), ("algos",), ("video",), ("study", "report"),
                 ("commands", "bench")]
 # layers:end

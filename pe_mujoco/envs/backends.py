@@ -16,6 +16,16 @@ import numpy as np
 
 from ..config import SCENARIO_FIELDS, ConfigError, Scenario, UnexpectedKeywordError
 from ..grid.game import GridGame, StepOutcome
+from ..physics.profiles import PROFILES, draw_levels
+from ..sensing import (
+    SENSING_FIELDS,
+    EpisodeStreams,
+    SensingConfig,
+    SensorDraws,
+    SensorHistory,
+    check_randomise,
+)
+from ..validate import check_choice
 
 BACKENDS: dict[str, str] = {
     "grid": "pe_mujoco.envs.backends:GridBackend",
@@ -58,23 +68,94 @@ class Backend(Protocol):
 
 
 class GridBackend(GridGame):
-    """The exact grid game (DESIGN §2) as a backend; takes no options."""
+    """The exact grid game (DESIGN §2) as a backend, with imperfect sensors (§5.1).
 
-    OPTIONS: tuple[str, ...] = ()
+    Options: ``obs_noise``, ``obs_delay``, ``obs_dropout`` (the arena's fields, drawn from the
+    same per-episode streams, so an episode senses the same faults on both backends),
+    ``physics_profile`` (of a profile only its sensing fields; an explicit field wins) and
+    ``randomise``. With every field off the backend is the plain ``GridGame``.
+    """
+
+    OPTIONS: tuple[str, ...] = ("physics_profile", *SENSING_FIELDS, "randomise")
 
     def __init__(self, scenario: Scenario, num_envs: int = 1, **options: Any):
-        if options:
-            raise UnexpectedKeywordError.naming(
-                "backend 'grid'", list(options),
-                f"the scenario fields {list(SCENARIO_FIELDS)} (the grid has no options)")
+        self.sensing = cfg = self.sensing_config(options)
         super().__init__(scenario, num_envs)
         self._renderer = None
+        self.sensors = SensorHistory(cfg, self, num_envs) if cfg.sensing_on else None
+        self._draws: list[SensorDraws | None] = [None] * num_envs
+        self._levels = {name: np.full(num_envs, getattr(cfg, name)) for name in SENSING_FIELDS}
+
+    @classmethod
+    def sensing_config(cls, options: dict[str, Any]) -> SensingConfig:
+        """The ``SensingConfig`` of grid options, validated (errors name the field)."""
+        unknown = [name for name in options if name not in cls.OPTIONS]
+        if unknown:
+            from ..physics.config import PHYSICS_FIELDS  # no MuJoCo behind it
+
+            arena = [name for name in unknown if name in PHYSICS_FIELDS]
+            note = (f"; {', '.join(arena)}: of the arena only (backend 'mujoco')"
+                    if arena else "")
+            raise UnexpectedKeywordError.naming(
+                "backend 'grid'", unknown,
+                f"the grid's options {list(cls.OPTIONS)} and the scenario fields "
+                f"{list(SCENARIO_FIELDS)}{note}")
+        profile = check_choice("physics_profile", options.get("physics_profile", "ideal"),
+                               tuple(PROFILES))
+        values = {name: PROFILES[profile][name] if options.get(name) is None else options[name]
+                  for name in SENSING_FIELDS}
+        return SensingConfig(**values, randomise=check_randomise(options.get("randomise",
+                                                                             "off")))
+
+    @classmethod
+    def check_options(cls, options: dict[str, Any]) -> dict[str, Any]:
+        """The validated options of a grid backend, as it reads them, in the order given."""
+        cfg = cls.sensing_config(options)
+        return {name: options[name] if name == "physics_profile" else getattr(cfg, name)
+                for name in options}
+
+    # ------------------------------------------------------------ episodes
+    def reset(self, seeds: Sequence[int | None] | None = None,
+              envs: Sequence[int] | np.ndarray | None = None,
+              options: Sequence[dict | None] | None = None) -> None:
+        super().reset(seeds=seeds, envs=envs, options=options)
+        if self.sensors is None:
+            return
+        cfg, sc = self.sensing, self.scenario
+        for b in range(self.num_envs) if envs is None else np.asarray(envs, np.int64):
+            b = int(b)
+            # As the arena: one child of the episode seed per episode, its streams by name.
+            streams = EpisodeStreams(self.spawn_episode_seed(b))
+            levels = None
+            if cfg.randomise == "uniform":
+                drawn = draw_levels({name: getattr(cfg, name) for name in SENSING_FIELDS},
+                                    streams["randomise"])
+                levels = SensingConfig(**drawn)
+                for name, value in drawn.items():
+                    self._levels[name][b] = value
+            self._draws[b] = draws = SensorDraws(cfg, sc.n_agents, sc.n_pursuers, 0,
+                                                 sc.max_steps + 1, streams, levels)
+            self.sensors.record(self, b, draws, fresh=True)
+
+    def step(self, actions: Any, active: np.ndarray | None = None) -> StepOutcome:
+        out = super().step(actions, active)
+        if self.sensors is not None:
+            self.sensors.record_step(self, self._draws.__getitem__, active, self.num_envs)
+        return out
+
+    def levels(self) -> dict[str, np.ndarray]:
+        """(B,) level of each sensing field in each env's current episode: its
+        ``randomise`` draw, else the configured value."""
+        return {name: value.copy() for name, value in self._levels.items()}
 
     def diagnostics(self) -> dict[str, np.ndarray]:
-        return {}
+        """Empty, or with ``randomise`` on, ``level_<field>`` of each sensing field."""
+        if self.sensing.randomise == "off":
+            return {}
+        return {f"level_{name}": value for name, value in self.levels().items()}
 
-    def sensed(self) -> None:
-        return None
+    def sensed(self) -> SensorHistory | None:
+        return self.sensors
 
     def render(self, env_index: int = 0, overlay: dict | None = None, **kwargs: Any
                ) -> np.ndarray:

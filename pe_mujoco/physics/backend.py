@@ -19,6 +19,7 @@ import numpy as np
 
 from ..config import ConfigError, Scenario
 from ..grid.game import GridGame, StepOutcome
+from ..sensing import EpisodeStreams, SensorHistory
 from .arena import ArenaIndex, build_arena, compile_arena
 from .config import PHYSICS_FIELDS, PhysicsConfig
 from .controller import ArenaControl
@@ -27,7 +28,7 @@ from .discretise import fill_occupancy, settle_agents
 from .frames import FrameTap
 from .parallel import EnvPool, thread_count
 from .physics_mode import PhysicsMode
-from .realism import EpisodeStreams, SensorHistory
+from .profiles import REALISM_FIELDS
 from .reserve_mode import ReserveMode
 
 # Largest w * timestep of a position actuator (kp = m w^2) accepted; explicit limit is 2.
@@ -130,10 +131,8 @@ class MujocoBackend:
             arena.max_penetration = 0.0
         out = self._mode.step(self, actions, active)
         if self.sensors is not None:
-            envs = range(self.num_envs) if active is None else np.flatnonzero(active)
-            for b in envs:
-                self.sensors.record(self.game, int(b), self.arenas[b].sensor_draws,
-                                    fresh=False)
+            self.sensors.record_step(self.game, lambda b: self.arenas[b].sensor_draws, active,
+                                     self.num_envs)
         return out
 
     def sensed(self) -> SensorHistory | None:
@@ -188,12 +187,23 @@ class MujocoBackend:
         """Per env, after the last step: ``contacts`` (active contacts), ``max_penetration``
         (m = cells, over the step), ``max_snap_error`` (body to cell centre, cells),
         ``cell_mismatch`` (steps this episode where physics cells differed from the
-        referee's), ``mujoco_warnings`` (``data.warning`` counts this episode)."""
+        referee's), ``mujoco_warnings`` (``data.warning`` counts this episode); with
+        ``randomise`` on, ``level_<field>`` of every realism field (``levels``)."""
         diag = {key: value.copy() for key, value in self._diag.items()}
         diag["contacts"] = np.array([a.data.ncon for a in self.arenas], np.int64)
         diag["max_penetration"] = np.array([a.max_penetration for a in self.arenas])
         diag["mujoco_warnings"] = np.array([a.warnings() for a in self.arenas], np.int64)
+        if self.config.randomise != "off":
+            diag.update({f"level_{name}": value for name, value in self.levels().items()})
         return diag
+
+    def levels(self) -> dict[str, np.ndarray]:
+        """(B,) level of every realism field in each env's current episode: its
+        ``randomise`` draw, else the configured value."""
+        cfg = self.config
+        return {name: np.array([cfg_value if a.levels is None else a.levels[name]
+                                for a in self.arenas])
+                for name, cfg_value in ((n, getattr(cfg, n)) for n in REALISM_FIELDS)}
 
     # ---------------------------------------------------------------- render
     def set_frame_hook(self, capture: Callable[[], None] | None, frames_per_step: int = 5,

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from ..config import SCENARIO_FIELDS
+from ..sensing import check_randomise, check_sensing
 from ..validate import (
     ConfigError,
     UnexpectedKeywordError,
@@ -88,6 +89,10 @@ class PhysicsConfig:
     physics_profile: str = "ideal"
     """A named set of the realism fields below (``profiles.PROFILES``): ``"ideal"`` (all
     off, the exact arena), ``"realistic"`` or ``"harsh"``; a field given explicitly wins."""
+    randomise: str = "off"
+    """Domain randomisation: ``"off"`` (every episode at the levels below) or ``"uniform"``:
+    each episode draws the level of every realism field between off and its value here,
+    independently (``profiles.draw_levels``; its own stream of the episode's seed)."""
     mass_spread: float | None = None
     """s in [0, 0.5]: each body's mass (and inertia) x U(1 - s, 1 + s) per episode; the
     controller keeps the gains of the nominal mass."""
@@ -193,9 +198,8 @@ class PhysicsConfig:
         check_number("push_rate", self.push_rate, 0.0, 20.0)
         check_number("push_impulse", self.push_impulse, 0.0, 20.0)
         check_number("position_noise", self.position_noise, 0.0, 0.5)
-        check_number("obs_noise", self.obs_noise, 0.0, 3.0)
-        check_int("obs_delay", self.obs_delay, 0, 20)
-        check_number("obs_dropout", self.obs_dropout, 0.0, 1.0, high_open=True)
+        check_sensing(self.obs_noise, self.obs_delay, self.obs_dropout)
+        check_randomise(self.randomise)
         substeps = check_int("substeps", self.substeps, 1)
         check_int("command_latency", self.command_latency, 0, substeps)
         weak = check_number("weak_actuator_prob", self.weak_actuator_prob, 0.0, 1.0)

@@ -13,24 +13,20 @@ random kicks. Stepping runs from event to event, so events cost no per-substep P
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 
 import mujoco
 import numpy as np
 
 from ..config import ConfigError
+from ..sensing import EpisodeStreams, SensorDraws
 from .arena import AGENT_BIT, ArenaIndex
 from .config import PhysicsConfig
 from .diffdrive import DiffDrive, DriveTiming, Robots, chassis_views, yaw_of
 from .frames import FrameTap
-from .realism import (
-    BodyDraws,
-    EpisodeStreams,
-    KickSchedule,
-    NominalBodies,
-    SensorDraws,
-    apply_bodies,
-)
+from .profiles import REALISM_FIELDS, draw_levels
+from .realism import BodyDraws, KickSchedule, NominalBodies, apply_bodies
 from .robot_realism import NominalRobots, apply_robots
 
 QVEL_PER_ROBOT = 8  # a free joint (6) and two wheel hinges
@@ -79,19 +75,22 @@ class ArenaControl:
             self.applied = np.zeros((n, 2))
             self.wheels = self.data.ctrl[: 2 * n].reshape(n, 2)
             self.drive = DiffDrive(Robots.of(model, index.names), timing, cfg.timestep)
+        # ``late``: commands go through the event queue; ``latency``: this episode's delay.
+        self.late = bool(cfg.command_latency)
         self.latency = cfg.command_latency
-        self.targets = self.applied if not self.latency else np.zeros((n, 2))
+        self.targets = self.applied if not self.late else np.zeros((n, 2))
         self._sent = np.zeros((n, 2))  # the last targets queued for the actuators
         self.mocap = self.data.mocap_pos
         self.config = cfg
         self.randomised = cfg.realism_on
         self.pushes = cfg.push_rate > 0 and cfg.push_impulse > 0
-        self.timed = bool(self.latency) or self.pushes
+        self.timed = self.late or self.pushes
         self.nominal = (NominalBodies(model, index.agent_bodies, index.colliders,
                                       index.world_colliders) if self.drive is None else
                         NominalRobots(model, index.agent_bodies, index.colliders,
                                       index.world_colliders, index.names))
         self.draws: BodyDraws | None = None
+        self.levels: dict[str, float | int] | None = None  # this episode's, when randomised
         self.sensor_draws: SensorDraws | None = None
         self.kicks: KickSchedule | None = None
         self.max_steps, self.reads_per_step = max_steps, reads_per_step
@@ -109,7 +108,8 @@ class ArenaControl:
     def place(self, agents: np.ndarray, obstacles: np.ndarray, dynamic: np.ndarray,
               streams: EpisodeStreams | None = None) -> None:
         """Start an episode: bodies at rest on their cells, targets on them, obstacles set;
-        with realism on, the episode's dynamics drawn from ``streams``."""
+        with realism on, the episode's dynamics drawn from ``streams`` (at levels of its own
+        with ``randomise="uniform"``)."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         if self.randomised:
@@ -117,15 +117,22 @@ class ArenaControl:
                 raise ValueError("a randomised arena needs the episode's streams")
             cfg, n = self.config, self.index.n_agents
             n_pursuers = n - len(self.index.evader_geoms)
-            self.draws = BodyDraws.draw(cfg, n, n_pursuers, streams)
+            episode = cfg
+            if cfg.randomise == "uniform":
+                self.levels = draw_levels({name: getattr(cfg, name) for name in REALISM_FIELDS},
+                                          streams["randomise"])
+                episode = dataclasses.replace(cfg, **self.levels)
+            self.draws = BodyDraws.draw(episode, n, n_pursuers, streams)
+            # ``cfg``: what the arena varies (each varied quantity is written every episode).
             apply = apply_bodies if self.drive is None else apply_robots
             apply(m, d, self.nominal, cfg, self.draws)
             self.sensor_draws = SensorDraws(cfg, n, n_pursuers,
                                             self.reads_per_step * self.max_steps + 1,
-                                            self.max_steps + 1, streams)
+                                            self.max_steps + 1, streams, episode)
             if self.pushes:
-                self.kicks = KickSchedule(cfg, self.nominal.bodies, self.max_steps,
+                self.kicks = KickSchedule(episode, self.nominal.bodies, self.max_steps,
                                           streams["pushes"])
+            self.latency = episode.command_latency
         self.clock = 0
         if self.frames is not None:
             self.frames.position = 0
@@ -229,7 +236,7 @@ class ArenaControl:
     # ----------------------------------------------------------------- events
     def _queue_commands(self) -> None:
         """New targets from the modes reach the actuators ``latency`` substeps later."""
-        if self.latency and not np.array_equal(self.targets, self._sent):
+        if self.late and not np.array_equal(self.targets, self._sent):
             self._sent[:] = self.targets
             self._seq += 1
             heapq.heappush(self._events, (self.clock + self.latency, self._seq,

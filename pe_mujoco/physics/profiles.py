@@ -3,10 +3,15 @@
 ``physics_profile="ideal"`` is the exact arena (every realism field off); ``"realistic"`` is a
 moderate mix of the imperfections of small indoor robots; ``"harsh"`` stresses a policy at
 the edge of what the arena stays sound under. A field given explicitly overrides its
-profile's value.
+profile's value. ``randomise="uniform"`` draws each episode's level of every field between
+off and that value (``draw_levels``).
 """
 
 from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
 
 # Each realism field's value in the (ideal, realistic, harsh) profiles (module docstring);
 # the comments say what the realistic values stand for.
@@ -43,3 +48,32 @@ REALISM_DEFAULTS: dict[str, float | int] = dict(PROFILES["ideal"])
 
 PHYSICS_PROFILES = tuple(PROFILES)
 REALISM_FIELDS = tuple(REALISM_DEFAULTS)
+
+INTEGER_FIELDS = ("obs_delay", "command_latency")
+UNIT_OFF = ("weak_actuator_gain",)
+"""Fields whose off value is 1 (a factor), not 0."""
+
+
+def draw_levels(values: Mapping[str, float | int], rng: np.random.Generator
+                ) -> dict[str, float | int]:
+    """One episode's level of each realism field of ``values`` (``randomise="uniform"``).
+
+    An integer field d takes a uniform integer in 0..d, a factor g (``UNIT_OFF``) U(g, 1),
+    every other field v (a probability, spread, coefficient, rate or sigma) U(0, v), each
+    independently. One uniform is drawn per field of ``REALISM_FIELDS`` whichever fields
+    ``values`` holds, so a backend that randomises a few (the grid: sensing) draws the same
+    levels of them as one that randomises all.
+    """
+    u = rng.random(len(REALISM_FIELDS))
+    levels: dict[str, float | int] = {}
+    for name, draw in zip(REALISM_FIELDS, u.tolist(), strict=True):
+        if name not in values:
+            continue
+        value = values[name]
+        if name in INTEGER_FIELDS:
+            levels[name] = int(draw * (int(value) + 1))
+        elif name in UNIT_OFF:
+            levels[name] = 1.0 - (1.0 - float(value)) * draw
+        else:
+            levels[name] = float(value) * draw
+    return levels

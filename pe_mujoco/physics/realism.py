@@ -14,25 +14,13 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from ..sensing import STREAMS as STREAMS  # the arena draws from the same streams
+from ..sensing import EpisodeStreams
 from .config import PhysicsConfig
 
-STREAMS = ("mass", "gain", "damping", "radius", "floor_friction", "wall_friction",
-           "agent_friction", "actuator", "pushes", "position_noise", "obs_noise", "obs_dropout")
 FRICTION_DRAW = (0.4, 1.0)
 """A friction coefficient mu of the config is drawn as mu x U(0.4, 1) per episode."""
 GRAVITY = 9.81
-
-
-class EpisodeStreams:
-    """One ``numpy`` generator per randomised quantity (``STREAMS``) of one episode."""
-
-    def __init__(self, seed: np.random.SeedSequence):
-        children = seed.spawn(len(STREAMS))
-        self.rng = {name: np.random.default_rng(child)
-                    for name, child in zip(STREAMS, children, strict=True)}
-
-    def __getitem__(self, name: str) -> np.random.Generator:
-        return self.rng[name]
 
 
 @dataclass(frozen=True)
@@ -44,6 +32,7 @@ class BodyDraws:
     damping: np.ndarray  # (N,) factor on the damping ratio
     radius: np.ndarray  # (N,) factor on the collider radius
     floor_mu: np.ndarray  # (N,) Coulomb coefficient against the floor
+    floor_grip: np.ndarray  # (N,) floor_mu / mu in [0.4, 1] (1 when mu is 0): robots' tyres
     agent_mu: np.ndarray  # (N,) sliding friction coefficient of each collider
     wall_mu: float  # sliding friction of walls and obstacles
     actuator: np.ndarray  # (N,) factor on the actuator force: 1, weak gain or 0 (dead)
@@ -51,6 +40,7 @@ class BodyDraws:
     @staticmethod
     def draw(cfg: PhysicsConfig, n_agents: int, n_pursuers: int, streams: EpisodeStreams
              ) -> BodyDraws:
+        """The draws at ``cfg``'s levels (the arena's own, or one episode's randomised)."""
         def spread(name: str, s: float, low: float | None = None) -> np.ndarray:
             return streams[name].uniform(1.0 - s if low is None else low, 1.0 + s, n_agents)
 
@@ -65,12 +55,14 @@ class BodyDraws:
         actuator[weak] = cfg.weak_actuator_gain
         actuator[u < cfg.dead_actuator_prob] = 0.0
         actuator[n_pursuers:] = 1.0  # only pursuers' actuators fail
-        r = cfg.radius_spread
+        r, mu = cfg.radius_spread, cfg.floor_friction
+        floor_mu = friction("floor_friction", mu, n_agents)
         return BodyDraws(
             mass=spread("mass", cfg.mass_spread), gain=spread("gain", cfg.gain_spread),
             damping=spread("damping", cfg.damping_spread),
             radius=streams["radius"].uniform(1.0 - r, 1.0, n_agents),
-            floor_mu=friction("floor_friction", cfg.floor_friction, n_agents),
+            floor_mu=floor_mu,
+            floor_grip=(np.clip(floor_mu / mu, *FRICTION_DRAW) if mu else np.ones(n_agents)),
             agent_mu=friction("agent_friction", cfg.agent_friction, n_agents),
             wall_mu=float(friction("wall_friction", cfg.wall_friction, None)),
             actuator=actuator)
@@ -185,73 +177,3 @@ class KickSchedule:
         if self._active:
             return min(horizon, clock + 1)
         return min(horizon, when[i]) if i < len(when) else horizon
-
-
-class SensorDraws:
-    """One episode's sensor errors, drawn at its start: the position noise of each
-    discretisation read, and each step's neighbour noise and dropouts."""
-
-    def __init__(self, cfg: PhysicsConfig, n_agents: int, n_pursuers: int, reads: int,
-                 steps: int, streams: EpisodeStreams):
-        shape = (steps, n_pursuers, n_agents)
-        self.position = (streams["position_noise"].normal(0.0, cfg.position_noise,
-                                                          (reads, n_agents, 2))
-                         if cfg.position_noise else None)
-        self.noise = (streams["obs_noise"].normal(0.0, cfg.obs_noise, (*shape, 2))
-                      if cfg.obs_noise else None)
-        self.seen = (streams["obs_dropout"].random(shape) >= cfg.obs_dropout
-                     if cfg.obs_dropout else None)
-        self.reads = 0
-
-    def next_position_noise(self) -> np.ndarray:
-        """The noise of the next discretisation read (cycling if an episode reads more)."""
-        row = self.position[self.reads % len(self.position)]
-        self.reads += 1
-        return row
-
-
-class SensorHistory:
-    """What each env's pursuers sense: cells ``obs_delay`` steps old, dropouts and noise.
-
-    ``pursuers``/``evaders``/``alive``/``occ`` are the sensed (delayed) arrays; ``seen``
-    (B, P, N) and ``noise`` (B, P, N, 2) are None when that imperfection is off. They are
-    drawn when an env resets or steps, so reading the observation twice gives the same.
-    """
-
-    NAMES = ("pursuers", "evaders", "alive", "occ")
-
-    def __init__(self, cfg: PhysicsConfig, game, num_envs: int):
-        self.delay = d = cfg.obs_delay
-        B = num_envs
-        P, E = game.pursuers.shape[1], game.evaders.shape[1]
-        self._count = np.zeros(B, np.int64)  # steps recorded this episode
-        if d:
-            self._ring = {name: np.zeros((d + 1, *getattr(game, name).shape),
-                                         getattr(game, name).dtype) for name in self.NAMES}
-            for name in self.NAMES:
-                setattr(self, name, getattr(game, name).copy())
-        else:  # the sensors read the current cells
-            for name in self.NAMES:
-                setattr(self, name, getattr(game, name))
-        self.seen = np.ones((B, P, P + E), np.bool_) if cfg.obs_dropout else None
-        self.noise = np.zeros((B, P, P + E, 2)) if cfg.obs_noise else None
-
-    def record(self, game, b: int, draws: SensorDraws, fresh: bool) -> None:
-        """Env ``b`` reset (``fresh``) or stepped: store its cells, take its sensor errors."""
-        d = self.delay
-        t = self._count[b] = 0 if fresh else self._count[b] + 1
-        if d:
-            slot = t % (d + 1)
-            for name, ring in self._ring.items():
-                if fresh:
-                    ring[:, b] = getattr(game, name)[b]
-                else:
-                    ring[slot, b] = getattr(game, name)[b]
-            # Step t - d, or step 0 while t < d (slot 0 keeps it until step d + 1).
-            old = (t - d) % (d + 1) if t >= d else 0
-            for name, ring in self._ring.items():
-                getattr(self, name)[b] = ring[old, b]
-        if self.seen is not None:
-            self.seen[b] = draws.seen[min(t, len(draws.seen) - 1)]
-        if self.noise is not None:
-            self.noise[b] = draws.noise[min(t, len(draws.noise) - 1)]

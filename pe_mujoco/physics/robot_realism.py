@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from .config import PhysicsConfig
-from .realism import FRICTION_DRAW, BodyDraws, apply_contact_draws, scale_masses
+from .realism import BodyDraws, apply_contact_draws, scale_masses
 
 
 class NominalRobots:
@@ -61,7 +61,6 @@ def apply_robots(model: mujoco.MjModel, data: mujoco.MjData, nominal: NominalRob
     apply_contact_draws(model, nr, cfg, draws)
     if cfg.floor_friction:
         # floor_mu = mu x U(0.4, 1): the factor, applied to the tyres' own coefficient.
-        factor = np.clip(draws.floor_mu / cfg.floor_friction, *FRICTION_DRAW)
-        model.geom_friction[nr.tyres, 0] = nr.grip * factor[:, None]
+        model.geom_friction[nr.tyres, 0] = nr.grip * draws.floor_grip[:, None]
     if cfg.mass_spread:
         mujoco.mj_setConst(model, data)  # constraint scaling follows the new masses
