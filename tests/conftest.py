@@ -85,6 +85,24 @@ def stay(game: GridGame) -> list[int]:
     return [STAY] * game.scenario.n_pursuers
 
 
+def assert_delayed(late: Any, exact: Any, seed: int, delay: int, steps: int,
+                   moves_seed: int = 0) -> None:
+    """Two fronts (``GameFront``) played with the same random moves from ``seed``: each
+    observation of ``late`` at step t is ``exact``'s of step max(0, t - ``delay``); ``delay``
+    may be a function of ``late``, read after the reset (a randomised episode's level)."""
+    rng = np.random.default_rng(moves_seed)
+    late.backend.reset(seeds=[seed])
+    exact.backend.reset(seeds=[seed])
+    d = delay(late) if callable(delay) else delay
+    history = [exact.observe().copy()]
+    for t in range(1, steps):
+        acts = rng.integers(0, 5, size=(1, exact.scenario.n_pursuers))
+        exact.backend.step(acts)
+        late.backend.step(acts)
+        history.append(exact.observe().copy())
+        assert np.array_equal(late.observe(), history[max(0, t - d)]), f"seed {seed} t={t}"
+
+
 def cells(arr: np.ndarray) -> list[tuple[int, int]]:
     """(N, 2) cells as a list of tuples, for readable equality asserts."""
     return [tuple(int(v) for v in c) for c in np.asarray(arr)]

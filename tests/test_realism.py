@@ -6,7 +6,7 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
-from conftest import RIGHT, scenario_for, state_options
+from conftest import RIGHT, assert_delayed, scenario_for, state_options
 
 import pe_mujoco.envs  # noqa: F401  (registers the env id)
 from pe_mujoco.bench.realism import shared_cells
@@ -273,23 +273,14 @@ def test_with_latency_a_move_still_completes_within_the_step():
 
 # ------------------------------------------------------------ sensing
 def test_the_observation_at_t_shows_the_cells_of_t_minus_delay():
-    d = 3
     ideal = _front("paper", 1, conflicts="reserve")
-    late = _front("paper", 1, conflicts="reserve", obs_delay=d)
-    rng = np.random.default_rng(0)
-    ideal.backend.reset(seeds=[9])
-    late.backend.reset(seeds=[9])
-    history = [ideal.observe().copy()]
-    for t in range(1, 12):
-        acts = rng.integers(0, 5, size=(1, 10))
-        ideal.backend.step(acts)
-        late.backend.step(acts)
-        history.append(ideal.observe().copy())
-        assert np.array_equal(late.observe(), history[max(0, t - d)]), f"t={t}"
+    late = _front("paper", 1, conflicts="reserve", obs_delay=3)
+    assert_delayed(late, ideal, 9, 3, 12)
     # Reading twice changes nothing, and a reset starts the delay over.
     assert np.array_equal(late.observe(), late.observe())
     late.backend.reset(seeds=[9])
-    assert np.array_equal(late.observe(), history[0])
+    ideal.backend.reset(seeds=[9])
+    assert np.array_equal(late.observe(), ideal.observe())
 
 
 def test_dropout_and_noise_act_on_each_neighbour_as_the_sensors_drew():
