@@ -95,6 +95,27 @@ def check_realism(ns: dict, out: str) -> None:
     assert invalid.shape == (10,) and 0 <= invalid.sum() <= 10
 
 
+def check_randomised_sensing(ns: dict, out: str) -> None:
+    import gymnasium as gym
+
+    from pe_mujoco.physics.profiles import PROFILES
+
+    harsh = PROFILES["harsh"]
+    arena = gym.make("pe_mujoco/PursuitEvasion-v0", backend="mujoco",
+                     physics_profile="harsh", randomise="uniform")
+    rows = [line.split() for line in out.splitlines()]
+    assert [int(row[0]) for row in rows] == [0, 1, 2]
+    for seed, delay, noise in rows:
+        assert 0 <= int(delay) <= harsh["obs_delay"]
+        assert 0 <= float(noise) <= harsh["obs_noise"]
+        # The arena draws the same sensing levels for the same seed.
+        _, info = arena.reset(seed=int(seed))
+        assert (delay, noise) == (str(info["level_obs_delay"]),
+                                  str(round(float(info["level_obs_noise"]), 3)))
+    arena.close()
+    assert len({row[2] for row in rows}) == 3  # every episode at levels of its own
+
+
 def check_environments(ns: dict, out: str) -> None:
     from pe_mujoco.grid.rules import MOVES
     from pe_mujoco.observe import global_state
@@ -135,6 +156,7 @@ def check_dm_control(ns: dict, out: str) -> None:
 CHECKS: dict[str, Callable[[dict, str], None]] = {
     "README.md:0": check_readme_episode,
     "docs/realism.md:0": check_realism,
+    "docs/realism.md:1": check_randomised_sensing,
     "docs/usage.md:0": check_environments,
     "docs/usage.md:1": check_dm_control,
 }
