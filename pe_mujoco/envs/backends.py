@@ -98,8 +98,8 @@ class GridBackend(GridGame):
                     if arena else "")
             raise UnexpectedKeywordError.naming(
                 "backend 'grid'", unknown,
-                f"the grid's options {list(cls.OPTIONS)} and the scenario fields "
-                f"{list(SCENARIO_FIELDS)}{note}")
+                f"the scenario fields {list(SCENARIO_FIELDS)} and the grid's options "
+                f"{list(cls.OPTIONS)}{note}")
         profile = check_choice("physics_profile", options.get("physics_profile", "ideal"),
                                tuple(PROFILES))
         values = {name: PROFILES[profile][name] if options.get(name) is None else options[name]
