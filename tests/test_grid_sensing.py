@@ -25,7 +25,9 @@ from pe_mujoco.validate import UnexpectedKeywordError
 
 FAULTS = {"noise": {"obs_noise": 0.4}, "delay": {"obs_delay": 3},
           "dropout": {"obs_dropout": 0.25},
-          "all": {"obs_noise": 0.4, "obs_delay": 3, "obs_dropout": 0.25}}
+          "all": {"obs_noise": 0.4, "obs_delay": 3, "obs_dropout": 0.25},
+          "all, randomised": {"obs_noise": 0.4, "obs_delay": 3, "obs_dropout": 0.25,
+                              "randomise": "uniform"}}
 
 
 def play_episodes(front: GameFront, seeds: list[int], moves_seed: int = 1) -> list[np.ndarray]:

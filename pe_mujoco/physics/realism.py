@@ -5,6 +5,7 @@ Every random quantity has its own generator, a child of the episode's seed
 (``GridGame.spawn_episode_seed``): an episode draws the same masses, kicks and noise whatever
 the batch size, and turning one imperfection on never changes the draws of another or of the
 game itself. With every realism field off nothing here runs and the arena is the exact one.
+The streams and the sensor draws, which the grid backend shares, live in ``pe_mujoco.sensing``.
 """
 
 from __future__ import annotations
