@@ -26,7 +26,8 @@ LAYERS: list[tuple[str, ...]] = [
     ("policies",),
     ("evaluation",),
     ("algos",),
-    ("video",),
+    # A trained actor as a graph for a robot reads runs as ``algos`` loads them.
+    ("video", "export"),
     # A study is reported, and a sweep is restored from a report's data: one layer.
     ("study", "report"),
     # ``pe-mujoco bench`` is a command, its benchmarks commands of their own.
@@ -34,7 +35,8 @@ LAYERS: list[tuple[str, ...]] = [
 ]
 # The order as DESIGN §1 states it.
 DESIGN_ORDER = [("config",), ("grid", "forces", "observe"), ("physics",), ("envs",),
-                ("policies",), ("evaluation",), ("algos",), ("video",), ("study", "report"),
+                ("policies",), ("evaluation",), ("algos",), ("video", "export"),
+                ("study", "report"),
                 ("commands", "bench")]
 # layers:end
 # The package root is a facade of lazy names over every layer.

@@ -25,6 +25,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
                 "where the evaders spend their steps: in the open, on a wall, in a corner"),
     "render": ("pe_mujoco.commands.render", "render an episode to MP4 or GIF"),
     "export-xml": ("pe_mujoco.commands.export_xml", "write a scenario's arena as MJCF"),
+    "export-policy": ("pe_mujoco.commands.export_policy",
+                      "write a trained run's actor as ONNX or TorchScript, with a numpy "
+                      "runtime"),
     "bench": ("pe_mujoco.commands.bench", "throughput benchmarks (env, physics, train)"),
     "sweep": ("pe_mujoco.commands.sweep",
               "train and evaluate a whole study from a SPEC (resumable; local or Ray)"),
