@@ -14,6 +14,8 @@ import io
 import json
 import re
 import shlex
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -132,8 +134,78 @@ def check_dm_control(ns: dict, out: str) -> None:
     assert ns["env"].physics.named.data.xpos["pursuer_0/agent"].shape == (3,)
 
 
+def _export_for_readme(folder: Path) -> None:
+    """What the README's exported-policy example reads: a Multi-Head DDPG run of ``paper``
+    (one short training episode), exported by the README's own command."""
+    from pe_mujoco.algos.mhddpg import MHDDPGConfig
+    from pe_mujoco.algos.run_config import RunConfig
+    from pe_mujoco.algos.trainer import train
+
+    argv = _command("README.md", "pe-mujoco export-policy")
+    run = RunConfig(algo="mhddpg", episodes=1, eval_every=0, eval_episodes=1,
+                    checkpoint_every=1, progress=False, tensorboard=False)
+    train(run, MHDDPGConfig(batch_size=16), folder / argv[1])
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(argv) == 0
+
+
+def check_exported_policy(ns: dict, out: str) -> None:
+    import gymnasium as gym
+
+    from pe_mujoco.algos.runs import load_run_policy
+
+    # Driving the exported policy never loaded torch.
+    assert "torch" not in ns["modules"] and "onnxruntime" in ns["modules"]
+    step, captured = ns["step"], ns["captured"]
+    assert out == f"{step} {np.array(captured)}\n"
+    # The torch policy, on the env's own observations, plays the same episode.
+    run_dir = Path(ns["cwd"]) / _command("README.md", "pe-mujoco export-policy")[1]
+    policy = load_run_policy(run_dir)
+    options = {"conflicts": "physics"} if ns["backend"] == "mujoco" else {}
+    env = gym.make("pe_mujoco/PursuitEvasion-v0", backend=ns["backend"], **options)
+    obs, info = env.reset(seed=10_000)
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        done = terminated or truncated
+    env.close()
+    assert (int(info["step"]), info["captured"].tolist()) == (step, captured)
+
+
+# Examples run in a fresh interpreter, to see what they import: the setup that writes what
+# they read into their folder, and the text replaced in their smaller run of the fast tier.
+# Their namespace is what the epilogue reports.
+FRESH: dict[str, tuple[Callable[[Path], None], dict[str, str]]] = {
+    "README.md:1": (_export_for_readme,
+                    {'backend="mujoco", conflicts="physics"': 'backend="grid"'}),
+}
+_EPILOGUE = ("\nimport json as _json, os as _os, sys as _sys\n"
+             "print('\\n' + _json.dumps({'modules': sorted(_sys.modules), 'cwd': _os.getcwd(),"
+             " 'backend': env.unwrapped.front.backend_name, 'step': int(info['step']),"
+             " 'captured': info['captured'].tolist()}))\n")
+
+
+def _run_fresh(name: str, size: str, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+               ) -> tuple[dict, str]:
+    """Run example ``name`` in a new interpreter inside ``tmp_path``, after its setup."""
+    monkeypatch.chdir(tmp_path)
+    setup, smaller = FRESH[name]
+    setup(tmp_path)
+    code = EXAMPLES[name]
+    if size == "small":
+        for old, new in smaller.items():
+            assert old in code, f"{name} no longer holds {old!r}"
+            code = code.replace(old, new)
+    result = subprocess.run([sys.executable, "-c", code + _EPILOGUE], cwd=tmp_path,
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    out, _, report = result.stdout.rpartition("\n\n")
+    return json.loads(report), out + "\n"
+
+
 CHECKS: dict[str, Callable[[dict, str], None]] = {
     "README.md:0": check_readme_episode,
+    "README.md:1": check_exported_policy,
     "docs/realism.md:0": check_realism,
     "docs/usage.md:0": check_environments,
     "docs/usage.md:1": check_dm_control,
@@ -145,11 +217,22 @@ def test_every_python_example_has_its_check():
     assert sorted(EXAMPLES) == sorted(CHECKS)
 
 
-@pytest.mark.parametrize("name", sorted(CHECKS))
+@pytest.mark.parametrize("name", sorted(set(CHECKS) - set(FRESH)))
 def test_python_example_runs_and_prints_what_it_says(name, monkeypatch, tmp_path):
     if name not in EXAMPLES:
         pytest.fail(f"{name} is checked but is not an example any more")
     namespace, out = _run_example(name, monkeypatch, tmp_path)
+    CHECKS[name](namespace, out)
+
+
+@pytest.mark.parametrize("size", ["small", pytest.param("as written", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("name", sorted(FRESH))
+def test_fresh_example_runs_and_prints_what_it_says(name, size, monkeypatch, tmp_path):
+    """An example a fresh interpreter runs, as written in the slow tier and smaller in the
+    fast one."""
+    if name not in EXAMPLES:
+        pytest.fail(f"{name} is checked but is not an example any more")
+    namespace, out = _run_fresh(name, size, monkeypatch, tmp_path)
     CHECKS[name](namespace, out)
 
 
