@@ -164,6 +164,8 @@ def test_graph_inputs_outputs_and_sidecar(runs, exported):
     assert inp.type.tensor_type.elem_type == onnx.TensorProto.FLOAT
     assert [o.name for o in model.graph.output] == ["control", "weights"]
     meta = json.loads(sidecar_path(done.graph).read_text())
+    props = {p.key: p.value for p in model.metadata_props}
+    assert json.loads(props["pe_mujoco"]) == meta
     assert meta["algo"] == "mhddpg" and meta["obs_dim"] == 65 and meta["action"] == "eq19"
     assert meta["heads"] == list(RUNS["mhddpg-plus"][2].heads)
     assert meta["stay_norm"] == 0.05

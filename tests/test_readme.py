@@ -154,8 +154,8 @@ def check_exported_policy(ns: dict, out: str) -> None:
 
     from pe_mujoco.algos.runs import load_run_policy
 
-    # Driving the exported policy never loaded torch.
-    assert "torch" not in ns["modules"] and "onnxruntime" in ns["modules"]
+    if ns["modules"] is not None:  # a fresh interpreter drove the exported policy
+        assert "torch" not in ns["modules"] and "onnxruntime" in ns["modules"]
     step, captured = ns["step"], ns["captured"]
     assert out == f"{step} {np.array(captured)}\n"
     # The torch policy, on the env's own observations, plays the same episode.
@@ -173,21 +173,24 @@ def check_exported_policy(ns: dict, out: str) -> None:
 
 
 # Examples run in a fresh interpreter, to see what they import: the setup that writes what
-# they read into their folder, and the text replaced in their smaller run of the fast tier.
-# Their namespace is what the epilogue reports.
+# they read into their folder, and the text replaced in their smaller run of the fast tier,
+# which runs in this process (an interpreter's start costs more than the example; what the
+# example's own modules import is checked in the fast tier by their tests). Their namespace
+# is what the epilogue reports (``modules`` None in the smaller run).
 FRESH: dict[str, tuple[Callable[[Path], None], dict[str, str]]] = {
     "README.md:1": (_export_for_readme,
                     {'backend="mujoco", conflicts="physics"': 'backend="grid"'}),
 }
+_REPORT = ("{'cwd': _os.getcwd(), 'backend': env.unwrapped.front.backend_name, "
+           "'step': int(info['step']), 'captured': info['captured'].tolist()}")
 _EPILOGUE = ("\nimport json as _json, os as _os, sys as _sys\n"
-             "print('\\n' + _json.dumps({'modules': sorted(_sys.modules), 'cwd': _os.getcwd(),"
-             " 'backend': env.unwrapped.front.backend_name, 'step': int(info['step']),"
-             " 'captured': info['captured'].tolist()}))\n")
+             f"print('\\n' + _json.dumps({{'modules': sorted(_sys.modules), **{_REPORT}}}))\n")
 
 
 def _run_fresh(name: str, size: str, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
                ) -> tuple[dict, str]:
-    """Run example ``name`` in a new interpreter inside ``tmp_path``, after its setup."""
+    """Run example ``name`` inside ``tmp_path`` after its setup: as written in a new
+    interpreter, smaller in this one."""
     monkeypatch.chdir(tmp_path)
     setup, smaller = FRESH[name]
     setup(tmp_path)
@@ -196,6 +199,13 @@ def _run_fresh(name: str, size: str, monkeypatch: pytest.MonkeyPatch, tmp_path: 
         for old, new in smaller.items():
             assert old in code, f"{name} no longer holds {old!r}"
             code = code.replace(old, new)
+        monkeypatch.syspath_prepend(str(tmp_path))
+        namespace: dict = {}
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            exec(compile(code + "\nimport os as _os\n_report = " + _REPORT, name, "exec"),
+                 namespace)
+        return {"modules": None, **namespace["_report"]}, out.getvalue()
     result = subprocess.run([sys.executable, "-c", code + _EPILOGUE], cwd=tmp_path,
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stderr

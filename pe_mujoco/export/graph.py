@@ -27,7 +27,7 @@ from torch import nn
 from ..algos.common.nets import MultiHeadActor
 from ..algos.run_config import RunConfig, config_from_dict
 from ..algos.runs import load_run_learner
-from ..files import atomic_path, atomic_write_json
+from ..files import atomic_path, atomic_write_json, json_text
 from ..observe import observation_layout
 from . import runtime
 
@@ -113,10 +113,14 @@ def learner_scenario(content: dict[str, Any]) -> dict[str, Any]:
     return {"width": sc.width, "height": sc.height, "r_s": sc.r_s, "r_rep": sc.r_rep}
 
 
-def _write_onnx(module: nn.Module, example: torch.Tensor, outputs: list[str], path: Path
+def _write_onnx(module: nn.Module, example: torch.Tensor, meta: dict[str, Any], path: Path
                 ) -> None:
-    import onnx
-
+    try:
+        import onnx
+    except ImportError as err:
+        raise ValueError("--format onnx needs the onnx package: pip install "
+                         "'pe-mujoco[export]'") from err
+    outputs = meta["outputs"]
     # The TorchScript-based exporter: these actors are plain MLPs and slices, which it
     # writes in a tenth of a second where the dynamo exporter takes seconds.
     dynamic = {name: {0: "n"} for name in ("obs", *outputs)}
@@ -124,7 +128,11 @@ def _write_onnx(module: nn.Module, example: torch.Tensor, outputs: list[str], pa
         torch.onnx.export(module, (example,), str(tmp), input_names=["obs"],
                           output_names=outputs, dynamic_axes=dynamic,
                           opset_version=ONNX_OPSET, dynamo=False)
-        onnx.checker.check_model(onnx.load(str(tmp)))
+        model = onnx.load(str(tmp))
+        # The sidecar travels inside the graph too, for tools that see only the file.
+        onnx.helper.set_model_props(model, {"pe_mujoco": json_text(meta)})
+        onnx.checker.check_model(model)
+        onnx.save(model, str(tmp))
 
 
 def _write_torchscript(module: nn.Module, example: torch.Tensor, path: Path) -> None:
@@ -146,7 +154,7 @@ def export_policy(run: str | Path, fmt: str, out: str | Path, which: str = "best
     example = torch.zeros((2, meta["obs_dim"]), dtype=torch.float32)
     with torch.no_grad():
         if fmt == "onnx":
-            _write_onnx(module, example, meta["outputs"], out)
+            _write_onnx(module, example, meta, out)
         else:
             _write_torchscript(module, example, out)
     sidecar = sidecar_path(out)
