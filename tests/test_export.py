@@ -33,6 +33,7 @@ from pe_mujoco.forces import angular_action
 from pe_mujoco.grid.rules import DYNAMIC, STATIC
 
 ort = pytest.importorskip("onnxruntime")
+pytest.importorskip("onnx")
 
 TINY = {"width": 8, "height": 8, "n_pursuers": 3, "n_evaders": 2, "max_steps": 30,
         "n_static_obstacles": 3, "n_dynamic_obstacles": 1}

@@ -17,6 +17,7 @@ stay_norm, heads, outputs and the scenario fields the observation depends on), a
 from __future__ import annotations
 
 import shutil
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -152,7 +153,11 @@ def export_policy(run: str | Path, fmt: str, out: str | Path, which: str = "best
     meta["format"] = fmt
     # Two rows, so no exporter can fold N into a constant of 1.
     example = torch.zeros((2, meta["obs_dim"]), dtype=torch.float32)
-    with torch.no_grad():
+    # torch 2.13 marks the TorchScript-based ONNX exporter and torch.jit deprecated; the
+    # torch pin of pyproject.toml (< 2.14) keeps both, and a user of the command cannot act
+    # on the warnings.
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
         if fmt == "onnx":
             _write_onnx(module, example, meta, out)
         else:
