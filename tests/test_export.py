@@ -32,6 +32,8 @@ from pe_mujoco.export.runtime import PolicyRuntime, control_moves
 from pe_mujoco.forces import angular_action
 from pe_mujoco.grid.rules import DYNAMIC, STATIC
 
+# Reading TorchScript back is part of what is tested; torch 2.13 marks it deprecated.
+pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit.load` is deprecated")
 ort = pytest.importorskip("onnxruntime")
 pytest.importorskip("onnx")
 
