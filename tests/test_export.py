@@ -55,17 +55,27 @@ RUNS = {
 BACKENDS = {"grid": {}, "mujoco": {"conflicts": "physics"}}
 
 
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory) -> dict[str, Path]:
-    """A run directory per learner, trained a few episodes on a small game."""
-    root = tmp_path_factory.mktemp("runs")
-    out = {}
-    for name, (algo, fields, cfg) in RUNS.items():
+class _Runs(dict):
+    """Run directories by name, each trained (a few episodes on a small game) when first
+    asked for, so the fast tier trains only the learners it exports."""
+
+    def __init__(self, root: Path):
+        super().__init__()
+        self.root = root
+
+    def __missing__(self, name: str) -> Path:
+        algo, fields, cfg = RUNS[name]
         run = RunConfig(algo=algo, scenario_overrides=fields, episodes=2, eval_every=0,
                         checkpoint_every=2, progress=False, tensorboard=False)
-        train(run, cfg, root / name)
-        out[name] = root / name
-    return out
+        train(run, cfg, self.root / name)
+        self[name] = self.root / name
+        return self[name]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory) -> dict[str, Path]:
+    """A run directory per learner (``_Runs``)."""
+    return _Runs(tmp_path_factory.mktemp("runs"))
 
 
 @pytest.fixture(scope="module")
@@ -143,8 +153,10 @@ def _check_parity(runs, exported, name: str, fmt: str, n_obs: int) -> None:
         assert len(np.unique(expected)) >= 2
 
 
-@pytest.mark.parametrize("fmt", ["onnx", "torchscript"])
-@pytest.mark.parametrize("name", sorted(RUNS))
+# The fast tier: each output kind (Eq. 19 with head weights, Eq. 19 alone, move scores)
+# and each format once; the slow tier runs every learner in both formats.
+@pytest.mark.parametrize(("name", "fmt"), [("mhddpg-plus", "onnx"), ("ddpg", "torchscript"),
+                                           ("ppo", "onnx")])
 def test_exported_policy_picks_the_torch_move(runs, exported, name, fmt):
     _check_parity(runs, exported, name, fmt, 1000)
 
@@ -233,7 +245,7 @@ def test_runtime_needs_numpy_alone(exported, tmp_path):
 
 
 def test_runtime_refuses_a_sidecar_it_cannot_serve(exported):
-    meta = exported("mhddpg", "onnx").meta
+    meta = exported("mhddpg-plus", "onnx").meta
     with pytest.raises(ValueError, match="obs_dim"):
         PolicyRuntime({**meta, "obs_dim": 60})
     with pytest.raises(ValueError, match="extra_forces"):
