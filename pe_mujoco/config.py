@@ -21,13 +21,16 @@ from .validate import (
     check_number,
 )
 
-__all__ = ["CAPTURE_MODES", "EXTRA_FORCES", "OBSERVATION_FIELDS", "PRESETS", "SCENARIO_FIELDS",
-           "ConfigError", "Scenario", "UnexpectedKeywordError", "make_scenario", "register_preset"]
+__all__ = ["CAPTURE_MODES", "EXTRA_FORCES", "HISTORY_MAX", "OBSERVATION_FIELDS", "PRESETS",
+           "SCENARIO_FIELDS", "ConfigError", "Scenario", "UnexpectedKeywordError", "make_scenario",
+           "register_preset"]
 
 CAPTURE_MODES = ("adjacent", "surround")
 EXTRA_FORCES = ("flank", "search", "sep_p", "herd")
 """Coordination forces an observation may carry after the 53 floats (DESIGN §3.1), in the
 order their slots follow."""
+HISTORY_MAX = 32
+"""Most past observations ``history`` may stack (the harshest sensing delay is 16 steps)."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +74,9 @@ class Scenario:
     extra_forces: tuple[str, ...] = ()
     """Coordination forces appended to the observation, 2 floats each (``EXTRA_FORCES``:
     F_flank, F_search, F_sep^P; DESIGN §3.1). They change what pursuers see, not the game."""
+    history: int = 0
+    """Past observations stacked after each pursuer's current one, newest first (DESIGN §3;
+    0 = none, up to ``HISTORY_MAX``). They change what pursuers see, not the game."""
 
     def __post_init__(self) -> None:
         check_int("width", self.width, 3, 1024)
@@ -93,6 +99,7 @@ class Scenario:
         check_number("stay_norm", self.stay_norm, 0.0, low_open=True)
         check_bool("memory", self.memory)
         object.__setattr__(self, "extra_forces", _canonical_forces(self.extra_forces))
+        check_int("history", self.history, 0, HISTORY_MAX)
         cells = self.width * self.height
         bodies = self.n_agents + self.n_static_obstacles + self.n_dynamic_obstacles
         if bodies > cells:
@@ -118,7 +125,7 @@ class Scenario:
 
 
 SCENARIO_FIELDS = tuple(f.name for f in fields(Scenario))
-OBSERVATION_FIELDS = ("memory", "extra_forces")
+OBSERVATION_FIELDS = ("memory", "extra_forces", "history")
 """Scenario fields that change only the observation layout, never the game."""
 
 

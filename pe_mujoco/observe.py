@@ -2,7 +2,9 @@
 
 The observation has a fixed size whatever the number of agents (53 floats), so a policy trained
 with 10 pursuers runs with 15. Its named slices are ``OBS_LAYOUT``. The opt-in memory
-(Scenario field ``memory``) appends 4 floats, ``observation_layout(memory=True)``.
+(Scenario field ``memory``) appends 4 floats, ``observation_layout(memory=True)``; the opt-in
+history (Scenario field ``history`` = k) follows the current observation with the k before it
+(``ObservationHistory``, ``observation_layout(history=k)["history"]``).
 """
 
 from __future__ import annotations
@@ -57,22 +59,28 @@ MEMORY_LAYOUT: dict[str, slice] = {
 OBS_DIM_MEMORY = 57
 
 
-def observation_layout(memory: bool = False, extra_forces: tuple[str, ...] = ()
-                       ) -> dict[str, slice]:
+def observation_layout(memory: bool = False, extra_forces: tuple[str, ...] = (),
+                       history: int = 0) -> dict[str, slice]:
     """Named slices of the observation: ``OBS_LAYOUT``, plus ``"memory"`` when it is on, plus
-    ``"f_<name>"`` (2 floats) per extra force, in ``EXTRA_FORCES`` order."""
+    ``"f_<name>"`` (2 floats) per extra force, in ``EXTRA_FORCES`` order, plus ``"history"``
+    (the ``history`` past observations of that width, newest first) when it is on. Every
+    other slice points into the current observation, which comes first."""
     layout = {**OBS_LAYOUT, **MEMORY_LAYOUT} if memory else dict(OBS_LAYOUT)
     start = OBS_DIM_MEMORY if memory else OBS_DIM
     for name in EXTRA_FORCES:
         if name in extra_forces:
             layout[f"f_{name}"] = slice(start, start + 2)
             start += 2
+    if history:
+        layout["history"] = slice(start, start * (1 + history))
     return layout
 
 
-def observation_dim(memory: bool = False, extra_forces: tuple[str, ...] = ()) -> int:
-    """Floats per pursuer observation: 53, +4 with the memory, +2 per extra force."""
-    return (OBS_DIM_MEMORY if memory else OBS_DIM) + 2 * len(extra_forces)
+def observation_dim(memory: bool = False, extra_forces: tuple[str, ...] = (),
+                    history: int = 0) -> int:
+    """Floats per pursuer observation: 53, +4 with the memory, +2 per extra force, all of it
+    times 1 + ``history``."""
+    return ((OBS_DIM_MEMORY if memory else OBS_DIM) + 2 * len(extra_forces)) * (1 + history)
 
 
 def state_dim(n_pursuers: int, n_evaders: int) -> int:
@@ -337,6 +345,55 @@ class Observer:
                         self.memory, "flank" in ef, "search" in ef, "sep_p" in ef,
                         "herd" in ef, self.heading, self.obs, observation_dim(self.memory),
                         self.extra)
+        return self.obs
+
+
+@njit(cache=True)
+def _push_frames(frames, current, t, last_t):
+    """One ``ObservationHistory.push``: per env, start afresh (t = 0 or the clock went back),
+    shift one frame back (a step later), or only rewrite the current frame (the same step
+    observed again)."""
+    n_frames = frames.shape[2]
+    for b in range(frames.shape[0]):
+        if t[b] == 0 or t[b] < last_t[b]:
+            for i in range(n_frames):
+                frames[b, :, i] = current[b]
+        else:
+            if t[b] != last_t[b]:
+                for i in range(n_frames - 1, 0, -1):
+                    frames[b, :, i] = frames[b, :, i - 1]
+            frames[b, :, 0] = current[b]
+        last_t[b] = t[b]
+
+
+class ObservationHistory:
+    """Each env's current observation followed by its ``k`` previous ones (Scenario field
+    ``history``; DESIGN §3).
+
+    A pursuer's row is ``[o_t, o_{t-1}, ..., o_{t-k}]``, each the whole observation of that
+    pursuer as sensed (faults and delay included). The frames are keyed to the step counter
+    ``t``, so the fronts need no reset hook: at an episode's start (t = 0, which every reset
+    and autoreset sets) all k past frames are copies of the first observation, as in frame
+    stacking's usual "reset" padding; an observation of a step already seen (an env held still
+    by a ``NextStep`` autoreset, a repeated ``observe``) replaces the current frame only. One
+    frame is kept per step observed, so the history is a pure function of the env's own
+    episode, whatever the batch.
+    """
+
+    def __init__(self, num_envs: int, n_pursuers: int, obs_dim: int, k: int):
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise ValueError(f"history must be an int >= 1, got {k!r}")
+        self.k = k
+        self.frames = np.zeros((num_envs, n_pursuers, 1 + k, obs_dim), np.float32)
+        self.last_t = np.full(num_envs, -1, np.int64)
+        # The stacked rows are a view of the frames: (B, P, (1 + k) * obs_dim).
+        self.obs = self.frames.reshape(num_envs, n_pursuers, (1 + k) * obs_dim)
+
+    def push(self, current: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Record ``current`` (B, P, obs_dim), observed at step counters ``t`` (B,), and
+        return the stacked rows (a reused buffer)."""
+        _push_frames(self.frames, current, np.ascontiguousarray(t, dtype=np.int64),
+                     self.last_t)
         return self.obs
 
 

@@ -6,6 +6,9 @@ per behaviour, and the Eq. 18/20 mixture ``a = Σ_k w_k F_k`` of the forces stor
 observation. The default heads are the paper's three, ``a = α F_goal + β F_coh + γ F_sep``;
 ``heads`` picks any subset of ``nets.HEADS`` (DESIGN §3.1), the softmax running over the
 chosen ones. ``act`` also returns the weights (``extras["weights"]``) for the logs and traces.
+With an observation history (Scenario field ``history``) the backbone, hence the weights, and
+the critic read the whole stacked row, while the forces the weights mix stay those of the
+current observation, so α, β, γ keep their meaning.
 """
 
 from __future__ import annotations
@@ -60,7 +63,7 @@ class MultiHeadDDPG(DDPG):
             raise ConfigError(f"--heads {','.join(heads)} reads F_{', F_'.join(missing)}, which "
                               f"the observation does not carry; set the scenario field "
                               f"extra_forces to include {missing}")
-        layout = observation_layout(spec.memory, spec.extra_forces)
+        layout = observation_layout(spec.memory, spec.extra_forces, spec.history)
         return MultiHeadActor(spec.obs_dim, self.cfg.hidden, heads, layout)
 
     def _control(self, obs: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:

@@ -15,7 +15,7 @@ from ..envs.backends import BACKENDS
 from ..validate import check_bool, check_choice, check_int, check_names, check_number, flag
 
 SHAPING_TARGETS = ("flank", "herd")  # whose target cell the shaping distance d measures
-STAGE_KEEPS = ("n_pursuers", "n_evaders", "memory", "extra_forces", "stay_norm")
+STAGE_KEEPS = ("n_pursuers", "n_evaders", "memory", "extra_forces", "history", "stay_norm")
 """Scenario fields a curriculum stage keeps: they fix the observation layout, the global
 state's size and Eq. 19 of the learner built for the run's scenario."""
 
@@ -63,8 +63,8 @@ class RunConfig:
     curriculum: dict[str, Any] = field(default_factory=dict)
     """Scenario fields of the curriculum stage (FIELD=VALUE, repeatable; a [curriculum] table
     in files), applied over the run's scenario for the first --curriculum-episodes, e.g. k=2
-    on surround-k3. The stage keeps n_pursuers, n_evaders, memory, extra_forces and
-    stay_norm; validation always plays the run's own scenario."""
+    on surround-k3. The stage keeps n_pursuers, n_evaders, memory, extra_forces, history
+    and stay_norm; validation always plays the run's own scenario."""
     curriculum_episodes: int = 0
     """Training episodes played on the --curriculum stage, rounded up to a multiple of
     --checkpoint-every (the env switches only between segments, so resume stays exact)."""

@@ -18,6 +18,7 @@ from ..observe import (
     MEMORY_AGE_CAP,
     MEMORY_LAYOUT,
     OBS_LAYOUT,
+    ObservationHistory,
     Observer,
     global_state,
     observation_dim,
@@ -52,10 +53,12 @@ def observation_bounds(scenario: Scenario | None = None) -> tuple[np.ndarray, np
     With ``scenario.memory`` the 4 memory floats follow: the remembered cell was within r_s
     when seen and the pursuer moves at most one cell a step until the memory expires. Extra
     forces follow: unit vectors (F_flank, F_search, F_herd) and F_sep^P over 4 pursuer
-    slots.
+    slots. With ``scenario.history`` = k these bounds repeat k times, once per past
+    observation.
     """
     memory = scenario is not None and scenario.memory
     extra = () if scenario is None else scenario.extra_forces
+    history = 0 if scenario is None else scenario.history
     low = np.full(observation_dim(memory, extra), -1.0, np.float32)
     high = np.ones(observation_dim(memory, extra), np.float32)
     if "sep_p" in extra:  # Eq. 14 over the 4 pursuer slots at d = 1
@@ -72,7 +75,7 @@ def observation_bounds(scenario: Scenario | None = None) -> tuple[np.ndarray, np
         low[3 * s + 2] = 0.0
     low[OBS_LAYOUT["f_sep"]] = -6.0
     high[OBS_LAYOUT["f_sep"]] = 6.0
-    return low, high
+    return np.tile(low, 1 + history), np.tile(high, 1 + history)
 
 
 def pursuer_observation_space(n_pursuers: int, scenario: Scenario | None = None) -> spaces.Box:
@@ -126,15 +129,21 @@ class GameFront:
         self.observer = Observer(num_envs, scenario.n_pursuers, scenario.r_s, scenario.r_rep,
                                  scenario.memory, scenario.extra_forces)
         self.state_dim = state_dim(scenario.n_pursuers, scenario.n_evaders)
+        self.history = (ObservationHistory(num_envs, scenario.n_pursuers,
+                                           self.observer.obs.shape[-1], scenario.history)
+                        if scenario.history else None)
 
     def observe(self) -> np.ndarray:
-        """(B, P, 53) observations of the current cells (a reused buffer)."""
+        """(B, P, 53) observations of the current cells (a reused buffer), followed by the
+        ``scenario.history`` previous ones when it is on (``observe.ObservationHistory``)."""
         b = self.backend
         s = b.sensed()
         if s is None:
-            return self.observer.observe(b.pursuers, b.evaders, b.alive, b.occ, t=b.t)
-        return self.observer.observe(s.pursuers, s.evaders, s.alive, s.occ, s.seen, s.noise,
-                                     t=b.t)
+            obs = self.observer.observe(b.pursuers, b.evaders, b.alive, b.occ, t=b.t)
+        else:
+            obs = self.observer.observe(s.pursuers, s.evaders, s.alive, s.occ, s.seen,
+                                        s.noise, t=b.t)
+        return obs if self.history is None else self.history.push(obs, b.t)
 
     @property
     def forces(self) -> np.ndarray:

@@ -32,9 +32,10 @@ first episode uses ``seed``, later ones continue its stream. ``env.task.start_st
 ``options`` dict of a backend reset: ``pursuers``, ``evaders``, ...) fixes the start of every
 following episode while it is set.
 
-Specs: observation ``{"pursuers": (P, 53) float32 (DESIGN §3), "state": (3(P+E)+1,)
-float32}``, action ``(P,)`` int64 in {0..4} (Table 1 order), reward ``(P,)`` float32 per
-pursuer (Eq. 6; the team reward is its sum), discount scalar in [0, 1].
+Specs: observation ``{"pursuers": (P, 53) float32 (DESIGN §3; wider with the scenario's
+opt-in memory, extra forces and history), "state": (3(P+E)+1,) float32}``, action ``(P,)``
+int64 in {0..4} (Table 1 order), reward ``(P,)`` float32 per pursuer (Eq. 6; the team reward
+is its sum), discount scalar in [0, 1].
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ from dm_env import specs
 
 from ..config import Scenario
 from ..grid.game import validate_actions
-from ..observe import Observer, global_state, state_dim
+from ..observe import ObservationHistory, Observer, global_state, state_dim
 from .backends import Backend
 from .core import GameFront, observation_bounds
 from .game_world import GameWorld, GridPhysics
@@ -62,6 +63,8 @@ class PursuitEvasionTask(control.Task):
         self._seed = seed
         self._observer = Observer(1, sc.n_pursuers, sc.r_s, sc.r_rep, sc.memory,
                                   sc.extra_forces)
+        self._history = (ObservationHistory(1, sc.n_pursuers, self._observer.obs.shape[-1],
+                                            sc.history) if sc.history else None)
         P = sc.n_pursuers
         low, high = observation_bounds(sc)
         self._observation_spec = {
@@ -92,6 +95,8 @@ class PursuitEvasionTask(control.Task):
         else:  # imperfect sensors (DESIGN §5.1)
             local = self._observer.observe(sensed.pursuers, sensed.evaders, sensed.alive,
                                            sensed.occ, sensed.seen, sensed.noise, t=t)
+        if self._history is not None:
+            local = self._history.push(local, t)
         state = global_state(pursuers, evaders, alive, t,
                              sc.width, sc.height, sc.max_steps)
         return {"pursuers": local[0].copy(), "state": state[0]}

@@ -29,7 +29,7 @@ def make_heuristic(name: str, scenario: str | Scenario | dict | None = "paper",
     ``herd`` (the last three seeded), reading the observation of ``scenario`` (its ``memory`` and
     ``extra_forces``)."""
     sc = make_scenario(scenario)
-    layout = ObservationLayout(sc.memory, sc.extra_forces)
+    layout = ObservationLayout(sc.memory, sc.extra_forces, sc.history)
     if name == "pursuit-only":
         return pursuit_only(sc.stay_norm, layout)
     if name == "equal-weights":

@@ -21,23 +21,28 @@ from .streams import RowStreams
 
 
 class ObservationLayout:
-    """The observation a heuristic is built for: ``memory`` and ``extra_forces`` (Scenario
-    fields), hence its width; ``check`` refuses rows of any other."""
+    """The observation a heuristic is built for: ``memory``, ``extra_forces`` and ``history``
+    (Scenario fields), hence its width; ``check`` refuses rows of any other. Heuristics read
+    the current observation only, which leads the row."""
 
-    def __init__(self, memory: bool = False, extra_forces: tuple[str, ...] = ()):
+    def __init__(self, memory: bool = False, extra_forces: tuple[str, ...] = (),
+                 history: int = 0):
         self.memory = bool(memory)
         self.extra_forces = tuple(extra_forces)
-        self.obs_dim = observation_dim(self.memory, self.extra_forces)
+        self.history = int(history)
+        self.obs_dim = observation_dim(self.memory, self.extra_forces, self.history)
 
     def check(self, obs: np.ndarray, who: str) -> np.ndarray:
         obs = np.asarray(obs)
         if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
             parts = ["53"] + (["4 memory"] if self.memory else []) + [
                 f"2 f_{f}" for f in self.extra_forces]
+            times, history = ((f" times {1 + self.history}", f", history = {self.history}")
+                              if self.history else ("", ""))
             raise ValueError(f"{who}: obs must have shape (N, {self.obs_dim}) (one row per "
-                             f"pursuer: {' + '.join(parts)}, the scenario's memory = "
-                             f"{self.memory}, extra_forces = {list(self.extra_forces)}), "
-                             f"got {obs.shape}")
+                             f"pursuer: {' + '.join(parts)}{times}, the scenario's memory = "
+                             f"{self.memory}, extra_forces = {list(self.extra_forces)}"
+                             f"{history}), got {obs.shape}")
         return obs
 
 

@@ -23,7 +23,8 @@ class GreedyPolicy:
         self.name = name
         self.net = copy.deepcopy(net).eval()
         self.obs_dim = int(obs_dim)
-        # The scenario fields (memory, extra_forces) of the observation it was trained on.
+        # The scenario fields (memory, extra_forces, history) of the observation it was
+        # trained on.
         self.observation_fields = dict(observation_fields or {})
 
     def act(self, obs: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:

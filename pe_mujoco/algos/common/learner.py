@@ -17,7 +17,8 @@ import numpy as np
 @dataclass(frozen=True)
 class EnvSpec:
     """Sizes an algorithm needs: local observation, global state, pursuers, moves, and the
-    observation's opt-in parts (Scenario fields ``memory`` and ``extra_forces``)."""
+    observation's opt-in parts (Scenario fields ``memory``, ``extra_forces`` and
+    ``history``)."""
 
     obs_dim: int
     state_dim: int
@@ -26,6 +27,7 @@ class EnvSpec:
     stay_norm: float = 1e-8
     memory: bool = False
     extra_forces: tuple[str, ...] = ()
+    history: int = 0
 
     def __post_init__(self) -> None:
         # Checkpoints store the spec as JSON-like data, where tuples come back as lists.
@@ -33,7 +35,8 @@ class EnvSpec:
 
     def observation_fields(self) -> dict[str, Any]:
         """The scenario fields an env needs to produce this spec's observations."""
-        return {"memory": self.memory, "extra_forces": self.extra_forces}
+        return {"memory": self.memory, "extra_forces": self.extra_forces,
+                "history": self.history}
 
 
 @dataclass

@@ -75,7 +75,9 @@ class MultiHeadActor(nn.Module):
     """μ(O; θ_μ) of Multi-Head DDPG (paper §4.2.4, §4.3) over any subset of ``HEADS``.
 
     ``layout`` names the observation's slices (``observe.observation_layout``); every head
-    but ``hold`` reads its force ``f_<head>`` there, ``hold`` mixes the zero vector.
+    but ``hold`` reads its force ``f_<head>`` there, ``hold`` mixes the zero vector. Those
+    slices lie in the current observation, which leads the row: with a history the backbone
+    (the weights, Eq. 15-17) reads the past observations too, the forces never do.
     """
 
     def __init__(self, obs_dim: int, hidden: Sequence[int] = (128, 128),

@@ -27,8 +27,9 @@ def _check_obs(obs: np.ndarray, who: str, obs_dim: int = OBS_DIM) -> torch.Tenso
 
 class ActorPolicy:
     """Deterministic ``μ(O)`` then Eq. 19; ``explain`` gives the role weights and forces
-    (Multi-Head). ``observation_fields`` are the scenario fields (memory, extra_forces) of the
-    observation the actor reads; evaluators set them on the scenario they play."""
+    (Multi-Head). ``observation_fields`` are the scenario fields (memory, extra_forces,
+    history) of the observation the actor reads; evaluators set them on the scenario they
+    play."""
 
     def __init__(self, name: str, actor: nn.Module, stay_norm: float = 1e-8,
                  obs_dim: int = OBS_DIM, observation_fields: dict[str, Any] | None = None):
