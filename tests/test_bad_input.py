@@ -60,6 +60,9 @@ BAD_FIELDS = [
                                          r"allowed: flank,search,sep_p"),
     ("extra_forces", ["flank", "flank"], r"extra_forces: duplicate name\(s\) flank"),
     ("extra_forces", "flank", r"extra_forces must be a list of names"),
+    ("history", -1, r"history must be in \[0, 32\], got -1"),
+    ("history", 33, r"history must be in \[0, 32\], got 33"),
+    ("history", True, r"history must be an int, got True"),
 ]
 
 
