@@ -236,7 +236,8 @@ def test_subsets_train_on_the_tiny_preset_and_reload(tmp_path, heads):
     assert policy.stay_norm == 0.5
     # ... and takes one the caller chooses.
     assert make_policy(tmp_path / "run", make_scenario("paper", stay_norm=0.2)).stay_norm == 0.2
-    assert policy.observation_fields == {"memory": True, "extra_forces": head_forces(heads)}
+    assert policy.observation_fields == {"memory": True, "extra_forces": head_forces(heads),
+                                         "history": 0}
     # Evaluated on a preset without the extra forces: the evaluator adds what it reads.
     res = evaluate(policy, scenario=make_scenario("surround-k3", **TINY), episodes=4)
     assert res.scenario["memory"] and tuple(res.scenario["extra_forces"]) == head_forces(heads)
