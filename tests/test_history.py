@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 import torch
 
-import pe_mujoco.envs  # noqa: F401  (registers the env id)
 from pe_mujoco.algos import load_run_learner, load_run_policy, make_policy
 from pe_mujoco.algos.checkpoint import save_checkpoint
 from pe_mujoco.algos.common.nets import MultiHeadActor
