@@ -335,3 +335,20 @@ def test_env_checkers_pass_with_a_history():
         assert step.mid() or step.last()
         np.testing.assert_array_equal(_frames(step.observation["pursuers"], 2)[:, 1:],
                                       previous[:, :2])
+
+
+def test_resume_with_a_history_equals_the_straight_run(tmp_path, one_torch_thread):
+    """Every training segment resets its envs, so a resumed run starts its histories afresh
+    exactly where the straight run did: the same final weights."""
+    def run(episodes: int) -> RunConfig:
+        return RunConfig(scenario_overrides={**TINY, "history": 2}, episodes=episodes,
+                         eval_every=0, checkpoint_every=1, progress=False, tensorboard=False)
+
+    cfg = MHDDPGConfig(batch_size=16)
+    train(run(3), cfg, tmp_path / "straight")
+    train(run(1), cfg, tmp_path / "split")
+    train(run(3), cfg, tmp_path / "split", resume=True)
+    nets = [load_run_learner(tmp_path / name, "final")[0] for name in ("straight", "split")]
+    for part in ("actor", "critic"):
+        a, b = (getattr(n, part).state_dict() for n in nets)
+        assert all(torch.equal(a[k], b[k]) for k in a), part
