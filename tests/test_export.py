@@ -187,7 +187,7 @@ def test_graph_inputs_outputs_and_sidecar(runs, exported):
     assert meta["scenario"] == {"width": 8, "height": 8, "r_s": 5.0, "r_rep": 1.5,
                                 "memory": True,
                                 "extra_forces": ["flank", "search", "sep_p", "herd"],
-                                "stay_norm": 0.05}
+                                "history": 0, "stay_norm": 0.05}
     assert meta["layout"]["memory"] == [53, 57] and meta["layout"]["f_herd"] == [63, 65]
     discrete = exported("ppo", "onnx").meta
     assert discrete["outputs"] == ["scores"] and discrete["action"] == "argmax"
@@ -195,13 +195,16 @@ def test_graph_inputs_outputs_and_sidecar(runs, exported):
     assert (done.graph.parent / RUNTIME_FILE).is_file()
 
 
-@pytest.mark.parametrize("backend", sorted(BACKENDS))
-def test_runtime_observation_is_the_observers(runs, exported, backend):
-    """The runtime's observation from cells equals the env's (``Observer``'s), float for
-    float, with the memory and every extra force on, through episode starts."""
-    runtime = PolicyRuntime.load(exported("mhddpg-plus", "onnx").sidecar)
-    _, cells = record(PLUS, backend, 3 * 16 * 60, seed=5)
-    per_env = [PolicyRuntime(runtime.meta) for _ in range(16)]
+@pytest.mark.parametrize(("backend", "history"), [("grid", 0), ("mujoco", 0), ("grid", 2)])
+def test_runtime_observation_is_the_observers(runs, exported, backend, history):
+    """The runtime's observation from cells equals the env's (``Observer``'s, stacked by
+    the front's history ring), float for float, with the memory and every extra force on,
+    through episode starts."""
+    meta = exported("mhddpg-plus", "onnx").meta
+    meta = {**meta, "obs_dim": meta["obs_dim"] * (1 + history),
+            "scenario": {**meta["scenario"], "history": history}}
+    _, cells = record({**PLUS, "history": history}, backend, 3 * 16 * 60, seed=5)
+    per_env = [PolicyRuntime(meta) for _ in range(16)]
     starts = 0
     for i, (pursuers, evaders, alive, blocked, t, obs) in enumerate(cells):
         mine = per_env[i % 16].observe(pursuers, evaders, alive, blocked, t=t)

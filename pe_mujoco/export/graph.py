@@ -87,7 +87,7 @@ def policy_graph(run: str | Path, which: str = "best") -> tuple[nn.Module, dict[
         raise ValueError(f"algo: export supports mhddpg, ddpg, ppo and dqn, the run "
                          f"{content['path']!r} is {algo!r}")
     scenario = learner_scenario(content)
-    layout = observation_layout(spec.memory, spec.extra_forces)
+    layout = observation_layout(spec.memory, spec.extra_forces, spec.history)
     meta = {
         "runtime_version": runtime.RUNTIME_VERSION,
         "algo": algo,
@@ -102,7 +102,7 @@ def policy_graph(run: str | Path, which: str = "best") -> tuple[nn.Module, dict[
         "scenario": {"width": scenario["width"], "height": scenario["height"],
                      "r_s": scenario["r_s"], "r_rep": scenario["r_rep"],
                      "memory": spec.memory, "extra_forces": list(spec.extra_forces),
-                     "stay_norm": spec.stay_norm},
+                     "history": spec.history, "stay_norm": spec.stay_norm},
     }
     return module.eval(), meta
 

@@ -224,12 +224,17 @@ class PolicyRuntime:
         if unknown:
             raise ValueError(f"scenario.extra_forces: unknown {unknown}; allowed: "
                              f"{list(EXTRA_FORCES)}")
+        self.history = int(sc.get("history", 0))
+        if self.history < 0:
+            raise ValueError(f"scenario.history: must be >= 0, got {self.history}")
         self.obs_dim = int(meta["obs_dim"])
-        expected = BASE_DIM + MEMORY_DIM * self.memory + 2 * len(self.extra_forces)
+        self.frame_dim = BASE_DIM + MEMORY_DIM * self.memory + 2 * len(self.extra_forces)
+        expected = self.frame_dim * (1 + self.history)
         if self.obs_dim != expected:
             raise ValueError(f"obs_dim: the policy reads {self.obs_dim} floats, but the "
                              f"observation this runtime builds from memory={self.memory}, "
-                             f"extra_forces={list(self.extra_forces)} has {expected}")
+                             f"extra_forces={list(self.extra_forces)}, "
+                             f"history={self.history} has {expected}")
         self.stay_norm = float(meta["stay_norm"])
         self.action = meta["action"]
         if self.action not in ("eq19", "argmax"):
@@ -251,6 +256,7 @@ class PolicyRuntime:
         self.t = 0
         self._mem: dict[int, tuple[float, float, int]] = {}  # pursuer -> (x, y, step seen)
         self._heading: dict[int, int] = {}
+        self._past: np.ndarray | None = None  # (history, P, frame_dim), newest first
 
     def move(self, output: np.ndarray) -> np.ndarray:
         """The moves (N,) of the graph's first output: Eq. 19 on a control (N, 2) with the
@@ -289,7 +295,7 @@ class PolicyRuntime:
         if step == 0:
             self.reset()
         self.t = step + 1
-        obs = np.zeros((len(pursuers), self.obs_dim), np.float32)
+        obs = np.zeros((len(pursuers), self.frame_dim), np.float32)
         for a in range(len(pursuers)):
             rel_p, pres_p, rel_e, pres_e = self._local(pursuers, evaders, alive, blocked, a,
                                                        obs[a])
@@ -297,7 +303,18 @@ class PolicyRuntime:
                 self._remember(a, pursuers[a], rel_e, pres_e, step, obs[a])
             if self.extra_forces:
                 self._extra(a, rel_p, pres_p, rel_e, pres_e, step, obs[a])
-        return obs
+        return self._stack(obs)
+
+    def _stack(self, frame: np.ndarray) -> np.ndarray:
+        """DESIGN §3's history: [o_t, o_(t-1), ..., o_(t-k)], the past frames copies of the
+        first one at an episode's start."""
+        if not self.history:
+            return frame
+        if self._past is None or self._past.shape[1] != len(frame):
+            self._past = np.repeat(frame[None], self.history, axis=0)
+        row = np.concatenate([frame, *self._past], axis=1)
+        self._past = np.concatenate([frame[None], self._past[:-1]])
+        return row
 
     def _check_inside(self, name: str, cells: np.ndarray) -> None:
         outside = ((cells < 0) | (cells >= (self.width, self.height))).any(axis=1)
