@@ -353,3 +353,24 @@ def role_state_colours(backend: str, policy_for) -> tuple[np.ndarray, np.ndarray
                            for x, y in ROLE_STATE["pursuers"]])
     colours = np.array([arena_px[row, col] for col, row in np.rint(pixels).astype(int)])
     return colours, obs, policy
+
+
+def kill_after_first_checkpoint(args: list[str], out, timeout: float = 120) -> int:
+    """Start ``pe-mujoco ARGS`` in a process of its own, SIGKILL it once ``out`` holds a
+    checkpoint, and return the episodes that checkpoint had reached."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from pe_mujoco.algos.checkpoint import load_checkpoint
+
+    proc = subprocess.Popen([sys.executable, "-m", "pe_mujoco.commands.cli", *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + timeout
+    while not (out / "checkpoint.pt").exists() and proc.poll() is None:
+        assert time.time() < deadline, "no checkpoint appeared"
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    assert proc.wait() == -signal.SIGKILL, "the run ended before it could be killed"
+    return load_checkpoint(out / "checkpoint.pt")["counters"]["episodes"]

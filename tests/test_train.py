@@ -6,16 +6,12 @@ from __future__ import annotations
 import csv
 import os
 import re
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from conftest import episode_rows
+from conftest import episode_rows, kill_after_first_checkpoint
 
 from pe_mujoco.algos import load_run_learner, load_run_policy
 from pe_mujoco.algos.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -82,15 +78,7 @@ def test_killed_cli_run_resumes_to_the_same_weights(tmp_path):
     out = tmp_path / "killed"
     args = ["train", "--out", str(out), "--episodes", "8", "--checkpoint-every", "2",
             "--eval-every", "0", "--no-progress", "--no-tensorboard", *TINY_FLAGS]
-    proc = subprocess.Popen([sys.executable, "-m", "pe_mujoco.commands.cli", *args],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.time() + 120
-    while not (out / "checkpoint.pt").exists() and proc.poll() is None:
-        assert time.time() < deadline, "no checkpoint appeared"
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGKILL)
-    assert proc.wait() == -signal.SIGKILL, "the run ended before it could be killed"
-    killed_at = load_checkpoint(out / "checkpoint.pt")["counters"]["episodes"]
+    killed_at = kill_after_first_checkpoint(args, out)
     assert cli.main([*args, "--resume"]) == 0
     train(_run(episodes=8), MHDDPGConfig(), tmp_path / "straight")
     _assert_same_weights(tmp_path / "straight" / "checkpoint.pt", out / "checkpoint.pt")

@@ -34,7 +34,8 @@ class CurriculumEnvs:
             self.close()
             self.env = PursuitEvasionVectorEnv(self.run.num_envs, self.scenario_of(segment),
                                                backend=self.run.backend,
-                                               autoreset_mode="SameStep")
+                                               autoreset_mode="SameStep",
+                                               **self.run.backend_options)
             self.on_stage = on_stage
         return self.env
 

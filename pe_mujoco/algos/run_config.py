@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..config import SCENARIO_FIELDS, ConfigError, Scenario, make_scenario
-from ..envs.backends import BACKENDS
+from ..envs.backends import BACKENDS, check_backend_options
 from ..validate import check_bool, check_choice, check_int, check_names, check_number, flag
 
 SHAPING_TARGETS = ("flank", "herd")  # whose target cell the shaping distance d measures
@@ -31,7 +31,11 @@ class RunConfig:
     scenario_overrides: dict[str, Any] = field(default_factory=dict)
     """Scenario fields changed from the preset (``--set FIELD=VALUE``)."""
     backend: str = "grid"
-    """Backend of the training env: 'grid' or 'mujoco'."""
+    """Backend of the training env and of the validation evaluations: 'grid' or 'mujoco'."""
+    backend_options: dict[str, Any] = field(default_factory=dict)
+    """Options of the backend (``--backend-option NAME=VALUE``, repeatable; a [backend] table
+    in files), e.g. conflicts=physics physics_profile=harsh on 'mujoco' (DESIGN §5). The
+    training envs and the validation evaluations both run with them."""
     seed: int = 0
     """Seed of everything random in the run (networks, noise, buffer, env episodes)."""
     episodes: int = 1000
@@ -76,6 +80,7 @@ class RunConfig:
         if not isinstance(self.algo, str) or not self.algo:
             raise ConfigError(f"--algo must be an algorithm name, got {self.algo!r}")
         check_choice(flag("backend"), self.backend, tuple(BACKENDS))
+        self._check_backend_options()
         if not isinstance(self.scenario_overrides, dict):
             raise ConfigError(f"--set: scenario_overrides must be a dict of scenario fields, "
                               f"got {self.scenario_overrides!r}")
@@ -92,6 +97,16 @@ class RunConfig:
         check_choice(flag("shaping_target"), self.shaping_target, SHAPING_TARGETS)
         check_int(flag("penalty_warmup"), self.penalty_warmup, 0)
         self._check_curriculum()
+
+    def _check_backend_options(self) -> None:
+        if not isinstance(self.backend_options, dict):
+            raise ConfigError(f"--backend-option: backend_options must be a table of the "
+                              f"backend's options (NAME=VALUE), got {self.backend_options!r}")
+        try:
+            options = check_backend_options(self.backend, self.backend_options)
+        except ConfigError as err:
+            raise ConfigError(f"--backend-option {err} (--backend {self.backend})") from None
+        object.__setattr__(self, "backend_options", options)
 
     def _check_curriculum(self) -> None:
         check_int(flag("curriculum_episodes"), self.curriculum_episodes, 0)
@@ -141,6 +156,7 @@ class RunConfig:
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
         out["scenario_overrides"] = dict(self.scenario_overrides)
+        out["backend_options"] = dict(self.backend_options)
         out["curriculum"] = dict(self.curriculum)
         return out
 
@@ -150,6 +166,8 @@ class RunConfig:
 
 # Fields that may differ between a run and its resumption (they do not change the numbers).
 RESUMABLE_CHANGES = ("episodes", "progress", "tensorboard", "torch_threads")
+# Backend options of that kind: how many threads step the arenas.
+RESUMABLE_BACKEND_OPTIONS = ("threads",)
 
 
 def config_from_dict(cls: type, values: dict[str, Any], where: str) -> Any:

@@ -41,6 +41,18 @@ def _policy_file(path: Path, which: str) -> Path:
                             f"{', '.join(POLICY_FILES[which])})")
 
 
+def training_record(path: str | Path) -> dict[str, Any] | None:
+    """The ``config.json`` of the run a directory or checkpoint file belongs to (what it was
+    trained on), or None when there is none (a heuristic's name, a lone file)."""
+    import json
+
+    p = Path(path)
+    config = (p if p.is_dir() else p.parent) / "config.json"
+    if not p.exists() or not config.is_file():
+        return None
+    return json.loads(config.read_text())
+
+
 def load_run_learner(path: str | Path, which: str = "best") -> tuple[Any, dict[str, Any]]:
     """Rebuild the learner of a run directory (``which`` picks its file) or of one checkpoint
     file of either kind. Returns ``(learner, content)``; the replay buffer stays empty.

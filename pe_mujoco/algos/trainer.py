@@ -41,7 +41,7 @@ from .common.learner import EnvSpec, Transition
 from .curriculum import CurriculumEnvs
 from .learner_reward import LearnerReward
 from .registry import ALGORITHMS
-from .run_config import RESUMABLE_CHANGES, RunConfig
+from .run_config import RESUMABLE_BACKEND_OPTIONS, RESUMABLE_CHANGES, RunConfig
 from .run_log import RunLog
 from .trainer_stats import EpisodeStats
 
@@ -126,8 +126,12 @@ def _check_resume(saved: dict[str, Any], run: RunConfig, algo_cfg: AlgoConfig) -
     diffs = []
     fresh_run = _plain(run.to_dict())
     for key, old in saved["run_config"].items():
-        if key not in RESUMABLE_CHANGES and fresh_run.get(key) != old:
+        if key == "backend_options":
+            diffs += _option_changes(old, fresh_run.get(key, {}))
+        elif key not in RESUMABLE_CHANGES and fresh_run.get(key) != old:
             diffs.append(f"--{key.replace('_', '-')} was {old!r}, now {fresh_run.get(key)!r}")
+    if "backend_options" not in saved["run_config"]:  # saved before the field existed
+        diffs += _option_changes({}, fresh_run.get("backend_options", {}))
     fresh_algo = _plain(asdict(algo_cfg))
     for key in sorted(set(saved["algo_config"]) | set(fresh_algo)):
         if saved["algo_config"].get(key) != fresh_algo.get(key):
@@ -138,11 +142,24 @@ def _check_resume(saved: dict[str, Any], run: RunConfig, algo_cfg: AlgoConfig) -
                               + "; ".join(diffs))
 
 
+def _option_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """The backend options that differ, each named as its flag (threads may change)."""
+    missing = object()
+    out = []
+    for name in sorted(set(old) | set(new)):
+        was, now = old.get(name, missing), new.get(name, missing)
+        if name not in RESUMABLE_BACKEND_OPTIONS and was != now:
+            out.append(f"--backend-option {name} was "
+                       f"{'not given' if was is missing else repr(was)}, now "
+                       f"{'not given' if now is missing else repr(now)}")
+    return out
+
+
 def _evaluate(learner: Any, run: RunConfig) -> dict[str, Any]:
     from ..evaluation.episodes import evaluate
 
     res = evaluate(learner.policy(), scenario=run.scenario_value(), backend=run.backend,
-                   episodes=run.eval_episodes, seeds="validation")
+                   episodes=run.eval_episodes, seeds="validation", **run.backend_options)
     return {"seeds": res.seeds, "episodes": res.episodes, "success_rate": res.success_rate,
             "steps_to_capture": res.steps_to_capture_mean, "avg_reward": res.avg_reward_mean,
             "invalid_move_rate": res.invalid_move_rate}

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import Any
 
 from ..evaluation.episodes import EvalResult, evaluate
 from .arguments import (
@@ -71,6 +72,26 @@ def results_table(results: list[EvalResult]) -> str:
     return format_table(header, rows)
 
 
+def trained_on_lines(specs: list[str], backend: str, options: dict[str, Any]) -> list[str]:
+    """What each trained run of ``specs`` was trained on, beside what it is evaluated on
+    (heuristics have no line)."""
+    from ..algos.runs import training_record
+    from .train import backend_text
+
+    lines = []
+    for spec in specs:
+        record = training_record(spec)
+        if record is None:
+            continue
+        run = record.get("run", {})
+        init = record.get("init_from")
+        lines.append(f"{spec}: trained on backend "
+                     f"{backend_text(run.get('backend', 'grid'), run.get('backend_options', {}))}"
+                     f"{', fine-tuned from ' + init['path'] if init else ''}; evaluated on "
+                     f"backend {backend_text(backend, options)}")
+    return lines
+
+
 def run(args: argparse.Namespace) -> int:
     specs = list(args.policy or [])
     if args.run_dir:
@@ -90,6 +111,8 @@ def run(args: argparse.Namespace) -> int:
              + f", backend {args.backend}, {args.seeds} seeds "
                f"{results[0].first_seed}..{results[0].first_seed + args.episodes - 1}")
     print(title, file=table_out)
+    for line in trained_on_lines(specs, args.backend, options):
+        print(line, file=table_out)
     print(results_table(results), file=table_out)
     print(f"total {total:.2f} s", file=table_out)
     if args.json:

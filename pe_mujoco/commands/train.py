@@ -26,7 +26,8 @@ from typing import Any
 from ..validate import ConfigError, flag
 from .arguments import add_examples
 
-RUN_ONLY = ("algo", "scenario_overrides", "curriculum")  # flags with their own spelling below
+# Flags with their own spelling below.
+RUN_ONLY = ("algo", "scenario_overrides", "curriculum", "backend_options")
 
 
 def _algo_configs() -> dict[str, type]:
@@ -104,6 +105,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "pe-mujoco train --algo mhddpg --scenario paper --seed 0 --episodes 1000 "
         "--out runs/mhddpg-s0",
         "pe-mujoco train --config train/quick.toml --out runs/quick",
+        "pe-mujoco train --backend mujoco --backend-option conflicts=physics "
+        "--backend-option physics_profile=realistic --out runs/mhddpg-arena",
         "pe-mujoco train --out runs/mhddpg-s0 --resume")
     parser.add_argument("--out", required=True, metavar="DIR", help="run directory to write")
     parser.add_argument("--resume", action="store_true",
@@ -122,6 +125,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             run_group.add_argument("--curriculum", action="append", metavar="FIELD=VALUE",
                                    dest="curriculum_items",
                                    help=f"{helps['curriculum']} (default: none)")
+        elif f.name == "backend_options":  # a table of the backend's options
+            run_group.add_argument("--backend-option", action="append", metavar="NAME=VALUE",
+                                   dest="backend_items",
+                                   help=f"{helps['backend_options']} (default: none)")
         elif f.name not in RUN_ONLY:
             default = f.default if f.default is not dataclasses.MISSING else None
             _argument(run_group, f.name, hints[f.name], f"{helps.get(f.name, '')} "
@@ -162,7 +169,7 @@ def resolve_configs(args: argparse.Namespace) -> tuple[Any, Any]:
     --config file and the flags, in that order."""
     from ..algos.run_config import RunConfig, config_from_dict
     from ..algos.trainer import resolve_algorithm
-    from .arguments import parse_set_overrides
+    from .arguments import parse_backend_options, parse_set_overrides
 
     run_values: dict[str, Any] = {}
     # Hyperparameter sets with the algorithm they were written for (None: the chosen one).
@@ -177,13 +184,16 @@ def resolve_configs(args: argparse.Namespace) -> tuple[Any, Any]:
         file_hyper = data.pop("hyperparameters", {})
         if not isinstance(file_hyper, dict):
             raise ConfigError(f"--config {args.config!r}: [hyperparameters] must be a table")
-        run_values.update(data)
+        run_values.update(_backend_table(data, f"--config {args.config!r}"))
         sources.append((data.get("algo"), file_hyper, f"--config {args.config!r}"))
     given = {k: v for k, v in vars(args).items() if v is not None}
     run_fields = {f.name for f in dataclasses.fields(RunConfig)}
-    for name in run_fields - {"scenario_overrides", "curriculum"}:
+    for name in run_fields - {"scenario_overrides", "curriculum", "backend_options"}:
         if name in given:
             run_values[name] = given[name]
+    if getattr(args, "backend_items", None):
+        run_values["backend_options"] = {**run_values.get("backend_options", {}),
+                                         **parse_backend_options(args.backend_items)}
     for key, items, option in (("scenario_overrides", args.overrides, "--set"),
                                ("curriculum", getattr(args, "curriculum_items", None),
                                 "--curriculum")):
@@ -220,6 +230,30 @@ def resolve_configs(args: argparse.Namespace) -> tuple[Any, Any]:
     return run, cfg
 
 
+def _backend_table(data: dict[str, Any], where: str) -> dict[str, Any]:
+    """Settings with a ``[backend]`` table (its ``name``, the backend, and its options)
+    turned into the ``backend`` and ``backend_options`` fields."""
+    table = data.get("backend")
+    if not isinstance(table, dict):
+        return data
+    out = {k: v for k, v in data.items() if k != "backend"}
+    options = dict(table)
+    if "name" in options:
+        out["backend"] = options.pop("name")
+    if "backend_options" in out:
+        raise ConfigError(f"{where}: give the backend's options either in [backend] or as "
+                          f"backend_options, not both")
+    out["backend_options"] = options
+    return out
+
+
+def backend_text(backend: str, options: dict[str, Any]) -> str:
+    """A backend and its options as one phrase: ``mujoco (conflicts=physics, ...)``."""
+    if not options:
+        return backend
+    return f"{backend} ({', '.join(f'{k}={v}' for k, v in options.items())})"
+
+
 def _aids_text(run_cfg: Any) -> str:
     """The learning aids of a run as the start line names them ('' when none is on)."""
     aids = []
@@ -241,7 +275,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"training {run_cfg.algo} on {run_cfg.scenario}"
           f"{' ' + str(run_cfg.scenario_overrides) if run_cfg.scenario_overrides else ''} "
           f"({sc.n_pursuers} pursuers, {sc.n_evaders} evaders, {sc.width}x{sc.height}), "
-          f"backend {run_cfg.backend}, seed {run_cfg.seed}, {run_cfg.episodes} episodes"
+          f"backend {backend_text(run_cfg.backend, run_cfg.backend_options)}, "
+          f"seed {run_cfg.seed}, {run_cfg.episodes} episodes"
           f"{_aids_text(run_cfg)} -> {args.out}", file=sys.stderr)
     try:
         result = train(run_cfg, algo_cfg, args.out, resume=args.resume)

@@ -63,12 +63,18 @@ class GridBackend(GridGame):
     OPTIONS: tuple[str, ...] = ()
 
     def __init__(self, scenario: Scenario, num_envs: int = 1, **options: Any):
+        self.check_options(options)
+        super().__init__(scenario, num_envs)
+        self._renderer = None
+
+    @classmethod
+    def check_options(cls, options: dict[str, Any]) -> dict[str, Any]:
+        """The validated options of a grid backend (none are taken: any is an error)."""
         if options:
             raise UnexpectedKeywordError.naming(
                 "backend 'grid'", list(options),
                 f"the scenario fields {list(SCENARIO_FIELDS)} (the grid has no options)")
-        super().__init__(scenario, num_envs)
-        self._renderer = None
+        return {}
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         return {}
@@ -100,3 +106,42 @@ def backend_class(name: str) -> type:
 def make_backend(name: str, scenario: Scenario, num_envs: int = 1, **options: Any) -> Backend:
     """Build backend ``name`` for ``num_envs`` environments of ``scenario``."""
     return backend_class(name)(scenario, num_envs, **options)
+
+
+def check_backend_options(backend: str, options: dict[str, Any]) -> dict[str, Any]:
+    """The options of backend ``backend`` validated and normalised (values as the backend
+    reads them), in the order given. Every error starts with the name of the option at
+    fault, so a caller can put its own spelling in front (``--backend-option NAME``)."""
+    if not isinstance(options, dict) or not all(isinstance(k, str) for k in options):
+        raise ConfigError(f"backend options must be a table of NAME=VALUE, got {options!r}")
+    from ..physics.config import PHYSICS_FIELDS, PhysicsConfig
+
+    if backend == "grid":
+        check, allowed = GridBackend.check_options, GridBackend.OPTIONS
+    elif backend == "mujoco":
+        def check(given: dict[str, Any]) -> dict[str, Any]:
+            config = PhysicsConfig.from_options(**given)
+            # Realism fields given as None take the profile's value: record what is used.
+            return {name: getattr(config, name) for name in given}
+        allowed = PHYSICS_FIELDS
+    else:
+        backend_class(backend)  # the error listing the allowed names
+        return dict(options)
+    for name in options:
+        if name not in allowed:
+            other = {"grid": GridBackend.OPTIONS, "mujoco": PHYSICS_FIELDS}
+            owner = [b for b in other if b != backend and name in other[b]]
+            hint = (" (a scenario field: give it with --set)" if name in SCENARIO_FIELDS
+                    else f" (an option of backend {owner[0]!r})" if owner else "")
+            raise ConfigError(f"{name} is not an option of backend {backend!r}{hint}; "
+                              f"allowed: {', '.join(allowed) or 'none'}")
+    try:
+        return check(dict(options))
+    except ConfigError as err:
+        # Name the option whose value is wrong on its own, else all (a joint bound).
+        for name, value in options.items():
+            try:
+                check({name: value})
+            except ConfigError as alone:
+                raise ConfigError(f"{name}={value!r}: {alone}") from None
+        raise ConfigError(f"{', '.join(options)}: {err}") from None
