@@ -19,6 +19,9 @@ import torch
 
 from ..files import atomic_write
 
+# Which file of a run directory a policy is loaded from, in order of preference.
+POLICY_FILES = {"best": ("best.pt", "final.pt", "checkpoint.pt"),
+                "final": ("final.pt", "checkpoint.pt")}
 FORMAT = "pe-mujoco-checkpoint"
 VERSION = 1
 
@@ -98,3 +101,18 @@ def load_checkpoint(path: str | Path, kinds: tuple[str, ...] | None = None) -> d
         raise CheckpointError(f"checkpoint {str(path)!r} is corrupted: its content does not "
                               f"match the stored SHA-256 digest")
     return content
+
+
+def policy_file(path: str | Path, which: str = "best") -> Path:
+    """The checkpoint file ``path`` names: itself, or the first of ``POLICY_FILES[which]``
+    a run directory holds."""
+    path = Path(path)
+    if which not in POLICY_FILES:
+        raise ValueError(f"which must be one of {list(POLICY_FILES)}, got {which!r}")
+    if path.is_file():
+        return path
+    for name in POLICY_FILES[which]:
+        if (path / name).is_file():
+            return path / name
+    raise FileNotFoundError(f"{str(path)!r} holds no trained policy (looked for "
+                            f"{', '.join(POLICY_FILES[which])})")

@@ -75,6 +75,10 @@ class RunConfig:
     penalty_warmup: int = 0
     """The learner is not charged the invalid-move penalty r_m of Eq. 6 until this many
     training episodes have ended (0 = off); logged returns and evaluations keep it."""
+    init_from: str = ""
+    """Fine-tune: start from the networks of this run directory (its best.pt) or checkpoint
+    file, whose architecture must match ('' = from scratch; DESIGN §6 says what is taken
+    over). The lineage goes into config.json and every checkpoint."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.algo, str) or not self.algo:
@@ -96,6 +100,9 @@ class RunConfig:
         object.__setattr__(self, "shaping", check_number(flag("shaping"), self.shaping, 0.0))
         check_choice(flag("shaping_target"), self.shaping_target, SHAPING_TARGETS)
         check_int(flag("penalty_warmup"), self.penalty_warmup, 0)
+        if not isinstance(self.init_from, str):
+            raise ConfigError(f"--init-from must be a run directory or a checkpoint file "
+                              f"(a path), got {self.init_from!r}")
         self._check_curriculum()
 
     def _check_backend_options(self) -> None:

@@ -12,33 +12,17 @@ from typing import Any
 
 from ..config import Scenario, make_scenario
 from ..policies import HEURISTICS, Policy, make_heuristic
-from .checkpoint import CheckpointError, load_checkpoint
+from .checkpoint import POLICY_FILES, CheckpointError, load_checkpoint, policy_file
 from .common.learner import EnvSpec
 from .run_config import RunConfig, config_from_dict
 from .trainer import env_spec, resolve_algorithm
 
 DEFAULT_STAY_NORM = Scenario().stay_norm
 
-# Which file of a run directory a policy is loaded from, in order of preference.
-POLICY_FILES = {"best": ("best.pt", "final.pt", "checkpoint.pt"),
-                "final": ("final.pt", "checkpoint.pt")}
-
 
 def has_policy(run_dir: Path, which: str = "best") -> bool:
     """Whether the run directory holds a file the ``which`` policy loads from."""
     return any((run_dir / name).is_file() for name in POLICY_FILES[which])
-
-
-def _policy_file(path: Path, which: str) -> Path:
-    if which not in POLICY_FILES:
-        raise ValueError(f"which must be one of {list(POLICY_FILES)}, got {which!r}")
-    if path.is_file():
-        return path
-    for name in POLICY_FILES[which]:
-        if (path / name).is_file():
-            return path / name
-    raise FileNotFoundError(f"{str(path)!r} holds no trained policy (looked for "
-                            f"{', '.join(POLICY_FILES[which])})")
 
 
 def training_record(path: str | Path) -> dict[str, Any] | None:
@@ -57,7 +41,7 @@ def load_run_learner(path: str | Path, which: str = "best") -> tuple[Any, dict[s
     """Rebuild the learner of a run directory (``which`` picks its file) or of one checkpoint
     file of either kind. Returns ``(learner, content)``; the replay buffer stays empty.
     Loads only with ``torch.load(weights_only=True)``."""
-    file = _policy_file(Path(path), which)
+    file = policy_file(Path(path), which)
     content = load_checkpoint(file, kinds=("policy", "training"))
     try:
         run = config_from_dict(RunConfig, content["run_config"], f"{file}: run_config")

@@ -39,6 +39,7 @@ from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .common.config import AlgoConfig
 from .common.learner import EnvSpec, Transition
 from .curriculum import CurriculumEnvs
+from .fine_tune import init_from
 from .learner_reward import LearnerReward
 from .registry import ALGORITHMS
 from .run_config import RESUMABLE_BACKEND_OPTIONS, RESUMABLE_CHANGES, RunConfig
@@ -110,13 +111,20 @@ def _plain(d: dict[str, Any]) -> dict[str, Any]:
 
 
 def policy_content(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, episode: int,
-                   validation: dict[str, Any] | None) -> dict[str, Any]:
-    """A policy checkpoint: the learner state without its replay buffer, plus configs."""
+                   validation: dict[str, Any] | None,
+                   lineage: dict[str, Any] | None = None) -> dict[str, Any]:
+    """A policy checkpoint: the learner state without its replay buffer, plus configs (and
+    a fine-tuned run's ``init_from`` lineage)."""
     state = {k: v for k, v in learner.state_dict().items() if k != "buffer"}
     return {"algo": run.algo, "run_config": _plain(run.to_dict()),
             "algo_config": _plain(asdict(algo_cfg)), "spec": asdict(env_spec(run)),
             "scenario": run.scenario_value().to_dict(), "episode": episode,
-            "validation": validation or {}, "learner": state}
+            "validation": validation or {}, "learner": state, **_lineage_field(lineage)}
+
+
+def _lineage_field(lineage: dict[str, Any] | None) -> dict[str, Any]:
+    """The ``init_from`` entry of a fine-tuned run's files (none for a run from scratch)."""
+    return {"init_from": _plain(lineage)} if lineage else {}
 
 
 def _check_resume(saved: dict[str, Any], run: RunConfig, algo_cfg: AlgoConfig) -> None:
@@ -193,6 +201,9 @@ def train(run_config: RunConfig, algo_config: AlgoConfig | None, out_dir: str | 
     learner = learner_cls(algo_cfg, spec, run.seed)
     counters = {"episodes": 0, "env_steps": 0, "segment": 0}
     best: dict[str, Any] | None = None
+    lineage = None
+    if run.init_from and not resume:
+        lineage = init_from(learner, run.init_from, run.algo, spec, algo_cfg)
     if resume:
         saved = load_checkpoint(ckpt_path, kinds=("training",))
         _check_resume(saved, run, algo_cfg)
@@ -204,15 +215,18 @@ def train(run_config: RunConfig, algo_config: AlgoConfig | None, out_dir: str | 
         counters = {k: int(v) for k, v in saved["counters"].items()}
         best = saved["best_validation"] or None
         torch.set_rng_state(saved["torch_rng"])
+        lineage = saved.get("init_from")
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "config.json", json.dumps(
         {"run": run.to_dict(), "algo_config": _plain(asdict(algo_cfg)),
-         "scenario": run.scenario_value().to_dict()}, indent=2) + "\n")
+         "scenario": run.scenario_value().to_dict(), **_lineage_field(lineage)},
+        indent=2) + "\n")
     log = RunLog(out, counters["episodes"] if resume else None, run.tensorboard)
     envs = CurriculumEnvs(run)
     start = time.perf_counter()
     try:
-        best, final_validation = _loop(run, algo_cfg, learner, envs, log, out, counters, best)
+        best, final_validation = _loop(run, algo_cfg, learner, envs, log, out, counters, best,
+                                       lineage)
     finally:
         envs.close()
         log.close()
@@ -243,7 +257,7 @@ def _record(learner: Any, out: Path, counters: dict[str, int], transition: Trans
 
 
 def _validate(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, log: RunLog, out: Path,
-              episode: int, best: dict[str, Any] | None
+              episode: int, best: dict[str, Any] | None, lineage: dict[str, Any] | None
               ) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """Noise-free validation; a new best writes ``best.pt``. Returns (result, best)."""
     result = _evaluate(learner, run)
@@ -252,7 +266,7 @@ def _validate(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, log: RunLog, o
     if is_best:
         best = dict(result, episode=episode)
         save_checkpoint(out / BEST, "policy", policy_content(run, algo_cfg, learner, episode,
-                                                             best))
+                                                             best, lineage))
     return result, best
 
 
@@ -264,16 +278,18 @@ def _last_good(out: Path) -> str:
 
 
 def _save_training(path: Path, run: RunConfig, algo_cfg: AlgoConfig, learner: Any,
-                   counters: dict[str, int], best: dict[str, Any] | None) -> None:
+                   counters: dict[str, int], best: dict[str, Any] | None,
+                   lineage: dict[str, Any] | None) -> None:
     content = {"algo": run.algo, "run_config": _plain(run.to_dict()),
                "algo_config": _plain(asdict(algo_cfg)), "learner": learner.state_dict(),
                "counters": dict(counters), "best_validation": best or {},
-               "torch_rng": torch.get_rng_state()}
+               "torch_rng": torch.get_rng_state(), **_lineage_field(lineage)}
     save_checkpoint(path, "training", content)
 
 
 def _loop(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, envs: CurriculumEnvs,
-          log: RunLog, out: Path, counters: dict[str, int], best: dict[str, Any] | None
+          log: RunLog, out: Path, counters: dict[str, int], best: dict[str, Any] | None,
+          lineage: dict[str, Any] | None
           ) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
     """Run segments until ``run.episodes``; return (best, last) validation results."""
     from tqdm import tqdm
@@ -329,11 +345,11 @@ def _loop(run: RunConfig, algo_cfg: AlgoConfig, learner: Any, envs: CurriculumEn
                                     refresh=False)
                     if run.eval_every and (ep % run.eval_every == 0 or ep == total):
                         last_validation, best = _validate(run, algo_cfg, learner, log, out,
-                                                          ep, best)
+                                                          ep, best, lineage)
             counters["segment"] += 1
-            _save_training(out / CHECKPOINT, run, algo_cfg, learner, counters, best)
+            _save_training(out / CHECKPOINT, run, algo_cfg, learner, counters, best, lineage)
         save_checkpoint(out / FINAL, "policy", policy_content(
-            run, algo_cfg, learner, counters["episodes"], last_validation))
+            run, algo_cfg, learner, counters["episodes"], last_validation, lineage))
     finally:
         bar.close()
     return best, last_validation

@@ -257,6 +257,8 @@ def backend_text(backend: str, options: dict[str, Any]) -> str:
 def _aids_text(run_cfg: Any) -> str:
     """The learning aids of a run as the start line names them ('' when none is on)."""
     aids = []
+    if run_cfg.init_from:
+        aids.append(f"fine-tuning the networks of {run_cfg.init_from}")
     if run_cfg.curriculum:
         stage = run_cfg.curriculum_segments() * run_cfg.checkpoint_every
         aids.append(f"curriculum {run_cfg.curriculum} for the first {stage} episodes")
