@@ -74,17 +74,20 @@ def _timing(start: float) -> dict[str, float]:
 
 def train_job(sweep_dir: Path, output: Path, algo: str, scenario: str, seed: int, episodes: int,
               run: dict[str, Any], hyperparameters: dict[str, Any],
-              variant: str | None = None, overrides: dict[str, Any] | None = None
-              ) -> dict[str, Any]:
+              variant: str | None = None, overrides: dict[str, Any] | None = None,
+              init_entry: str | None = None) -> dict[str, Any]:
     """Train one run (resuming its checkpoint if a killed sweep left one), then write its
-    learning curves. A variant's ``run`` already holds its scenario ``overrides``; they are
-    recorded beside its name."""
+    learning curves. A variant's ``run`` already holds its scenario ``overrides``, its
+    training backend and options; the overrides are recorded beside its name. With
+    ``init_entry`` it fine-tunes that entry's run of the same scenario and seed."""
     from ..algos.trainer import CHECKPOINT, train
     from .spec import run_configs
 
     start = time.perf_counter()
     name = run_id(variant or algo, scenario, seed)
     out = sweep_dir / name
+    if init_entry is not None:
+        run = {**run, "init_from": str(sweep_dir / run_id(init_entry, scenario, seed))}
     run_cfg, algo_cfg = run_configs(algo, scenario, seed, episodes, run, hyperparameters)
     result = train(run_cfg, algo_cfg, out, resume=(out / CHECKPOINT).is_file())
     curves = learning_curves(out)

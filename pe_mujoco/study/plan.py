@@ -64,11 +64,16 @@ def plan(spec: SweepSpec) -> list[Job]:
             for seed in spec.seeds:
                 name = run_id(entry.name, scenario, seed)
                 train_key = f"train/{name}"
+                # A fine-tune waits for the same seed's run of its source entry.
+                source = (() if entry.init_from is None else
+                          (f"train/{run_id(entry.init_from, scenario, seed)}",))
                 jobs.append(Job("train", train_key, training_output(name), (
                     ("algo", entry.algo), ("scenario", scenario), ("seed", seed),
                     ("episodes", spec.episodes), ("run", dict(entry.run)),
                     ("hyperparameters", dict(entry.hyperparameters)),
-                    *_variant_args(entry))))
+                    *_variant_args(entry),
+                    *((("init_entry", entry.init_from),) if entry.init_from else ())),
+                    source))
                 meta = entry.meta(scenario, seed)
                 jobs += _evaluations(spec, name, name, scenario, meta, (train_key,),
                                      overrides=entry.scenario)

@@ -85,8 +85,8 @@ from ..policies import HEURISTICS
 from ..validate import ConfigError, check_choice, check_int, check_names
 
 TOP_KEYS = ("algos", "scenarios", "seeds", "episodes", "heuristics", "reference",
-            "hyperparameters", "run", "evaluate", "robustness", "variants")
-VARIANT_KEYS = ("algo", "label", "hyperparameters", "run", "scenario")
+            "hyperparameters", "run", "backend", "evaluate", "robustness", "variants")
+VARIANT_KEYS = ("algo", "label", "hyperparameters", "run", "scenario", "backend", "init_from")
 # Variant names become directory names and run ids (<variant>-<scenario>-s<seed>).
 VARIANT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
 EVALUATE_KEYS = ("presets", "backends", "episodes", "mujoco_episodes", "trace_steps",
@@ -130,6 +130,10 @@ class VariantSpec:
     hyperparameters: dict[str, Any] = field(default_factory=dict)
     run: dict[str, Any] = field(default_factory=dict)
     scenario: dict[str, Any] = field(default_factory=dict)
+    backend: dict[str, Any] = field(default_factory=dict)
+    """The training backend (``name``) and its options, over the SPEC's ``[backend]``."""
+    init_from: str | None = None
+    """The entry of ``algos`` whose run of the same scenario and seed this one fine-tunes."""
 
 
 @dataclass(frozen=True)
@@ -143,6 +147,8 @@ class Entry:
     run: dict[str, Any]
     scenario: dict[str, Any]
     variant: bool
+    init_from: str | None = None
+    """The entry whose run of the same scenario and seed this one starts from."""
 
     def meta(self, scenario: str, seed: int) -> dict[str, Any]:
         """The ``meta`` of the results of one run; a plain algorithm's is as it always was."""
@@ -167,6 +173,8 @@ class SweepSpec:
     reference: str = DEFAULT_REFERENCE
     hyperparameters: dict[str, dict[str, Any]] = field(default_factory=dict)
     run: dict[str, Any] = field(default_factory=dict)
+    backend: dict[str, Any] = field(default_factory=dict)
+    """The ``[backend]`` table: the training backend (``name``) and its options."""
     evaluate: EvaluateSpec = EvaluateSpec()
     robustness: RobustnessSpec | None = None
     variants: dict[str, VariantSpec] = field(default_factory=dict)
@@ -184,22 +192,28 @@ class SweepSpec:
             del data["robustness"]
         if not data["variants"]:
             del data["variants"]
+        if not data["backend"]:
+            del data["backend"]
+        for variant in data.get("variants", {}).values():
+            for key in ("backend", "init_from"):  # absent, as before they existed
+                if not variant[key]:
+                    del variant[key]
         return data
 
     def entry(self, name: str) -> Entry:
         """The runs' settings of ``name`` (an entry of ``algos``)."""
         variant = self.variants.get(name)
+        base = with_backend(self.run, self.backend)
         if variant is None:
-            return Entry(name, name, dict(self.hyperparameters.get(name, {})), dict(self.run),
-                         {}, False)
-        run = {**self.run, **variant.run}
+            return Entry(name, name, dict(self.hyperparameters.get(name, {})), base, {}, False)
+        run = with_backend(over_run(base, variant.run), variant.backend)
         overrides = {**self.run.get("scenario_overrides", {}),
                      **variant.run.get("scenario_overrides", {}), **variant.scenario}
         if overrides:
             run["scenario_overrides"] = overrides
         return Entry(name, variant.algo,
                      {**self.hyperparameters.get(variant.algo, {}), **variant.hyperparameters},
-                     run, dict(variant.scenario), True)
+                     run, dict(variant.scenario), True, variant.init_from)
 
     def entries(self) -> list[Entry]:
         """Every entry of ``algos``, in order."""
@@ -211,6 +225,41 @@ class SweepSpec:
 
     def episodes_for(self, backend: str) -> int:
         return self.evaluate.episodes if backend == "grid" else self.evaluate.mujoco_episodes
+
+
+def over_run(run: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
+    """RunConfig fields ``changes`` over ``run``; backend options merge option by option
+    while the backend stays, and are dropped when ``changes`` picks another backend."""
+    out = {**run, **changes}
+    same = out.get("backend", "grid") == run.get("backend", "grid")
+    if same and "backend_options" in changes:
+        out["backend_options"] = {**run.get("backend_options", {}),
+                                  **changes["backend_options"]}
+    elif not same and "backend_options" not in changes:
+        out.pop("backend_options", None)
+    return out
+
+
+def with_backend(run: dict[str, Any], table: dict[str, Any]) -> dict[str, Any]:
+    """``run`` with a ``[backend]`` table over it: ``name`` the backend, the rest options."""
+    if not table:
+        return dict(run)
+    changes: dict[str, Any] = {"backend_options": {k: v for k, v in table.items()
+                                                   if k != "name"}}
+    if "name" in table:
+        changes["backend"] = table["name"]
+    return over_run(run, changes)
+
+
+def _backend_table(table: Any, where: str) -> dict[str, Any]:
+    """A ``[backend]`` table: an optional ``name`` (a backend) and that backend's options
+    (their values are checked with every run's configs, ``_check_configs``)."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where} must be a table of the training backend's name and "
+                          f"options, got {table!r}")
+    if "name" in table:
+        check_choice(f"{where} name", table["name"], BACKENDS)
+    return dict(table)
 
 
 def _names(where: str, value: Any, allowed: tuple[str, ...] | list[str]) -> tuple[str, ...]:
@@ -278,6 +327,7 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
     reference = (check_choice("reference", data["reference"], algos)
                  if "reference" in data else DEFAULT_REFERENCE)
     run = _run_table(data.get("run", {}), "[run]")
+    backend = _backend_table(data.get("backend", {}), "[backend]")
     ev = data["evaluate"]
     if not isinstance(ev, dict):
         raise ConfigError(f"[evaluate] must be a table, got {ev!r}")
@@ -299,12 +349,37 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
     spec = SweepSpec(algos=algos, scenarios=scenarios, seeds=seeds, episodes=episodes,
                      heuristics=heuristics, reference=reference,
                      hyperparameters=_hyperparameters(data.get("hyperparameters", {}), trained),
-                     run=dict(run), evaluate=evaluate,
+                     run=dict(run), backend=backend, evaluate=evaluate,
                      robustness=(_robustness(data["robustness"], scenarios)
                                  if "robustness" in data else None),
                      variants=variants)
+    _check_sources(spec)
     _check_configs(spec)
     return spec
+
+
+def _check_sources(spec: SweepSpec) -> None:
+    """A variant's ``init_from`` names another entry of the same algorithm, and following
+    the sources from any entry ends at one trained from scratch."""
+    for name, variant in spec.variants.items():
+        where, source = f"[variants.{name}] init_from", variant.init_from
+        if source is None:
+            continue
+        others = tuple(a for a in spec.algos if a != name)
+        check_choice(where, source, others)
+        if variant.run.get("init_from"):
+            raise ConfigError(f"{where} and run.init_from both set where it starts from; "
+                              f"give one")
+        if spec.entry(source).algo != variant.algo:
+            raise ConfigError(f"{where}: {source!r} trains {spec.entry(source).algo}, not "
+                              f"{variant.algo}; a run fine-tunes its own algorithm's networks")
+        seen = [name]
+        while source is not None:
+            if source in seen:
+                raise ConfigError(f"{where}: the sources go round in a circle "
+                                  f"({' -> '.join([*seen, source])})")
+            seen.append(source)
+            source = spec.entry(source).init_from
 
 
 def _run_table(run: Any, where: str) -> dict[str, Any]:
@@ -360,12 +435,16 @@ def _variants(tables: Any) -> dict[str, VariantSpec]:
                     fields)
         run = _run_table(tabs["run"], f"{where} run")
         check_names(f"{where} scenario field(s)", list(tabs["scenario"]), SCENARIO_FIELDS)
+        backend = _backend_table(table.get("backend", {}), f"{where} backend")
+        source = table.get("init_from")
+        if source is not None and (not isinstance(source, str) or not source):
+            raise ConfigError(f"{where} init_from must name an entry of algos, got {source!r}")
         twin = next((v for v, spec in out.items() if (spec.label or v) == (label or name)), None)
         if twin is not None:
             raise ConfigError(f"{where}: its label {label or name!r} is [variants.{twin}]'s "
                               f"too; each row of the report needs a label of its own")
         out[name] = VariantSpec(algo, label, dict(tabs["hyperparameters"]), run,
-                                dict(tabs["scenario"]))
+                                dict(tabs["scenario"]), backend, source)
     return out
 
 
