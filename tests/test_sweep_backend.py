@@ -10,6 +10,8 @@ from conftest import TINY_SWEEP_SPEC, sweep_refused
 from conftest import write_tiny_spec as write_spec
 
 from pe_mujoco.algos.checkpoint import load_checkpoint
+from pe_mujoco.report.data import Study
+from pe_mujoco.report.markdown import trained_on_markdown
 from pe_mujoco.study.jobs import run_job
 from pe_mujoco.study.plan import plan
 from pe_mujoco.study.spec import load_spec
@@ -101,3 +103,19 @@ def test_the_runs_config_json_hold_the_spec_backend_and_the_lineage(tmp_path):
 ])
 def test_bad_backend_or_source_is_refused_before_any_run(tmp_path, capsys, text, message):
     sweep_refused(tmp_path, capsys, text, message)
+
+
+def test_the_report_says_where_rows_trained_and_what_they_fine_tuned(tmp_path):
+    spec = load_spec(write_spec(tmp_path, _spec_text())).to_dict()
+    lines = trained_on_markdown(Study(spec=spec, evaluations=[]))
+    assert lines[2:6] == [
+        '- **mhddpg**: `mujoco` with `conflicts = "physics"`.',
+        '- **harsh**: `mujoco` with `conflicts = "physics"`, `physics_profile = "harsh"`.',
+        "- **on-grid**: `grid`.",
+        '- **tuned**: `mujoco` with `conflicts = "physics"`, `physics_profile = "harsh"`, '
+        "fine-tuned from the same seed's run of **mhddpg**."]
+    same = load_spec(write_spec(tmp_path, _spec_text("", '["mhddpg"]'))).to_dict()
+    assert trained_on_markdown(Study(spec=same, evaluations=[])) == [
+        'Every learner trained on `mujoco` with `conflicts = "physics"`.', ""]
+    grid = load_spec(write_spec(tmp_path, TINY_SWEEP_SPEC)).to_dict()
+    assert trained_on_markdown(Study(spec=grid, evaluations=[])) == []

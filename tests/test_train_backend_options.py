@@ -166,3 +166,42 @@ def test_evaluate_shows_what_the_run_was_trained_on(tmp_path, capsys):
     out = capsys.readouterr().out
     assert (f"{tmp_path / 'a'}: trained on backend mujoco (conflicts=physics, "
             f"physics_profile=harsh); evaluated on backend grid") in out
+
+
+def _usage_commands() -> list[list[str]]:
+    """The ``pe-mujoco`` commands of docs/usage.md's section on training on the arena."""
+    import re
+    import shlex
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "usage.md").read_text()
+    section = page[page.index("## Training on the arena"):]
+    blocks = re.findall(r"```bash\n(.*?)```", section, re.S)
+    lines = "\n".join(blocks).replace("\\\n", " ").splitlines()
+    return [shlex.split(line)[1:] for line in lines if line.strip()]
+
+
+def _smaller(argv: list[str], size: str) -> list[str]:
+    """``argv`` as written, or with one episode and no validation ("small")."""
+    argv = list(argv)
+    for flag, value in (("--episodes", "1"), ("--eval-every", "0"), ("--eval-episodes", "1")):
+        if size == "small" and flag in argv:
+            argv[argv.index(flag) + 1] = value
+    return [*argv, "--no-progress"]
+
+
+@pytest.mark.parametrize("size", ["small", pytest.param("as written", marks=pytest.mark.slow)])
+def test_the_usage_examples_train_on_the_arena_and_fine_tune(size, tmp_path, monkeypatch,
+                                                              capsys):
+    monkeypatch.chdir(tmp_path)
+    commands = _usage_commands()
+    assert [c[0] for c in commands] == ["train", "evaluate", "train", "train"]
+    for argv in commands:
+        assert cli.main(_smaller(argv, size)) == 0
+    out = capsys.readouterr().out
+    assert "runs/harsh-demo: trained on backend mujoco (conflicts=physics, " \
+           "physics_profile=harsh); evaluated on backend mujoco (conflicts=physics)" in out
+    tuned = json.loads((tmp_path / "runs/grid-demo-harsh/config.json").read_text())
+    assert tuned["run"]["backend_options"] == HARSH
+    assert (tuned["init_from"]["path"], tuned["init_from"]["backend"]) == ("runs/grid-demo",
+                                                                           "grid")

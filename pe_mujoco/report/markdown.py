@@ -132,6 +132,7 @@ def report_markdown(study: Any, summary: dict[str, Any],
         f"prove it). Success is a percentage; ± is the standard deviation over seeds and the "
         f"interval a Student-t 95 % interval of the mean over seeds.", ""]
     lines += _variants_markdown(study)
+    lines += trained_on_markdown(study)
     lines += _selection_markdown(study)
     for scenario in summary:
         lines += [f"## `{scenario}`", "", "### What the numbers say", ""]
@@ -208,8 +209,50 @@ def _variants_markdown(study: Any) -> list[str]:
         parts = [f"{k} {_settings(d[k])}" for k in ("hyperparameters", "run") if d[k]]
         if d["scenario"]:
             parts.append(f"scenario {_settings(d['scenario'])} (training and every evaluation)")
+        if d.get("episodes"):
+            parts.append(f"{d['episodes']} training episodes")
         lines.append(f"- **{study.labels()[v]}** (`{v}`): `{d['algo']}`"
                      + (f" with {'; '.join(parts)}" if parts else "") + ".")
+    return [*lines, ""]
+
+
+def trained_on(spec: dict[str, Any]) -> dict[str, tuple[str, dict[str, Any], str | None]]:
+    """Per entry of a ``spec.json``'s ``algos``: the backend its runs trained on, its
+    options, and where they started from (an entry's name, a path, or None)."""
+    from ..study.spec import over_run, with_backend
+
+    base = with_backend(spec.get("run", {}), spec.get("backend", {}))
+    out = {}
+    for name in spec["algos"]:
+        variant = spec.get("variants", {}).get(name)
+        run = base if variant is None else with_backend(over_run(base, variant["run"]),
+                                                        variant.get("backend", {}))
+        source = (variant or {}).get("init_from") or run.get("init_from") or None
+        out[name] = (run.get("backend", "grid"), dict(run.get("backend_options", {})), source)
+    return out
+
+
+def trained_on_markdown(study: Any) -> list[str]:
+    """Where each row's policies learned, when that is not the grid for all of them, and
+    which runs they were fine-tuned from (nothing when every row trained on the grid)."""
+    rows = trained_on(study.spec)
+    if all(r == ("grid", {}, None) for r in rows.values()):
+        return []
+    labels = study.labels()
+
+    def text(backend: str, options: dict[str, Any], source: str | None) -> str:
+        where = f"`{backend}`" + (f" with {_settings(options)}" if options else "")
+        if source in rows:
+            where += f", fine-tuned from the same seed's run of **{labels.get(source, source)}**"
+        elif source:
+            where += f", fine-tuned from `{source}`"
+        return where
+
+    if len(set(map(repr, rows.values()))) == 1:
+        return [f"Every learner trained on {text(*next(iter(rows.values())))}.", ""]
+    lines = ["Trained on (the backend each row's policies learned on; the tables say what "
+             "they are evaluated on):", ""]
+    lines += [f"- **{labels.get(n, n)}**: {text(*r)}." for n, r in rows.items()]
     return [*lines, ""]
 
 

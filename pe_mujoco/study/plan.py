@@ -69,7 +69,7 @@ def plan(spec: SweepSpec) -> list[Job]:
                           (f"train/{run_id(entry.init_from, scenario, seed)}",))
                 jobs.append(Job("train", train_key, training_output(name), (
                     ("algo", entry.algo), ("scenario", scenario), ("seed", seed),
-                    ("episodes", spec.episodes), ("run", dict(entry.run)),
+                    ("episodes", entry.episodes or spec.episodes), ("run", dict(entry.run)),
                     ("hyperparameters", dict(entry.hyperparameters)),
                     *_variant_args(entry),
                     *((("init_entry", entry.init_from),) if entry.init_from else ())),

@@ -18,6 +18,10 @@ A SPEC is a TOML file (``train/protocol-paper.toml``)::
     [run]                    # optional: RunConfig fields (eval_every, checkpoint_every, ...)
     eval_every = 50
 
+    [backend]                # optional: where every trained run learns (default: the grid)
+    name = "mujoco"          # the backend; the other keys are its options
+    conflicts = "physics"
+
     [evaluate]
     presets = ["dense-15", "fast-evaders", "dynamic-obstacles", "static-obstacles"]
     backends = ["grid", "mujoco"]
@@ -68,6 +72,13 @@ the report gives it a row and a curve of its own, in ``algos`` order, and tests 
 Multi-Head DDPG itself. Traces are recorded for every variant of ``mhddpg``; the episode
 strip stays Multi-Head DDPG's. A variant's name may not be an algorithm's or a heuristic's,
 two variants may not share a label, and every defined variant must be listed in ``algos``.
+
+A variant may also set ``backend = {...}`` (its training backend and options over
+``[backend]``, option by option while the backend stays; none of the SPEC's options when it
+picks another), ``episodes`` (its runs' training budget) and ``init_from = "ENTRY"``: each of
+its runs then starts from the networks of ENTRY's run of the same scenario and seed (ENTRY
+another entry of the same algorithm; the training waits for that run). The evaluation matrix
+is the same for every row whatever it trained on.
 """
 
 from __future__ import annotations
@@ -86,7 +97,8 @@ from ..validate import ConfigError, check_choice, check_int, check_names
 
 TOP_KEYS = ("algos", "scenarios", "seeds", "episodes", "heuristics", "reference",
             "hyperparameters", "run", "backend", "evaluate", "robustness", "variants")
-VARIANT_KEYS = ("algo", "label", "hyperparameters", "run", "scenario", "backend", "init_from")
+VARIANT_KEYS = ("algo", "label", "hyperparameters", "run", "scenario", "backend", "init_from",
+                "episodes")
 # Variant names become directory names and run ids (<variant>-<scenario>-s<seed>).
 VARIANT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
 EVALUATE_KEYS = ("presets", "backends", "episodes", "mujoco_episodes", "trace_steps",
@@ -134,6 +146,8 @@ class VariantSpec:
     """The training backend (``name``) and its options, over the SPEC's ``[backend]``."""
     init_from: str | None = None
     """The entry of ``algos`` whose run of the same scenario and seed this one fine-tunes."""
+    episodes: int | None = None
+    """Training episodes of its runs (None: the SPEC's), e.g. a fine-tune's shorter budget."""
 
 
 @dataclass(frozen=True)
@@ -149,6 +163,8 @@ class Entry:
     variant: bool
     init_from: str | None = None
     """The entry whose run of the same scenario and seed this one starts from."""
+    episodes: int | None = None
+    """Its runs' training episodes when not the SPEC's."""
 
     def meta(self, scenario: str, seed: int) -> dict[str, Any]:
         """The ``meta`` of the results of one run; a plain algorithm's is as it always was."""
@@ -195,7 +211,7 @@ class SweepSpec:
         if not data["backend"]:
             del data["backend"]
         for variant in data.get("variants", {}).values():
-            for key in ("backend", "init_from"):  # absent, as before they existed
+            for key in ("backend", "init_from", "episodes"):  # absent, as before they existed
                 if not variant[key]:
                     del variant[key]
         return data
@@ -213,7 +229,7 @@ class SweepSpec:
             run["scenario_overrides"] = overrides
         return Entry(name, variant.algo,
                      {**self.hyperparameters.get(variant.algo, {}), **variant.hyperparameters},
-                     run, dict(variant.scenario), True, variant.init_from)
+                     run, dict(variant.scenario), True, variant.init_from, variant.episodes)
 
     def entries(self) -> list[Entry]:
         """Every entry of ``algos``, in order."""
@@ -436,6 +452,8 @@ def _variants(tables: Any) -> dict[str, VariantSpec]:
         run = _run_table(tabs["run"], f"{where} run")
         check_names(f"{where} scenario field(s)", list(tabs["scenario"]), SCENARIO_FIELDS)
         backend = _backend_table(table.get("backend", {}), f"{where} backend")
+        episodes = (check_int(f"{where} episodes", table["episodes"], 1)
+                    if "episodes" in table else None)
         source = table.get("init_from")
         if source is not None and (not isinstance(source, str) or not source):
             raise ConfigError(f"{where} init_from must name an entry of algos, got {source!r}")
@@ -444,7 +462,7 @@ def _variants(tables: Any) -> dict[str, VariantSpec]:
             raise ConfigError(f"{where}: its label {label or name!r} is [variants.{twin}]'s "
                               f"too; each row of the report needs a label of its own")
         out[name] = VariantSpec(algo, label, dict(tabs["hyperparameters"]), run,
-                                dict(tabs["scenario"]), backend, source)
+                                dict(tabs["scenario"]), backend, source, episodes)
     return out
 
 
@@ -508,8 +526,8 @@ def _check_configs(spec: SweepSpec) -> None:
                 except ConfigError as err:
                     raise ConfigError(f"scenario on {preset}: {err}") from None
             for scenario in spec.scenarios:
-                run_configs(entry.algo, scenario, spec.seeds[0], spec.episodes, entry.run,
-                            entry.hyperparameters)
+                run_configs(entry.algo, scenario, spec.seeds[0],
+                            entry.episodes or spec.episodes, entry.run, entry.hyperparameters)
         except ConfigError as err:
             if not entry.variant:
                 raise
