@@ -8,8 +8,10 @@ import pytest
 import torch
 
 from pe_mujoco.algos.checkpoint import load_checkpoint
+from pe_mujoco.algos.ddpg import DDPGConfig
 from pe_mujoco.algos.dqn import DQNConfig
 from pe_mujoco.algos.mhddpg import MHDDPGConfig
+from pe_mujoco.algos.ppo import PPOConfig
 from pe_mujoco.algos.run_config import RunConfig
 from pe_mujoco.algos.trainer import train
 from pe_mujoco.commands import cli
@@ -112,3 +114,19 @@ def test_cli_init_from_and_a_missing_source(source, tmp_path, capsys):
     argv[argv.index("--out") + 1] = str(tmp_path / "ft2")
     assert cli.main(argv) == 2
     assert "--init-from" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("algo,cfg,nets", [
+    ("ddpg", DDPGConfig(batch_size=256), NETWORKS),
+    ("ppo", PPOConfig(), ("actor", "critic")),
+    ("dqn", DQNConfig(learning_starts=256, buffer_size=1024), ("q_net", "target_net")),
+])
+def test_every_learner_takes_over_its_networks(tmp_path, algo, cfg, nets):
+    # No update within one short episode, so each run's final.pt holds its start.
+    for name, extra in (("src", {}), ("ft", {"init_from": str(tmp_path / "src")})):
+        result = train(_run(episodes=1, algo=algo, seed=len(name), **extra), cfg,
+                       tmp_path / name)
+        assert result.updates == 0
+    theirs, ours = (load_checkpoint(tmp_path / d / "final.pt")["learner"] for d in ("src", "ft"))
+    for net in nets:
+        assert all(torch.equal(theirs[net][k], v) for k, v in ours[net].items()), net
