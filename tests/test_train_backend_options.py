@@ -17,6 +17,7 @@ from pe_mujoco.commands import cli
 from pe_mujoco.commands.train import resolve_configs
 from pe_mujoco.config import ConfigError
 from pe_mujoco.envs.backends import GridBackend, check_backend_options
+from pe_mujoco.physics.profiles import PROFILES
 
 torch.set_num_threads(1)
 TINY = {"width": 8, "height": 8, "n_pursuers": 4, "n_evaders": 1, "max_steps": 20}
@@ -69,9 +70,12 @@ def test_bad_backend_options_name_the_flag_and_the_allowed_values(backend, optio
 def test_options_are_normalised_through_one_function():
     # A realism field given as None records the profile's value the arena uses.
     given = {"physics_profile": "harsh", "obs_delay": None, "threads": 1}
+    delay = PROFILES["harsh"]["obs_delay"]
+    assert delay > 0
     assert check_backend_options("mujoco", given) == {"physics_profile": "harsh",
-                                                      "obs_delay": 3, "threads": 1}
-    assert RunConfig(backend="mujoco", backend_options=given).backend_options["obs_delay"] == 3
+                                                      "obs_delay": delay, "threads": 1}
+    assert RunConfig(backend="mujoco", backend_options=given).backend_options == \
+        {"physics_profile": "harsh", "obs_delay": delay, "threads": 1}
     assert check_backend_options("grid", {}) == GridBackend.check_options({}) == {}
     # Each option passes on its own; together they break the chain-move bound.
     with pytest.raises(ConfigError, match="collider_radius, contact_margin: contact_margin"):
@@ -85,11 +89,15 @@ def test_cli_flags_and_the_backend_table_of_a_file(tmp_path):
                     'physics_profile = "realistic"\n')
     args = parser.parse_args(["train", "--out", str(tmp_path / "r"), "--config", str(file),
                               "--backend-option", "physics_profile=harsh",
-                              "--backend-option", "obs_delay=2"])
+                              "--backend-option", "obs_delay=2",
+                              "--backend-option", "wall_colliders=true",
+                              "--backend-option", "obs_noise=none"])
     run, _ = resolve_configs(args)
     assert run.backend == "mujoco" and run.episodes == 3
+    # Values read as --set reads them; obs_noise none takes the profile's value.
     assert run.backend_options == {"conflicts": "physics", "physics_profile": "harsh",
-                                   "obs_delay": 2}
+                                   "obs_delay": 2, "wall_colliders": True,
+                                   "obs_noise": PROFILES["harsh"]["obs_noise"]}
     args = parser.parse_args(["train", "--out", str(tmp_path / "r"), "--config", str(file),
                               "--backend", "grid"])
     with pytest.raises(ConfigError, match="--backend-option conflicts is not an option of "
@@ -103,7 +111,8 @@ def test_options_reach_the_training_envs_config_and_checkpoints(tmp_path):
     envs = CurriculumEnvs(run.replace(num_envs=4))
     try:
         backend = envs.for_segment(0).backend
-        assert backend.config.conflicts == "physics" and backend.config.obs_delay == 3
+        assert backend.config.conflicts == "physics"
+        assert backend.config.obs_delay == PROFILES["harsh"]["obs_delay"] > 0
         assert backend.threads == 2
     finally:
         envs.close()

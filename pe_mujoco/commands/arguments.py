@@ -104,13 +104,22 @@ def parse_set_overrides(items: list[str] | None, option: str = "--set") -> dict[
     return out
 
 
+# Words a flag value may spell a bool or None with, as --set reads its bool fields.
+_WORDS = {"true": True, "yes": True, "on": True, "false": False, "no": False, "off": False,
+          "none": None}
+
+
 def parse_backend_options(items: list[str] | None) -> dict[str, Any]:
-    """``--backend-option KEY=VALUE`` pairs; VALUE is a Python literal or else a string."""
+    """``--backend-option KEY=VALUE`` pairs; VALUE is true/false (yes/no, on/off) or none
+    as --set reads them, else a Python literal, else a string."""
     out: dict[str, Any] = {}
     for item in items or ():
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
             raise ConfigError(f"--backend-option expects KEY=VALUE, got {item!r}")
+        if text.strip().lower() in _WORDS:
+            out[key.strip()] = _WORDS[text.strip().lower()]
+            continue
         try:
             out[key.strip()] = ast.literal_eval(text)
         except (ValueError, SyntaxError):
