@@ -17,6 +17,7 @@ from pe_mujoco.commands import cli
 from pe_mujoco.commands.train import resolve_configs
 from pe_mujoco.config import ConfigError
 from pe_mujoco.envs.backends import GridBackend, check_backend_options
+from pe_mujoco.physics.parallel import available_cores
 from pe_mujoco.physics.profiles import PROFILES
 
 torch.set_num_threads(1)
@@ -114,6 +115,12 @@ def test_options_reach_the_training_envs_config_and_checkpoints(tmp_path):
         assert backend.config.conflicts == "physics"
         assert backend.config.obs_delay == PROFILES["harsh"]["obs_delay"] > 0
         assert backend.threads == 2
+    finally:
+        envs.close()
+    # Without the option, B arenas step on one thread per core (at most one per arena).
+    envs = CurriculumEnvs(run.replace(num_envs=4, backend_options=HARSH))
+    try:
+        assert envs.for_segment(0).backend.threads == min(available_cores(), 4)
     finally:
         envs.close()
     result = train(run, MHDDPGConfig(), tmp_path / "a")

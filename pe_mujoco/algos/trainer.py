@@ -18,6 +18,10 @@ one env, the episodes still running at a checkpoint are dropped from the logs).
 The opt-in learning aids (DESIGN §6) act here, for every algorithm: ``LearnerReward`` turns the
 env's transition into the one the learner records (shaping, penalty warm-up), and
 ``CurriculumEnvs`` plays the curriculum stage's scenario in the first segments.
+
+The training envs and the validation evaluations run on ``run.backend`` with
+``run.backend_options`` (the arena with realism, say); ``run.init_from`` starts the learner
+from another run's networks (``fine_tune``), once, before the first episode.
 """
 
 from __future__ import annotations
