@@ -48,6 +48,13 @@ def entry_of(data: dict[str, Any]) -> str:
     return data.get("variant") or data["algo"]
 
 
+def condition_of(data: dict[str, Any]) -> str:
+    """Where an evaluation was played: its backend, and on the arena under a physics
+    profile other than the ideal one ``mujoco-<profile>`` (its result file's suffix)."""
+    profile = data.get("profile")
+    return f"{data['backend']}-{profile}" if profile else data["backend"]
+
+
 @dataclass
 class Study:
     """Every result of one sweep. ``evaluations`` are metrics dicts (no per-episode arrays,
@@ -64,6 +71,9 @@ class Study:
     roles: list[dict[str, Any]] = field(default_factory=list)
     """Role weights per situation (``roles.json``, ``roles-<preset>.json``), each with its
     ``meta``, without timings, in file order."""
+    best_rows: list[dict[str, Any]] = field(default_factory=list)
+    """The wheeled robots' evaluations of each ``[transfer]`` group's best row, without
+    timings, in file order."""
 
     # --------------------------------------------------------------------------- queries
     def algos(self) -> list[str]:
@@ -90,6 +100,11 @@ class Study:
     def heuristics(self) -> list[str]:
         return list(self.spec["heuristics"])
 
+    def transfer_groups(self) -> dict[str, list[str]]:
+        """The SPEC's ``[transfer]`` groups (none without the table)."""
+        return {g: list(rows) for g, rows in
+                (self.spec.get("transfer") or {}).get("groups", {}).items()}
+
     def backends(self) -> list[str]:
         return list(self.spec["evaluate"]["backends"])
 
@@ -99,17 +114,17 @@ class Study:
     def seeds_of(self, algo: str, scenario: str, preset: str, backend: str,
                  metric: str = "success_rate") -> list[float]:
         """Per-seed values of a trained entry of ``algos``, in seed order (missing seeds
-        skipped)."""
+        skipped); ``backend`` is a ``condition_of`` (``mujoco-harsh``, ...)."""
         rows = [e for e in self.evaluations if e["kind"] == "trained" and entry_of(e) == algo
                 and e["train_scenario"] == scenario and e["preset"] == preset
-                and e["backend"] == backend]
+                and condition_of(e) == backend]
         return [r[metric] for r in sorted(rows, key=lambda r: r["seed"])
                 if r[metric] is not None]
 
     def heuristic(self, name: str, preset: str, backend: str) -> dict[str, Any] | None:
         for e in self.evaluations:
             if (e["kind"] == "heuristic" and e["algo"] == name and e["preset"] == preset
-                    and e["backend"] == backend):
+                    and condition_of(e) == backend):
                 return e
         return None
 
@@ -151,9 +166,11 @@ def load_study(results: str | Path) -> Study:
             study.robustness[data["meta"]["policy_id"]] = _without_timing(data)
         elif is_roles_file(Path(name)):
             study.roles.append(_without_timing(data))
+        elif "best_of" in data:
+            study.best_rows.append(_without_timing(data))
         elif "policy_id" in data:
             study.evaluations.append(_metrics(data))
-    study.evaluations.sort(key=lambda e: (e["policy_id"], e["preset"], e["backend"]))
+    study.evaluations.sort(key=lambda e: (e["policy_id"], e["preset"], condition_of(e)))
     if (root / STRIP).is_file():
         study.strip = _without_timing(json.loads((root / STRIP).read_text()))
         if (root / STRIP_PNG).is_file():

@@ -20,6 +20,7 @@ from .figures import profile_scores
 from .robustness import robustness_summary
 from .roles import roles_summary
 from .stats import Episodes, aggregate, clip_unit, compare, holm, seed_summary, wilson
+from .transfer import transfer_summary
 
 REFERENCE = "mhddpg"
 NAMES = {"mhddpg": "Multi-Head DDPG", "ddpg": "DDPG", "ppo": "PPO", "dqn": "DQN"}
@@ -154,6 +155,9 @@ def summarise(study: Study) -> dict[str, Any]:
             out[scenario]["roles"] = roles
         if study.variants():  # likewise only SPECs with variants
             out[scenario]["labels"] = study.labels()
+        transfer = transfer_summary(study, scenario)
+        if transfer is not None:  # likewise only SPECs with [transfer]
+            out[scenario]["transfer"] = transfer
     return out
 
 

@@ -8,6 +8,9 @@ nothing or its whole result. Layout of a SWEEP_DIR::
     <algo>-<scenario>-s<seed>/                  a run directory (checkpoints, logs); a
                                                 variant's runs are <variant>-<scenario>-s<seed>
     results/<policy>/<preset>-<backend>.json    one evaluation (per-episode arrays included)
+    results/<policy>/<preset>-mujoco-<profile>.json   one under a physics profile
+    results/transfer-<group>/best-row-<scenario>.json the wheeled robots' evaluation of a
+                                                [transfer] group's best row
     results/<run>/training.json                 learning curves of one run
     results/<run>/trace.json                    role weights and force norms of 1,000 steps
     results/<run>/roles.json                    role weights per situation (training preset)
@@ -115,25 +118,75 @@ def learning_curves(run_dir: Path) -> dict[str, list]:
 
 def evaluate_job(sweep_dir: Path, output: Path, policy_id: str, policy: str, preset: str,
                  backend: str, episodes: int, meta: dict[str, Any],
-                 overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+                 overrides: dict[str, Any] | None = None, profile: str | None = None
+                 ) -> dict[str, Any]:
     """Noise-free evaluation of a run's ``best.pt`` or a heuristic on one preset (with a
-    variant's scenario ``overrides``: its policy is executed under them)."""
+    variant's scenario ``overrides``: its policy is executed under them); ``profile``: on
+    the arena under that physics profile (recorded as ``"profile"`` and in
+    ``backend_options``)."""
     from ..algos import make_policy
     from ..config import make_scenario
     from ..evaluation.episodes import evaluate
 
     start = time.perf_counter()
     spec = str(sweep_dir / policy) if meta.get("kind") == "trained" else policy
-    options = MUJOCO_OPTIONS if backend == "mujoco" else {}
+    options = dict(MUJOCO_OPTIONS) if backend == "mujoco" else {}
+    if profile is not None:
+        options["physics_profile"] = profile
     scenario = make_scenario(preset, **(overrides or {}))
     result = evaluate(make_policy(spec, scenario), scenario=scenario, backend=backend,
                       episodes=episodes, seeds="evaluation", **options)
     data = result.to_dict(per_episode=True)
     data.pop("wall_time_s")  # the job's own time, policy loading included, is the timing
     atomic_write_json(output, {
-        "policy_id": policy_id, "preset": preset, **meta, "backend_options": options,
+        "policy_id": policy_id, "preset": preset, **meta,
+        **({"profile": profile} if profile is not None else {}), "backend_options": options,
         **data, "timing": _timing(start)})
     return {"policy": policy_id, "preset": preset, "backend": backend}
+
+
+def best_row(validation: dict[str, list[float | None]]) -> str | None:
+    """The row with the highest mean validation success over its seeds (the first listed
+    on a tie; rows without a validation number are passed over): the choice is made on the
+    validation seeds 20000+i only, never on the evaluation seeds."""
+    means = {r: float(np.mean(v)) for r, v in validation.items()
+             if v and all(x is not None for x in v)}
+    return max(means, key=means.__getitem__) if means else None
+
+
+def best_row_job(sweep_dir: Path, output: Path, group: str, scenario: str,
+                 runs: dict[str, list[str]], metas: dict[str, list[dict[str, Any]]],
+                 overrides: dict[str, dict[str, Any]], profile: str, episodes: int
+                 ) -> dict[str, Any]:
+    """The wheeled robots (``body="diffdrive"``, physics mode, ``profile``) playing
+    ``episodes`` evaluation episodes with every seed of a ``[transfer]`` group's best row,
+    chosen by ``best_row`` on the ``best_validation_success`` of its trainings."""
+    from ..algos import make_policy
+    from ..config import make_scenario
+    from ..evaluation.episodes import evaluate
+    from .paths import training_output
+
+    start = time.perf_counter()
+    validation = {row: [json.loads((sweep_dir / training_output(r)).read_text())
+                        ["best_validation_success"] for r in names]
+                  for row, names in runs.items()}
+    chosen = best_row(validation)
+    options = {**MUJOCO_OPTIONS, "physics_profile": profile, "body": "diffdrive"}
+    evaluations = []
+    if chosen is not None:
+        scenario_cfg = make_scenario(scenario, **overrides[chosen])
+        for run, meta in zip(runs[chosen], metas[chosen], strict=True):
+            result = evaluate(make_policy(str(sweep_dir / run), scenario_cfg),
+                              scenario=scenario_cfg, backend="mujoco", episodes=episodes,
+                              seeds="evaluation", **options)
+            data = result.to_dict()
+            data.pop("wall_time_s")
+            evaluations.append({"policy_id": run, **meta, **data})
+    atomic_write_json(output, {
+        "best_of": group, "scenario": scenario, "validation": validation, "chosen": chosen,
+        "backend_options": options, "episodes": episodes, "evaluations": evaluations,
+        "timing": _timing(start)})
+    return {"group": group, "chosen": chosen}
 
 
 def trace_job(sweep_dir: Path, output: Path, run: str, scenario: str, steps: int = 1000,
@@ -260,7 +313,8 @@ def robustness_job(sweep_dir: Path, output: Path, policy_id: str, policy: str,
 
 
 RUNNERS = {"train": train_job, "evaluate": evaluate_job, "trace": trace_job,
-           "roles": roles_job, "strip": strip_job, "robustness": robustness_job}
+           "roles": roles_job, "strip": strip_job, "robustness": robustness_job,
+           "best-row": best_row_job}
 
 
 def run_job(sweep_dir: str, job: Job) -> dict[str, Any]:

@@ -15,14 +15,25 @@ TRACE = "trace.json"
 ROBUSTNESS = "robustness.json"
 STRIP = "strip.json"
 STRIP_PNG = "strip.png"
+BEST_ROW = "best-row"
+BEST_ROW_FOLDER = "transfer-"
 
 
 def training_output(run: str) -> str:
     return f"{RESULTS}/{run}/{TRAINING}"
 
 
-def evaluation_output(policy_id: str, preset: str, backend: str) -> str:
-    return f"{RESULTS}/{policy_id}/{preset}-{backend}.json"
+def evaluation_output(policy_id: str, preset: str, backend: str,
+                      profile: str | None = None) -> str:
+    """``<preset>-<backend>.json``; an arena evaluation under a physics profile other than
+    the ideal one is ``<preset>-mujoco-<profile>.json``."""
+    suffix = f"-{profile}" if profile else ""
+    return f"{RESULTS}/{policy_id}/{preset}-{backend}{suffix}.json"
+
+
+def best_row_output(group: str, scenario: str) -> str:
+    """The wheeled robots' evaluation of a ``[transfer]`` group's best row."""
+    return f"{RESULTS}/{BEST_ROW_FOLDER}{group}/{BEST_ROW}-{scenario}.json"
 
 
 def trace_output(run: str) -> str:

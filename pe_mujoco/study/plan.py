@@ -29,6 +29,7 @@ from ..files import atomic_write_json
 from ..validate import ConfigError
 from .jobs import Job, run_id, run_job
 from .paths import (
+    best_row_output,
     evaluation_output,
     robustness_output,
     roles_output,
@@ -56,6 +57,9 @@ def plan(spec: SweepSpec) -> list[Job]:
         for preset in presets:
             jobs += _evaluations(spec, heuristic, heuristic, preset, meta, (),
                                  presets=(preset,))
+        for scenario in spec.scenarios:
+            jobs += _profile_evaluations(spec, heuristic, heuristic, scenario, meta, (),
+                                         {j.key for j in jobs})
         if heuristic_has_role_weights(heuristic):
             for scenario in spec.scenarios:
                 jobs += _roles_jobs(spec, heuristic, heuristic, scenario, meta, ())
@@ -72,6 +76,8 @@ def plan(spec: SweepSpec) -> list[Job]:
                 meta = entry.meta(scenario, seed)
                 jobs += _evaluations(spec, name, name, scenario, meta, (train_key,),
                                      overrides=entry.scenario)
+                jobs += _profile_evaluations(spec, name, name, scenario, meta, (train_key,),
+                                             {j.key for j in jobs}, entry.scenario)
                 if entry.algo == "mhddpg":
                     jobs.append(Job("trace", f"trace/{name}", trace_output(name),
                                     (("run", name), ("scenario", scenario),
@@ -82,6 +88,8 @@ def plan(spec: SweepSpec) -> list[Job]:
                                         entry.scenario)
     if spec.robustness is not None:
         jobs += _robustness_jobs(spec)
+    if spec.transfer is not None and spec.transfer.diffdrive_episodes:
+        jobs += _best_row_jobs(spec)
     if "mhddpg" in spec.algos and "grid" in spec.evaluate.backends:
         scenario = spec.scenarios[0]
         runs = [run_id("mhddpg", scenario, s) for s in spec.seeds]
@@ -112,6 +120,51 @@ def _evaluations(spec: SweepSpec, policy_id: str, policy: str, scenario: str,
                 ("backend", backend), ("episodes", spec.episodes_for(backend)),
                 ("meta", dict(meta)), *extra), needs))
     return out
+
+
+def _profile_evaluations(spec: SweepSpec, policy_id: str, policy: str, scenario: str,
+                         meta: dict[str, Any], needs: tuple[str, ...], planned: set[str],
+                         overrides: dict[str, Any] | None = None) -> list[Job]:
+    """The arena evaluations (physics mode) of ``[evaluate]``'s ``profiles`` and
+    ``profile_presets`` of a policy trained on ``scenario`` (a heuristic: of every training
+    scenario). The ideal profile is the ``<preset>-mujoco`` evaluation, planned once, whether
+    ``backends`` or ``profiles`` asks for it."""
+    out = []
+    extra = (("overrides", dict(overrides)),) if overrides else ()
+    for preset, profile in spec.evaluate.conditions_for(scenario):
+        suffix = f"-{profile}" if profile else ""
+        key = f"evaluate/{policy_id}/{preset}-mujoco{suffix}"
+        if key in planned:
+            continue
+        planned.add(key)
+        out.append(Job("evaluate", key, evaluation_output(policy_id, preset, "mujoco", profile), (
+            ("policy_id", policy_id), ("policy", policy), ("preset", preset),
+            ("backend", "mujoco"), ("episodes", spec.evaluate.mujoco_episodes),
+            ("meta", dict(meta)), *extra, *((("profile", profile),) if profile else ())),
+            needs))
+    return out
+
+
+def _best_row_jobs(spec: SweepSpec) -> list[Job]:
+    """Per ``[transfer]`` group and training scenario, the wheeled robots' evaluation of the
+    group's best row, chosen on the validation success its trainings recorded (so it waits
+    for every training of the group)."""
+    tr = spec.transfer
+    jobs = []
+    for scenario in spec.scenarios:
+        for group, rows in tr.groups.items():
+            entries = [spec.entry(r) for r in rows]
+            runs = {e.name: [run_id(e.name, scenario, s) for s in spec.seeds] for e in entries}
+            metas = {e.name: [e.meta(scenario, s) for s in spec.seeds] for e in entries}
+            overrides = {e.name: dict(e.scenario) for e in entries}
+            jobs.append(Job("best-row", f"best-row/{group}/{scenario}",
+                            best_row_output(group, scenario), (
+                                ("group", group), ("scenario", scenario), ("runs", runs),
+                                ("metas", metas), ("overrides", overrides),
+                                ("profile", tr.diffdrive_profile),
+                                ("episodes", tr.diffdrive_episodes)),
+                            tuple(f"train/{r}" for names in runs.values() for r in names)))
+    return jobs
 
 
 def _roles_jobs(spec: SweepSpec, policy_id: str, policy: str, preset: str,

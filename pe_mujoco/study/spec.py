@@ -85,12 +85,16 @@ from ..policies import HEURISTICS
 from ..validate import ConfigError, check_choice, check_int, check_names
 
 TOP_KEYS = ("algos", "scenarios", "seeds", "episodes", "heuristics", "reference",
-            "hyperparameters", "run", "evaluate", "robustness", "variants")
+            "hyperparameters", "run", "evaluate", "robustness", "variants", "transfer")
 VARIANT_KEYS = ("algo", "label", "hyperparameters", "run", "scenario")
 # Variant names become directory names and run ids (<variant>-<scenario>-s<seed>).
 VARIANT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
 EVALUATE_KEYS = ("presets", "backends", "episodes", "mujoco_episodes", "trace_steps",
-                 "roles_episodes")
+                 "roles_episodes", "profiles", "profile_presets")
+TRANSFER_KEYS = ("groups", "diffdrive_episodes", "diffdrive_profile")
+# The wheeled robots' evaluation of each group's best row (``[transfer]``).
+DEFAULT_DIFFDRIVE_EPISODES = 100
+DEFAULT_DIFFDRIVE_PROFILE = "realistic"
 DEFAULT_ROLES_EPISODES = 200
 ROBUSTNESS_KEYS = ("scenario", "perturbations", "levels", "episodes", "bodies")
 BACKENDS = ("grid", "mujoco")
@@ -108,6 +112,30 @@ class EvaluateSpec:
     mujoco_episodes: int = 200
     trace_steps: int = 1000
     roles_episodes: int = DEFAULT_ROLES_EPISODES
+    profiles: tuple[str, ...] = ()
+    """Physics profiles the training scenario is evaluated under on the arena (physics
+    mode); ``"ideal"`` is the ``<scenario>-mujoco`` evaluation of ``backends``."""
+    profile_presets: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    """Per physics profile, presets evaluated under it on the arena (physics mode)."""
+
+    def conditions_for(self, scenario: str) -> list[tuple[str, str | None]]:
+        """``(preset, profile)`` of every arena evaluation under a profile of a policy
+        trained on ``scenario`` (profile None: the ideal arena, today's ``mujoco``)."""
+        out = [(scenario, None if p == "ideal" else p) for p in self.profiles]
+        out += [(preset, None if p == "ideal" else p)
+                for p, presets in self.profile_presets.items() for preset in presets]
+        return list(dict.fromkeys(out))
+
+
+@dataclass(frozen=True)
+class TransferSpec:
+    """The ``[transfer]`` table: the rows of the trained-on x tested-on table, grouped by
+    learner, the first of each group its grid-trained baseline; the best row of each group
+    (on the validation seeds) is evaluated on the wheeled robots."""
+
+    groups: dict[str, tuple[str, ...]]
+    diffdrive_episodes: int = DEFAULT_DIFFDRIVE_EPISODES
+    diffdrive_profile: str = DEFAULT_DIFFDRIVE_PROFILE
 
 
 @dataclass(frozen=True)
@@ -170,6 +198,7 @@ class SweepSpec:
     evaluate: EvaluateSpec = EvaluateSpec()
     robustness: RobustnessSpec | None = None
     variants: dict[str, VariantSpec] = field(default_factory=dict)
+    transfer: TransferSpec | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain, order-stable data (the SWEEP_DIR's ``spec.json``); a SPEC without
@@ -180,6 +209,11 @@ class SweepSpec:
             del data["reference"]
         if data["evaluate"]["roles_episodes"] == DEFAULT_ROLES_EPISODES:
             del data["evaluate"]["roles_episodes"]
+        for key in ("profiles", "profile_presets"):
+            if not data["evaluate"][key]:
+                del data["evaluate"][key]
+        if data["transfer"] is None:
+            del data["transfer"]
         if data["robustness"] is None:
             del data["robustness"]
         if not data["variants"]:
@@ -291,7 +325,8 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
                                   1),
         trace_steps=check_int("[evaluate] trace_steps", ev.get("trace_steps", 1000), 1),
         roles_episodes=check_int("[evaluate] roles_episodes",
-                                 ev.get("roles_episodes", DEFAULT_ROLES_EPISODES), 0))
+                                 ev.get("roles_episodes", DEFAULT_ROLES_EPISODES), 0),
+        **_profile_keys(ev))
     clashes = [v for v in variants if v in heuristics]
     if clashes:
         raise ConfigError(f"[variants.{clashes[0]}]: a variant may not be named like a "
@@ -302,9 +337,65 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
                      run=dict(run), evaluate=evaluate,
                      robustness=(_robustness(data["robustness"], scenarios)
                                  if "robustness" in data else None),
-                     variants=variants)
+                     variants=variants,
+                     transfer=(_transfer(data["transfer"], algos)
+                               if "transfer" in data else None))
     _check_configs(spec)
     return spec
+
+
+def _profile_keys(ev: dict[str, Any]) -> dict[str, Any]:
+    """``[evaluate]``'s ``profiles`` (a list of physics profiles) and ``profile_presets``
+    (a table: physics profile -> list of presets)."""
+    from ..physics.profiles import PHYSICS_PROFILES
+
+    out: dict[str, Any] = {}
+    if "profiles" in ev:
+        out["profiles"] = _names("[evaluate] profiles", ev["profiles"], PHYSICS_PROFILES)
+    table = ev.get("profile_presets", {})
+    if not isinstance(table, dict):
+        raise ConfigError(f"[evaluate] profile_presets must be a table of physics profile "
+                          f"-> list of presets, e.g. {{harsh = [\"fast-evaders\"]}}, got "
+                          f"{table!r}")
+    check_names("[evaluate] profile_presets key(s)", list(table), PHYSICS_PROFILES)
+    if table:
+        out["profile_presets"] = {
+            p: _names(f"[evaluate] profile_presets.{p}", v, sorted(PRESETS))
+            for p, v in table.items()}
+    return out
+
+
+def _transfer(table: Any, algos: tuple[str, ...]) -> TransferSpec:
+    """The ``[transfer]`` table: every group a non-empty list of entries of ``algos`` (its
+    first the baseline), no entry in two groups."""
+    from ..physics.profiles import PHYSICS_PROFILES
+
+    if not isinstance(table, dict):
+        raise ConfigError(f"[transfer] must be a table, got {table!r}")
+    check_names("[transfer] key(s)", list(table), TRANSFER_KEYS)
+    groups = table.get("groups")
+    if not isinstance(groups, dict) or not groups:
+        raise ConfigError(f"[transfer] groups must be a non-empty table of group name -> list "
+                          f"of entries of algos (the first the baseline), got {groups!r}")
+    out: dict[str, tuple[str, ...]] = {}
+    seen: dict[str, str] = {}
+    for group, rows in groups.items():
+        where = f"[transfer] groups.{group}"
+        if not VARIANT_NAME.fullmatch(group):
+            raise ConfigError(f"{where}: a group name is letters, digits, '-' and '_', "
+                              f"starting with a letter or digit")
+        out[group] = _names(where, rows, algos)
+        for row in out[group]:
+            if row in seen:
+                raise ConfigError(f"{where}: {row!r} is in groups.{seen[row]} too; a row "
+                                  f"belongs to one group")
+            seen[row] = group
+    episodes = check_int("[transfer] diffdrive_episodes",
+                         table.get("diffdrive_episodes", DEFAULT_DIFFDRIVE_EPISODES), 0)
+    profile = check_choice("[transfer] diffdrive_profile",
+                           table.get("diffdrive_profile", DEFAULT_DIFFDRIVE_PROFILE),
+                           PHYSICS_PROFILES)
+    return TransferSpec(out, episodes, profile)
 
 
 def _run_table(run: Any, where: str) -> dict[str, Any]:
@@ -419,6 +510,7 @@ def _check_configs(spec: SweepSpec) -> None:
     """Build every run's configs once, and every game a variant's policies play, so a bad
     value stops the sweep before it starts."""
     played = {p for s in spec.scenarios for p in spec.presets_for(s)}
+    played |= {p for presets in spec.evaluate.profile_presets.values() for p in presets}
     if spec.robustness is not None:
         played.add(spec.robustness.scenario)
     for entry in spec.entries():
