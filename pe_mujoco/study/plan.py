@@ -217,7 +217,8 @@ GROWING_KEYS = ("algos", "scenarios", "seeds", "heuristics")
 
 def _grown(old: dict, new: dict) -> bool:
     """Whether ``new`` is ``old`` with entries added to ``GROWING_KEYS`` lists, variants
-    added, a ``[robustness]`` section added and role weights turned on, its ``reference``
+    added, a ``[robustness]`` or ``[transfer]`` section added, profiles or profile presets
+    added to ``[evaluate]`` and role weights turned on, its ``reference``
     (the report's, no job's) set to any entry; nothing changed or removed (both with every
     ``[evaluate]`` key, ``_with_defaults``)."""
     old, new = dict(old), dict(new)
@@ -233,6 +234,15 @@ def _grown(old: dict, new: dict) -> bool:
         return False
     if "robustness" not in old:
         new.pop("robustness", None)
+    if "transfer" not in old:
+        new.pop("transfer", None)
+    ev_old, ev_new = old["evaluate"], new["evaluate"]
+    presets_old, presets_new = ev_old["profile_presets"], ev_new["profile_presets"]
+    if not (set(ev_old["profiles"]) <= set(ev_new["profiles"]) and all(
+            set(v) <= set(presets_new.get(p, [])) for p, v in presets_old.items())):
+        return False
+    old["evaluate"] = {**ev_old, "profiles": ev_new["profiles"],
+                       "profile_presets": presets_new}  # more profile evaluations
     if old["evaluate"]["roles_episodes"] == 0:  # role weights turned on where they were off
         old["evaluate"] = {**old["evaluate"], "roles_episodes": new["evaluate"]["roles_episodes"]}
     return old == new
@@ -242,7 +252,8 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
     """Create SWEEP_DIR with its ``spec.json``, or check that it holds this same SPEC.
 
     A SPEC may grow on a saved sweep: more algorithms, variants, scenarios, seeds or
-    heuristics, a ``[robustness]`` section where it had none, or ``roles_episodes`` where
+    heuristics, a ``[robustness]`` or ``[transfer]`` section where it had none, more
+    ``profiles`` or ``profile_presets`` in ``[evaluate]``, or ``roles_episodes`` where
     it was 0, and it may name another ``reference``. That only adds jobs, so the finished
     ones stay valid and ``spec.json`` takes the grown SPEC. Any other change is refused."""
     saved = sweep_dir / "spec.json"
@@ -253,8 +264,9 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
         if changed:
             raise ConfigError(f"SWEEP_DIR {str(sweep_dir)!r} holds a different SPEC (keys "
                               f"{changed} differ; a SPEC may only add algos, variants, "
-                              f"scenarios, seeds, heuristics, [robustness] or "
-                              f"roles_episodes, or change reference); choose another "
+                              f"scenarios, seeds, heuristics, [robustness], [transfer], "
+                              f"profiles, profile_presets or roles_episodes, or change "
+                              f"reference); choose another "
                               f"--out or remove it")
         if _with_defaults(old) != _with_defaults(data):  # grown
             atomic_write_json(saved, data)
