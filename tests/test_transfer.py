@@ -89,10 +89,11 @@ def test_bad_profile_keys_name_the_key(edit, message):
      r"\[transfer\] diffdrive_profile"),
     ('groups = {mhddpg = ["mhddpg"]}\ndiffdrive_episodes = -1',
      r"\[transfer\] diffdrive_episodes"),
+    ('groups = {mhddpg-plus = ["mhddpg-plus"]}', r"groups.mhddpg-plus: a group may not"),
 ])
 def test_a_bad_transfer_table_names_the_key(table, message):
     with pytest.raises(ConfigError, match=message):
-        _spec(TINY_SWEEP_SPEC + f"[transfer]\n{table}\n")
+        _spec(VARIANT_SWEEP_SPEC + f"[transfer]\n{table}\n")
 
 
 def test_the_best_row_job_waits_for_every_training_of_its_group():
@@ -123,18 +124,37 @@ def grown_sweep(variant_sweep, tmp_path_factory) -> Path:
             path = out / "results" / f"{entry}-paper-s{seed}" / "training.json"
             data = json.loads(path.read_text())
             path.write_text(json.dumps({**data, "best_validation_success": value}))
+    spec = _spec(VARIANT_SWEEP_SPEC + TRANSFER_TABLE)
+    (out / "spec.json").write_text(json.dumps(spec.to_dict()))  # grown by [transfer]
     return out
 
 
-def test_a_profile_evaluation_records_its_options(grown_sweep, tmp_path):
+def test_each_group_gets_a_kept_robustness_figure(grown_sweep, tmp_path):
+    from pe_mujoco.report.catalogue import Catalogue
+
+    catalogue = Catalogue(load_study(grown_sweep))
+    figure = catalogue.find("robustness", "paper", "mhddpg", "holonomic")
+    assert figure.kept and figure.group == "mhddpg"
+    assert figure.file == "transfer-robustness-paper-holonomic-mhddpg.png"
+    assert figure.command() == ("pe-mujoco report data --figure robustness --scenario paper "
+                                "--policy mhddpg --body holonomic --out " + figure.file)
+    assert catalogue.find("robustness", "paper").group is None  # the core figure stays
+    assert catalogue.draw(figure, tmp_path / figure.file)
+    assert (tmp_path / figure.file).stat().st_size > 0
+    assert sum(f.kept for f in catalogue.figures) <= 20
+
+
+def test_a_profile_evaluation_records_its_options(tmp_path):
     out = tmp_path / "harsh.json"
-    meta = {"kind": "trained", "algo": "mhddpg", "train_scenario": "paper", "seed": 0,
-            "checkpoint": "best.pt"}
-    evaluate_job(grown_sweep, out, "mhddpg-paper-s0", "mhddpg-paper-s0", "paper", "mujoco",
-                 2, meta, profile="harsh")
+    meta = {"kind": "heuristic", "algo": "pursuit-only", "train_scenario": None, "seed": None,
+            "checkpoint": None}
+    small = {"width": 8, "height": 8, "n_pursuers": 4, "n_evaders": 1, "max_steps": 20}
+    evaluate_job(tmp_path, out, "pursuit-only", "pursuit-only", "paper", "mujoco", 2, meta,
+                 overrides=small, profile="harsh")
     data = json.loads(out.read_text())
     assert data["profile"] == "harsh" and data["episodes"] == 2
     assert data["backend_options"] == {"conflicts": "physics", "physics_profile": "harsh"}
+    assert data["scenario"]["width"] == 8
 
 
 @pytest.mark.slow
@@ -253,3 +273,71 @@ def test_trained_on_reads_the_backend_settings_of_the_spec(hand_data, tmp_path):
                                                 "physics_profile=harsh), fine-tuned from "
                                                 "mhddpg")
     assert trained_on(study, "mhddpg") == "grid"
+
+
+def _missing_training_keys() -> str | None:
+    """What of the transfer protocol's training settings this tree lacks, if anything."""
+    import importlib.util
+
+    from pe_mujoco.study import spec as spec_module
+
+    if "init_from" not in getattr(spec_module, "VARIANT_KEYS", ()):
+        return "a variant's backend, episodes and init_from keys are not in this tree yet"
+    if importlib.util.find_spec("pe_mujoco.sensing") is None:
+        return "randomise and the grid's sensing options are not in this tree yet"
+    return None
+
+
+@pytest.mark.skipif(_missing_training_keys() is not None,
+                    reason=str(_missing_training_keys()))
+def test_the_transfer_protocol_plans_its_matrix():
+    from pe_mujoco.study.spec import load_spec
+
+    root = Path(__file__).resolve().parents[1]
+    spec = load_spec(root / "train" / "protocol-transfer.toml")
+    assert len(spec.seeds) == 5 and len(spec.algos) == 16
+    assert spec.evaluate.episodes == 1000 and spec.evaluate.mujoco_episodes >= 500
+    jobs = {j.key: j for j in plan(spec)}
+    for group, rows in spec.transfer.groups.items():
+        assert len(rows) == 4, group
+        for row in rows:
+            for c in ("paper-grid", "paper-mujoco", "paper-mujoco-realistic",
+                      "paper-mujoco-harsh", "fast-evaders-mujoco-harsh"):
+                assert f"evaluate/{row}-paper-s0/{c}" in jobs
+        assert f"best-row/{group}/paper" in jobs
+        finetune = jobs[f"train/{rows[3]}-paper-s0"]
+        assert f"train/{rows[0]}-paper-s0" in finetune.needs  # (d) starts from (a)
+    for h in ("herd", "encircle"):
+        assert f"evaluate/{h}/fast-evaders-mujoco-harsh" in jobs
+    assert spec.robustness is not None
+
+
+@pytest.mark.slow
+def test_a_grown_sweep_runs_its_profile_evaluations_and_reports_the_table(variant_sweep,
+                                                                        tmp_path):
+    """The fast siblings: test_a_profile_evaluation_records_its_options and the table on a
+    hand-built data folder."""
+    from pe_mujoco.report.markdown import build_report
+    from pe_mujoco.study.plan import LocalExecutor, run_sweep
+
+    sweep = tmp_path / "sweep"
+    shutil.copytree(variant_sweep, sweep, symlinks=True)
+    text = (VARIANT_SWEEP_SPEC.replace("[evaluate]\n", '[evaluate]\nprofiles = ["harsh"]\n'
+                                       "mujoco_episodes = 2\n")
+            + TRANSFER_TABLE + "diffdrive_episodes = 0\n")
+    # The copy never played the arena: its saved SPEC takes the short arena evaluations.
+    saved = json.loads((sweep / "spec.json").read_text())
+    saved["evaluate"]["mujoco_episodes"] = 2
+    (sweep / "spec.json").write_text(json.dumps(saved))
+    counts = run_sweep(_spec(text), sweep, LocalExecutor(1), progress=False)
+    assert counts["ran"] == 6  # four runs and two heuristics, on paper under harsh
+    data = json.loads((sweep / "results" / "mhddpg-plus-paper-s1" /
+                       "paper-mujoco-harsh.json").read_text())
+    assert data["profile"] == "harsh" and data["episodes"] == 2
+    assert data["backend_options"] == {"conflicts": "physics", "physics_profile": "harsh"}
+    summary = build_report(sweep, tmp_path / "report")
+    table = summary["paper"]["transfer"]
+    assert [c["label"] for c in table["columns"]] == ["grid", "harsh"]
+    assert table["groups"]["mhddpg"]["rows"]["mhddpg-plus"]["cells"]["paper/mujoco-harsh"][
+        "n"] == 2
+    assert "### Trained on × tested on" in (tmp_path / "report" / "README.md").read_text()

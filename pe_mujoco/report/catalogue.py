@@ -60,14 +60,16 @@ class Figure:
     kept: bool
     policy: str | None = None
     body: str | None = None
+    group: str | None = None
+    """A robustness figure of one ``[transfer]`` group: its rows beside its baseline."""
 
     def command(self, data: str = "data") -> str:
         """The command that draws this figure from a report's ``data``."""
         parts = [f"pe-mujoco report {data} --figure {self.kind}"]
         if self.kind != "episode-strip":
             parts.append(f"--scenario {self.scenario}")
-        if self.policy is not None:
-            parts.append(f"--policy {self.policy}")
+        if self.policy is not None or self.group is not None:
+            parts.append(f"--policy {self.group or self.policy}")
         if self.body is not None:
             parts.append(f"--body {self.body}")
         return " ".join([*parts, f"--out {self.file}"])
@@ -138,6 +140,7 @@ class Catalogue:
                         out.append(Figure(kind, scenario, f"{kind}-{scenario}{where}-{v}.png",
                                           self._caption(kind, scenario, v, body), False,
                                           policy=v, body=body))
+            out += self._group_figures(scenario, bodies)
             for entry in study.algos():
                 traces = study.traces_of(entry, scenario)
                 if not traces:
@@ -157,6 +160,21 @@ class Catalogue:
                               f"An episode on the MuJoCo arena (Fig. 10): {strip['run']}, "
                               f"seed {strip['seed']}, steps "
                               f"{', '.join(map(str, strip['steps']))}", True))
+        return out
+
+    def _group_figures(self, scenario: str, bodies: list[str]) -> list[Figure]:
+        """One kept robustness figure per body and ``[transfer]`` group that has curves:
+        the group's robust rows over its grid-trained baseline, the heuristics beside."""
+        out = []
+        for body in bodies:
+            have = self._rows("robustness", scenario, body)
+            for group, rows in self.study.transfer_groups().items():
+                if have & set(rows):
+                    names = ", ".join(fig.label(self.study, r) for r in rows)
+                    out.append(Figure("robustness", scenario,
+                                      f"transfer-robustness-{scenario}-{body}-{group}.png",
+                                      f"{CAPTIONS['robustness']}, {body}: {names}", True,
+                                      body=body, group=group))
         return out
 
     def _caption(self, kind: str, scenario: str, policy: str | None,
@@ -204,6 +222,9 @@ class Catalogue:
             of_kind = [f for f in of_kind if f.body == body]
         elif body is not None:
             raise ConfigError(f"--body: only --figure robustness has a body (not {kind})")
+        if kind == "robustness" and policy in self.study.transfer_groups():
+            return next(f for f in of_kind if f.group == policy)
+        of_kind = [f for f in of_kind if f.group is None]
         if kind in COMPARED and policy in core(self.study):
             policy = None  # a core row: the core figure
         if kind in TRACED and policy is None:
@@ -233,6 +254,11 @@ class Catalogue:
         return True
 
     def draw_robustness(self, f: Figure, path: Path) -> bool:
+        if f.group is not None:
+            return report_figure(self.robustness(f.scenario), f.body,
+                                 [*self.study.transfer_groups()[f.group],
+                                  *self.study.heuristics()], path, self.study.labels(),
+                                 fig.colours(self.study))
         return report_figure(self.robustness(f.scenario), f.body,
                              [*self._compared(f), *self.study.heuristics()], path,
                              self.study.labels(), fig.colours(self.study))

@@ -79,7 +79,7 @@ def _draw_figures(study: Any, summary: dict[str, Any], figures: Path | None
     for f in (f for f in catalogue.figures if f.kept):
         if figures is not None and not catalogue.draw(f, figures / f.file):
             continue
-        if f.kind == "robustness":
+        if f.kind == "robustness" and f.group is None:
             robustness.setdefault(f.scenario, {})[f.body] = f.file
         elif f.kind == "role-situations":
             roles[f.scenario] = f.file

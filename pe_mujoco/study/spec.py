@@ -25,6 +25,14 @@ A SPEC is a TOML file (``train/protocol-paper.toml``)::
     mujoco_episodes = 200    # per MuJoCo evaluation (conflicts = "physics")
     trace_steps = 1000       # traced steps of each Multi-Head DDPG run (Figs. 7-9)
     roles_episodes = 200     # grid episodes of the role weights per situation (0: none)
+    profiles = ["ideal", "harsh"]                  # optional: arena evaluations (physics
+    profile_presets = {harsh = ["fast-evaders"]}   # mode) under profiles; docs/sweeps.md
+
+    [transfer]               # optional: the report's trained-on x tested-on table
+    diffdrive_episodes = 100 # the wheeled robots' evaluation of each group's best row
+    diffdrive_profile = "realistic"
+    [transfer.groups]        # per learner its rows, the first its grid-trained baseline
+    mhddpg = ["mhddpg", "mhddpg-arena"]
 
     [robustness]             # optional: robustness curves of every policy (MuJoCo arena)
     scenario = "paper"       # default: the first of scenarios
@@ -338,7 +346,7 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
                      robustness=(_robustness(data["robustness"], scenarios)
                                  if "robustness" in data else None),
                      variants=variants,
-                     transfer=(_transfer(data["transfer"], algos)
+                     transfer=(_transfer(data["transfer"], algos, variants)
                                if "transfer" in data else None))
     _check_configs(spec)
     return spec
@@ -365,7 +373,8 @@ def _profile_keys(ev: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _transfer(table: Any, algos: tuple[str, ...]) -> TransferSpec:
+def _transfer(table: Any, algos: tuple[str, ...], variants: dict[str, VariantSpec]
+              ) -> TransferSpec:
     """The ``[transfer]`` table: every group a non-empty list of entries of ``algos`` (its
     first the baseline), no entry in two groups."""
     from ..physics.profiles import PHYSICS_PROFILES
@@ -384,6 +393,9 @@ def _transfer(table: Any, algos: tuple[str, ...]) -> TransferSpec:
         if not VARIANT_NAME.fullmatch(group):
             raise ConfigError(f"{where}: a group name is letters, digits, '-' and '_', "
                               f"starting with a letter or digit")
+        if group in variants:
+            raise ConfigError(f"{where}: a group may not be named like a variant (its name "
+                              f"picks its figures: --policy {group})")
         out[group] = _names(where, rows, algos)
         for row in out[group]:
             if row in seen:
