@@ -273,6 +273,8 @@ def test_trained_on_reads_the_backend_settings_of_the_spec(hand_data, tmp_path):
                                                 "physics_profile=harsh), fine-tuned from "
                                                 "mhddpg")
     assert trained_on(study, "mhddpg") == "grid"
+    spec["backend"] = {"name": "mujoco", "conflicts": "physics"}
+    assert trained_on(study, "mhddpg") == "mujoco (conflicts=physics)"
 
 
 def _missing_training_keys() -> str | None:

@@ -49,7 +49,8 @@ def trained_on(study: Study, entry: str) -> str:
     run = {**spec.get("run", {}), **variant.get("run", {})}
     options = {**spec.get("backend", {}), **run.get("backend_options", {}),
                **variant.get("backend", {})}
-    backend = run.get("backend", GRID)
+    # A [backend] table's ``name`` is the backend, its other keys the options.
+    backend = options.pop("name", run.get("backend", GRID))
     recorded = [t for t in study.training.values() if (t.get("variant") or t["algo"]) == entry]
     if recorded and "backend" in recorded[0]:
         backend = recorded[0]["backend"]
