@@ -30,7 +30,7 @@ def columns(study: Study, scenario: str) -> list[dict[str, str]]:
     out = [{"preset": scenario, "condition": GRID, "label": "grid"}]
     profiles = list(ev.get("profiles", []))
     if IDEAL in ev["backends"] or "ideal" in profiles:
-        out.append({"preset": scenario, "condition": IDEAL, "label": "ideal arena"})
+        out.append({"preset": scenario, "condition": IDEAL, "label": "ideal arena (physics)"})
     out += [{"preset": scenario, "condition": f"{IDEAL}-{p}", "label": p}
             for p in profiles if p != "ideal"]
     for profile, presets in ev.get("profile_presets", {}).items():
