@@ -29,6 +29,7 @@ from ..files import atomic_write_json
 from ..validate import ConfigError
 from .jobs import Job, run_id, run_job
 from .paths import (
+    best_row_output,
     evaluation_output,
     robustness_output,
     roles_output,
@@ -56,6 +57,9 @@ def plan(spec: SweepSpec) -> list[Job]:
         for preset in presets:
             jobs += _evaluations(spec, heuristic, heuristic, preset, meta, (),
                                  presets=(preset,))
+        for scenario in spec.scenarios:
+            jobs += _profile_evaluations(spec, heuristic, heuristic, scenario, meta, (),
+                                         {j.key for j in jobs})
         if heuristic_has_role_weights(heuristic):
             for scenario in spec.scenarios:
                 jobs += _roles_jobs(spec, heuristic, heuristic, scenario, meta, ())
@@ -77,6 +81,8 @@ def plan(spec: SweepSpec) -> list[Job]:
                 meta = entry.meta(scenario, seed)
                 jobs += _evaluations(spec, name, name, scenario, meta, (train_key,),
                                      overrides=entry.scenario)
+                jobs += _profile_evaluations(spec, name, name, scenario, meta, (train_key,),
+                                             {j.key for j in jobs}, entry.scenario)
                 if entry.algo == "mhddpg":
                     jobs.append(Job("trace", f"trace/{name}", trace_output(name),
                                     (("run", name), ("scenario", scenario),
@@ -87,6 +93,8 @@ def plan(spec: SweepSpec) -> list[Job]:
                                         entry.scenario)
     if spec.robustness is not None:
         jobs += _robustness_jobs(spec)
+    if spec.transfer is not None and spec.transfer.diffdrive_episodes:
+        jobs += _best_row_jobs(spec)
     if "mhddpg" in spec.algos and "grid" in spec.evaluate.backends:
         scenario = spec.scenarios[0]
         runs = [run_id("mhddpg", scenario, s) for s in spec.seeds]
@@ -117,6 +125,51 @@ def _evaluations(spec: SweepSpec, policy_id: str, policy: str, scenario: str,
                 ("backend", backend), ("episodes", spec.episodes_for(backend)),
                 ("meta", dict(meta)), *extra), needs))
     return out
+
+
+def _profile_evaluations(spec: SweepSpec, policy_id: str, policy: str, scenario: str,
+                         meta: dict[str, Any], needs: tuple[str, ...], planned: set[str],
+                         overrides: dict[str, Any] | None = None) -> list[Job]:
+    """The arena evaluations (physics mode) of ``[evaluate]``'s ``profiles`` and
+    ``profile_presets`` of a policy trained on ``scenario`` (a heuristic: of every training
+    scenario). The ideal profile is the ``<preset>-mujoco`` evaluation, planned once, whether
+    ``backends`` or ``profiles`` asks for it."""
+    out = []
+    extra = (("overrides", dict(overrides)),) if overrides else ()
+    for preset, profile in spec.evaluate.conditions_for(scenario):
+        suffix = f"-{profile}" if profile else ""
+        key = f"evaluate/{policy_id}/{preset}-mujoco{suffix}"
+        if key in planned:
+            continue
+        planned.add(key)
+        out.append(Job("evaluate", key, evaluation_output(policy_id, preset, "mujoco", profile), (
+            ("policy_id", policy_id), ("policy", policy), ("preset", preset),
+            ("backend", "mujoco"), ("episodes", spec.evaluate.mujoco_episodes),
+            ("meta", dict(meta)), *extra, *((("profile", profile),) if profile else ())),
+            needs))
+    return out
+
+
+def _best_row_jobs(spec: SweepSpec) -> list[Job]:
+    """Per ``[transfer]`` group and training scenario, the wheeled robots' evaluation of the
+    group's best row, chosen on the validation success its trainings recorded (so it waits
+    for every training of the group)."""
+    tr = spec.transfer
+    jobs = []
+    for scenario in spec.scenarios:
+        for group, rows in tr.groups.items():
+            entries = [spec.entry(r) for r in rows]
+            runs = {e.name: [run_id(e.name, scenario, s) for s in spec.seeds] for e in entries}
+            metas = {e.name: [e.meta(scenario, s) for s in spec.seeds] for e in entries}
+            overrides = {e.name: dict(e.scenario) for e in entries}
+            jobs.append(Job("best-row", f"best-row/{group}/{scenario}",
+                            best_row_output(group, scenario), (
+                                ("group", group), ("scenario", scenario), ("runs", runs),
+                                ("metas", metas), ("overrides", overrides),
+                                ("profile", tr.diffdrive_profile),
+                                ("episodes", tr.diffdrive_episodes)),
+                            tuple(f"train/{r}" for names in runs.values() for r in names)))
+    return jobs
 
 
 def _roles_jobs(spec: SweepSpec, policy_id: str, policy: str, preset: str,
@@ -169,7 +222,8 @@ GROWING_KEYS = ("algos", "scenarios", "seeds", "heuristics")
 
 def _grown(old: dict, new: dict) -> bool:
     """Whether ``new`` is ``old`` with entries added to ``GROWING_KEYS`` lists, variants
-    added, a ``[robustness]`` section added and role weights turned on, its ``reference``
+    added, a ``[robustness]`` or ``[transfer]`` section added, profiles or profile presets
+    added to ``[evaluate]`` and role weights turned on, its ``reference``
     (the report's, no job's) set to any entry; nothing changed or removed (both with every
     ``[evaluate]`` key, ``_with_defaults``)."""
     old, new = dict(old), dict(new)
@@ -185,6 +239,15 @@ def _grown(old: dict, new: dict) -> bool:
         return False
     if "robustness" not in old:
         new.pop("robustness", None)
+    if "transfer" not in old:
+        new.pop("transfer", None)
+    ev_old, ev_new = old["evaluate"], new["evaluate"]
+    presets_old, presets_new = ev_old["profile_presets"], ev_new["profile_presets"]
+    if not (set(ev_old["profiles"]) <= set(ev_new["profiles"]) and all(
+            set(v) <= set(presets_new.get(p, [])) for p, v in presets_old.items())):
+        return False
+    old["evaluate"] = {**ev_old, "profiles": ev_new["profiles"],
+                       "profile_presets": presets_new}  # more profile evaluations
     if old["evaluate"]["roles_episodes"] == 0:  # role weights turned on where they were off
         old["evaluate"] = {**old["evaluate"], "roles_episodes": new["evaluate"]["roles_episodes"]}
     return old == new
@@ -194,7 +257,8 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
     """Create SWEEP_DIR with its ``spec.json``, or check that it holds this same SPEC.
 
     A SPEC may grow on a saved sweep: more algorithms, variants, scenarios, seeds or
-    heuristics, a ``[robustness]`` section where it had none, or ``roles_episodes`` where
+    heuristics, a ``[robustness]`` or ``[transfer]`` section where it had none, more
+    ``profiles`` or ``profile_presets`` in ``[evaluate]``, or ``roles_episodes`` where
     it was 0, and it may name another ``reference``. That only adds jobs, so the finished
     ones stay valid and ``spec.json`` takes the grown SPEC. Any other change is refused."""
     saved = sweep_dir / "spec.json"
@@ -205,8 +269,9 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
         if changed:
             raise ConfigError(f"SWEEP_DIR {str(sweep_dir)!r} holds a different SPEC (keys "
                               f"{changed} differ; a SPEC may only add algos, variants, "
-                              f"scenarios, seeds, heuristics, [robustness] or "
-                              f"roles_episodes, or change reference); choose another "
+                              f"scenarios, seeds, heuristics, [robustness], [transfer], "
+                              f"profiles, profile_presets or roles_episodes, or change "
+                              f"reference); choose another "
                               f"--out or remove it")
         if _with_defaults(old) != _with_defaults(data):  # grown
             atomic_write_json(saved, data)
