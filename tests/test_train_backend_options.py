@@ -61,7 +61,9 @@ def _assert_same_run(a, b) -> None:
     ("mujoco", {"n_pursuers": 3}, r"--backend-option n_pursuers .*scenario field.*--set"),
     ("grid", {"conflicts": "physics"},
      r"--backend-option conflicts is not an option of backend 'grid' \(an option of backend "
-     r"'mujoco'\); allowed: none \(--backend grid\)"),
+     r"'mujoco'\); allowed: physics_profile, obs_noise, obs_delay, obs_dropout, randomise "
+     r"\(--backend grid\)"),
+    ("grid", {"obs_delay": 30}, r"--backend-option obs_delay=30: obs_delay"),
 ])
 def test_bad_backend_options_name_the_flag_and_the_allowed_values(backend, options, message):
     with pytest.raises(ConfigError, match=message):

@@ -297,11 +297,11 @@ def test_the_transfer_protocol_plans_its_matrix():
 
     root = Path(__file__).resolve().parents[1]
     spec = load_spec(root / "train" / "protocol-transfer.toml")
-    assert len(spec.seeds) == 5 and len(spec.algos) == 16
+    assert len(spec.seeds) == 5 and len(spec.algos) == 20
     assert spec.evaluate.episodes == 1000 and spec.evaluate.mujoco_episodes >= 500
     jobs = {j.key: j for j in plan(spec)}
     for group, rows in spec.transfer.groups.items():
-        assert len(rows) == 4, group
+        assert len(rows) == 5, group
         for row in rows:
             for c in ("paper-grid", "paper-mujoco", "paper-mujoco-realistic",
                       "paper-mujoco-harsh", "fast-evaders-mujoco-harsh"):
@@ -309,6 +309,7 @@ def test_the_transfer_protocol_plans_its_matrix():
         assert f"best-row/{group}/paper" in jobs
         finetune = jobs[f"train/{rows[3]}-paper-s0"]
         assert f"train/{rows[0]}-paper-s0" in finetune.needs  # (d) starts from (a)
+        assert spec.entry(rows[4]).scenario == {**spec.entry(rows[2]).scenario, "history": 3}
     for h in ("herd", "encircle"):
         assert f"evaluate/{h}/fast-evaders-mujoco-harsh" in jobs
     assert spec.robustness is not None
