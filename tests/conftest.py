@@ -201,13 +201,14 @@ def sweep_refused(tmp_path, capsys, text: str, message: str) -> None:
 
 def _finished_sweep(tmp_path_factory, name: str, text: str):
     """The SWEEP_DIR of a finished local sweep of the SPEC ``text``."""
-    from pe_mujoco.study.plan import LocalExecutor, run_sweep
+    from pe_mujoco.study.plan import InProcessExecutor, run_sweep
     from pe_mujoco.study.spec import load_spec
 
     tmp = tmp_path_factory.mktemp(name)
-    # One pool worker: the suite's own workers already fill both cores, and each pool
-    # process would import torch and load the compiled kernels once more.
-    run_sweep(load_spec(write_tiny_spec(tmp, text)), tmp / "sweep", LocalExecutor(1),
+    # In the test's own process: the suite's workers already fill both cores, and a pool
+    # process would import torch and compile the kernels once more. The killed-sweep and
+    # Ray tests compare these results with those of worker processes.
+    run_sweep(load_spec(write_tiny_spec(tmp, text)), tmp / "sweep", InProcessExecutor(),
               progress=False)
     return tmp / "sweep"
 

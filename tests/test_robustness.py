@@ -232,7 +232,7 @@ def test_sweep_with_robustness_and_its_report(tiny_sweep, tmp_path):
     """A [robustness] section added to a finished sweep runs only its new jobs; the report
     shows every algorithm's mean over seeds and best seed beside the heuristics."""
     from pe_mujoco.report.markdown import build_report
-    from pe_mujoco.study.plan import LocalExecutor, plan, prepare, run_sweep
+    from pe_mujoco.study.plan import InProcessExecutor, plan, prepare, run_sweep
     from pe_mujoco.study.spec import load_spec
 
     sweep = tmp_path / "sweep"
@@ -243,7 +243,7 @@ def test_sweep_with_robustness_and_its_report(tiny_sweep, tmp_path):
     keys = [j.key for j in plan(spec)]
     assert {"robustness/mhddpg-paper-s0", "robustness/mhddpg-paper-s1",
             "robustness/pursuit-only", "robustness/equal-weights"} <= set(keys)
-    counts = run_sweep(spec, sweep, LocalExecutor(1), progress=False)
+    counts = run_sweep(spec, sweep, InProcessExecutor(), progress=False)
     assert counts["ran"] == 4 and counts["skipped"] == counts["planned"] - 4
     spec_file.write_text(TINY_SWEEP_SPEC + ROBUSTNESS_SECTION.replace("episodes = 2",
                                                                       "episodes = 3"))

@@ -264,3 +264,25 @@ def test_the_suggested_report_dir_is_the_committed_one(spec_file, report_dir):
     spec_path = root / "train" / spec_file
     assert report_dir_hint(spec_path, load_spec(spec_path)) == report_dir
     assert (root / report_dir / "README.md").is_file()
+
+
+def test_workers_0_runs_every_job_in_this_process_and_stops_at_a_failing_one(tmp_path):
+    """``--workers 0``: the jobs run in the calling process (the session's tiny sweep is
+    built so, and the killed-sweep and Ray tests compare it with worker processes); a
+    job that fails ends the sweep with its error, and the caller's torch threads are kept."""
+    import torch
+
+    from pe_mujoco.study.plan import InProcessExecutor
+
+    assert isinstance(make_executor("local", 0), InProcessExecutor)
+    with pytest.raises(ConfigError, match="--workers 0 .* goes with --executor local"):
+        make_executor("ray", 0)
+    spec = load_spec(write_spec(tmp_path, TINY_SPEC.replace("seeds = [0, 1]", "seeds = [0]")))
+    out = tmp_path / "sweep"
+    (out / "results" / "pursuit-only").mkdir(parents=True)
+    # A folder where the first job's result file goes: writing it fails.
+    (out / "results" / "pursuit-only" / "paper-grid.json").mkdir()
+    threads = torch.get_num_threads()
+    with pytest.raises(OSError):
+        run_sweep(spec, out, make_executor("local", 0), progress=False)
+    assert torch.get_num_threads() == threads

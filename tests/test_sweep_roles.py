@@ -14,7 +14,7 @@ from conftest import TINY_SWEEP_SPEC, sweep_refused
 from conftest import write_tiny_spec as write_spec
 
 from pe_mujoco.config import ConfigError, make_scenario
-from pe_mujoco.study.plan import LocalExecutor, plan, prepare, run_sweep
+from pe_mujoco.study.plan import InProcessExecutor, plan, prepare, run_sweep
 from pe_mujoco.study.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,7 +97,7 @@ def test_a_sweep_dir_saved_before_the_key_is_accepted_and_gets_the_roles_jobs(ti
     for path in roles:
         path.unlink()
     ran: list[str] = []
-    counts = run_sweep(load_spec(write_spec(tmp_path)), copy, LocalExecutor(1), progress=False,
+    counts = run_sweep(load_spec(write_spec(tmp_path)), copy, InProcessExecutor(), progress=False,
                        on_done=lambda job, _: ran.append(job.key))
     assert spec_json.read_bytes() == before
     assert sorted(ran) == ["roles/equal-weights/paper", "roles/mhddpg-paper-s0",

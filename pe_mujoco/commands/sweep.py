@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .arguments import add_examples, positive_int
+from .arguments import add_examples, int_at_least
 
 if TYPE_CHECKING:
     from ..study.spec import SweepSpec
@@ -38,9 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--executor", choices=EXECUTORS, default="local",
                         help="local: a process pool (default); ray: Ray tasks "
                              "(pip install 'pe-mujoco[ray]')")
-    parser.add_argument("--workers", type=positive_int, default=None,
+    parser.add_argument("--workers", type=int_at_least(0), default=None,
                         help="parallel jobs (default: one per core; with Ray, the CPUs of "
-                             "a local cluster)")
+                             "a local cluster; 0: every job in this process, one at a time)")
     parser.add_argument("--ray-address", default=None, metavar="ADDR",
                         help="connect to a running Ray cluster (its nodes must share SWEEP_DIR)")
     parser.add_argument("--dry-run", action="store_true",

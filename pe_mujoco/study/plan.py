@@ -337,6 +337,35 @@ class LocalExecutor:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
 
+class InProcessExecutor:
+    """Every job in the calling process, one at a time (``--workers 0``): no worker to start
+    and no kernels to load again, so a small sweep ends sooner, and a job runs under the
+    caller's debugger or profiler. A job runs on one torch thread, as in a worker; the
+    caller's count is restored after it."""
+
+    workers = 1  # jobs at a time
+
+    def submit(self, sweep_dir: Path, job: Job) -> Future:
+        import torch
+
+        threads = torch.get_num_threads()
+        future: Future = Future()
+        try:
+            future.set_result(run_job(str(sweep_dir), job))
+        except Exception as err:  # raised by wait_any, as a pool's future would
+            future.set_exception(err)
+        finally:
+            torch.set_num_threads(threads)
+        return future
+
+    def wait_any(self, pending: dict[Any, Job]) -> Iterator[tuple[Job, Any]]:
+        for future in list(pending):
+            yield pending.pop(future), future.result()
+
+    def close(self) -> None:
+        pass
+
+
 def _init_worker() -> None:
     # Before any library starts its OpenMP pool (torch's own threads are set per job).
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -397,9 +426,14 @@ def make_executor(name: str, workers: int | None, ray_address: str | None = None
     if name not in EXECUTORS:
         raise ConfigError(f"--executor must be one of {EXECUTORS}, got {name!r}")
     if name == "ray":
+        if workers == 0:
+            raise ConfigError("--workers 0 runs every job in this process; it goes with "
+                              "--executor local")
         return RayExecutor(workers, ray_address)
     if ray_address:
         raise ConfigError("--ray-address goes with --executor ray")
+    if workers == 0:
+        return InProcessExecutor()
     return LocalExecutor(workers or os.cpu_count() or 1)
 
 
