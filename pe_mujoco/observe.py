@@ -349,6 +349,15 @@ class Observer:
 
 
 @njit(cache=True)
+def _set_frame(frames, b, i, rows):
+    """``frames[b, :, i] = rows`` (P, D) as a loop: a slice assignment would make numba
+    compile the formatting of its shape-mismatch error on a cold cache."""
+    for p in range(rows.shape[0]):
+        for d in range(rows.shape[1]):
+            frames[b, p, i, d] = rows[p, d]
+
+
+@njit(cache=True)
 def _push_frames(frames, current, t, last_t):
     """One ``ObservationHistory.push``: per env, start afresh (t = 0 or the clock went back),
     shift one frame back (a step later), or only rewrite the current frame (the same step
@@ -357,12 +366,12 @@ def _push_frames(frames, current, t, last_t):
     for b in range(frames.shape[0]):
         if t[b] == 0 or t[b] < last_t[b]:
             for i in range(n_frames):
-                frames[b, :, i] = current[b]
+                _set_frame(frames, b, i, current[b])
         else:
             if t[b] != last_t[b]:
                 for i in range(n_frames - 1, 0, -1):
-                    frames[b, :, i] = frames[b, :, i - 1]
-            frames[b, :, 0] = current[b]
+                    _set_frame(frames, b, i, frames[b, :, i - 1])
+            _set_frame(frames, b, 0, current[b])
         last_t[b] = t[b]
 
 

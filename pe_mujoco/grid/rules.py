@@ -181,6 +181,25 @@ def move_dynamic_obstacles(b, occ, dynamic, heading, rng):
         relocate(occ, dynamic, b, o, tx, ty, DYNAMIC)
 
 
+# The two copies below are loops rather than ``dst[:] = src``: an array-to-array slice
+# assignment makes numba compile the formatting of its shape-mismatch error, which was most
+# of the referee's compile time on a cold cache.
+@njit(cache=True, nogil=True)
+def copy_cells(dst, src):
+    """``dst[:] = src`` for (N, 2) cell arrays."""
+    for i in range(src.shape[0]):
+        dst[i, 0] = src[i, 0]
+        dst[i, 1] = src[i, 1]
+
+
+@njit(cache=True, nogil=True)
+def copy_board(dst, src):
+    """``dst[:] = src`` for (W, H) occupancy boards."""
+    for x in range(src.shape[0]):
+        for y in range(src.shape[1]):
+            dst[x, y] = src[x, y]
+
+
 @njit(cache=True)
 def step_batch(occ, pursuers, evaders, alive, dynamic, heading, rng, actions, active,
                evader_speed, surround, k, walls_count, r_s2, capture_reward, penalty,
@@ -199,7 +218,8 @@ def step_batch(occ, pursuers, evaders, alive, dynamic, heading, rng, actions, ac
         captured_phase[b, :] = NOT_CAPTURED
         evader_slot[b, :] = -1
         if not active[b]:
-            evader_trace[b, :] = evaders[b]
+            for s in range(evader_trace.shape[1]):
+                copy_cells(evader_trace[b, s], evaders[b])
             continue
         move_pursuers(b, occ, pursuers, actions, rng, penalty, rewards, invalid)
         capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
@@ -217,10 +237,10 @@ def step_batch(occ, pursuers, evaders, alive, dynamic, heading, rng, actions, ac
             for _ in range(evader_speed):
                 evader_submove(b, e, occ, pursuers, evaders, rng, r_s2)
                 evader_slot[b, slot] = e
-                evader_trace[b, slot] = evaders[b]
+                copy_cells(evader_trace[b, slot], evaders[b])
                 slot += 1
         for s in range(slot, evader_trace.shape[1]):
-            evader_trace[b, s] = evaders[b]
+            copy_cells(evader_trace[b, s], evaders[b])
         move_dynamic_obstacles(b, occ, dynamic, heading, rng)
         capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
                        capture_reward, rewards, captured_phase, CAPTURED_AFTER_EVADERS)

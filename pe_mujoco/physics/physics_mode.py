@@ -39,10 +39,10 @@ def plan_evaders(b, occ, pursuers, evaders, alive, rng, r_s2, blocked, plan_occ,
     """One sub-move of each live evader of env ``b`` by ``rules.evader_submove`` (live
     evaders in a random order) on a copy of the board with ``blocked`` cells added; the
     chosen cells go to ``plan[0]`` and to the controller ``targets[first + e]``."""
-    plan_occ[0] = occ[b]
+    rules.copy_board(plan_occ[0], occ[b])
     for i in range(blocked.shape[0]):
         plan_occ[0, blocked[i, 0], blocked[i, 1]] = DYNAMIC
-    plan[0] = evaders[b]
+    rules.copy_cells(plan[0], evaders[b])
     order = np.flatnonzero(alive[b])
     state = rng[b:b + 1]
     rules.shuffle(order, len(order), state, 0)  # as the referee orders evaders
@@ -56,14 +56,14 @@ def plan_evaders(b, occ, pursuers, evaders, alive, rng, r_s2, blocked, plan_occ,
 def plan_obstacles(b, occ, dynamic, headings, rng, target_p, target_e, plan_occ, plan):
     """``plan[0]``: env ``b``'s dynamic obstacles after ``rules.move_dynamic_obstacles`` on
     a copy of the board where every agent's target cell also counts as occupied."""
-    plan_occ[0] = occ[b]
+    rules.copy_board(plan_occ[0], occ[b])
     W, H = plan_occ.shape[1], plan_occ.shape[2]
     for cells in (target_p, target_e):
         for i in range(cells.shape[0]):
             x, y = cells[i, 0], cells[i, 1]
             if 0 <= x < W and 0 <= y < H:
                 plan_occ[0, x, y] = PURSUER
-    plan[0] = dynamic[b]
+    rules.copy_cells(plan[0], dynamic[b])
     rules.move_dynamic_obstacles(0, plan_occ, plan, headings[b:b + 1], rng[b:b + 1])
 
 
@@ -80,7 +80,7 @@ def judge(b, acts, target_p, occ, pursuers, evaders, alive, surround, k, walls_c
     rules.capture_check(b, occ, pursuers, evaders, alive, surround, k, walls_count,
                          capture_reward, rewards64, captured_phase, CAPTURED_AFTER_EVADERS)
     for s in range(trace.shape[1]):
-        trace[b, s] = evaders[b]
+        rules.copy_cells(trace[b, s], evaders[b])
     captured = False
     for e in range(captured_phase.shape[1]):
         captured |= captured_phase[b, e] != 0
