@@ -465,6 +465,16 @@ def _profile_keys(ev: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _check_name(where: str, name: str, kind: str, taken: Any, like: str) -> None:
+    """A variant or group name becomes a directory and figure name (``VARIANT_NAME``), and
+    may not be one of ``taken`` (``like`` says what those are)."""
+    if not VARIANT_NAME.fullmatch(name):
+        raise ConfigError(f"{where}: a {kind} name is letters, digits, '-' and '_', "
+                          f"starting with a letter or digit, got {name!r}")
+    if name in taken:
+        raise ConfigError(f"{where}: a {kind} may not be named like {like}")
+
+
 def _transfer(table: Any, algos: tuple[str, ...], variants: dict[str, VariantSpec]
               ) -> TransferSpec:
     """The ``[transfer]`` table: every group a non-empty list of entries of ``algos`` (its
@@ -482,12 +492,8 @@ def _transfer(table: Any, algos: tuple[str, ...], variants: dict[str, VariantSpe
     seen: dict[str, str] = {}
     for group, rows in groups.items():
         where = f"[transfer] groups.{group}"
-        if not VARIANT_NAME.fullmatch(group):
-            raise ConfigError(f"{where}: a group name is letters, digits, '-' and '_', "
-                              f"starting with a letter or digit")
-        if group in variants:
-            raise ConfigError(f"{where}: a group may not be named like a variant (its name "
-                              f"picks its figures: --policy {group})")
+        _check_name(where, group, "group", variants,
+                    f"a variant (its name picks its figures: --policy {group})")
         out[group] = _names(where, rows, algos)
         for row in out[group]:
             if row in seen:
@@ -529,12 +535,7 @@ def _variants(tables: Any) -> dict[str, VariantSpec]:
     out = {}
     for name, table in tables.items():
         where = f"[variants.{name}]"
-        if not VARIANT_NAME.fullmatch(name):
-            raise ConfigError(f"{where}: a variant name is letters, digits, '-' and '_', "
-                              f"starting with a letter or digit, got {name!r}")
-        if name in ALGORITHMS:
-            raise ConfigError(f"{where}: a variant may not be named like an algorithm "
-                              f"{sorted(ALGORITHMS)}")
+        _check_name(where, name, "variant", ALGORITHMS, f"an algorithm {sorted(ALGORITHMS)}")
         if not isinstance(table, dict):
             raise ConfigError(f"{where} must be a table, got {table!r}")
         check_names(f"{where} key(s)", list(table), VARIANT_KEYS)
