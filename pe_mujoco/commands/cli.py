@@ -24,6 +24,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "evaders": ("pe_mujoco.commands.evaders",
                 "where the evaders spend their steps: in the open, on a wall, in a corner"),
     "render": ("pe_mujoco.commands.render", "render an episode to MP4 or GIF"),
+    "replay": ("pe_mujoco.commands.replay",
+               "an episode as one interactive HTML page (or its trace as JSON)"),
     "export-xml": ("pe_mujoco.commands.export_xml", "write a scenario's arena as MJCF"),
     "export-policy": ("pe_mujoco.commands.export_policy",
                       "write a trained run's actor as ONNX or TorchScript, with a numpy "
