@@ -1,4 +1,4 @@
-"""``pe-mujoco bench bodies|env|physics|realism|train``: throughput benchmarks, one module
+"""``pe-mujoco bench bodies|env|physics|realism|replay|train``: throughput benchmarks, one module
 each.
 
 Each benchmark module exposes ``add_arguments(parser)`` and ``run(args)``. What every
@@ -15,6 +15,7 @@ from ..bench import bodies as bench_bodies
 from ..bench import env as bench_env
 from ..bench import physics as bench_physics
 from ..bench import realism as bench_realism
+from ..bench import replay as bench_replay
 from ..bench import train as bench_train
 
 # name -> (module, one-line help)
@@ -25,6 +26,7 @@ BENCHMARKS: dict[str, tuple[ModuleType, str]] = {
             "pursuit"),
     "physics": (bench_physics, "MuJoCo backend steps/s and parity"),
     "realism": (bench_realism, "cost of each physics imperfection, and the harsh arena crowded"),
+    "replay": (bench_replay, "the replay page in headless Chromium: size, open and draw time"),
     "train": (bench_train, "training updates and env steps per second"),
 }
 

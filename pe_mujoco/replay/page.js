@@ -320,7 +320,9 @@
     },
     drawTime: () => state.lastDraw,
     views: views.length,
+    readyAt: 0,
   };
   draw();
+  window.replay.readyAt = performance.now();
   document.body.dataset.ready = "1";
 })();
