@@ -29,6 +29,22 @@ if [ -z "${PE_MUJOCO_NO_APT:-}" ] && ! ldconfig -p 2>/dev/null | grep -q libOSMe
   } > "$apt_log" 2>&1 &
   apt_pid=$!
 fi
+# The replay page's browser tests (--dev only) drive Debian's chromium and chromium-driver.
+browser_pid=""
+if [ -n "$extras" ] && [ -z "${PE_MUJOCO_NO_APT:-}" ] && ! command -v chromedriver >/dev/null \
+    && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+  step "installing chromium and chromium-driver (the replay tests) with apt-get, in the background"
+  browser_log=$(mktemp)
+  {
+    # One apt-get at a time: the OSMesa install above holds the dpkg lock first.
+    while [ -n "$apt_pid" ] && kill -0 "$apt_pid" 2>/dev/null; do sleep 1; done
+    lock="-o DPkg::Lock::Timeout=120"
+    apt-get $lock install -y -q chromium chromium-driver \
+      || { apt-get $lock update -q && apt-get $lock install -y -q chromium chromium-driver; } \
+      || echo "setup: could not install chromium (the replay browser tests will skip)" >&2
+  } > "$browser_log" 2>&1 &
+  browser_pid=$!
+fi
 if [ ! -x .venv/bin/python ]; then
   step "creating .venv with $("$PY" --version 2>&1)"
   "$PY" -m venv .venv
@@ -65,5 +81,9 @@ fi
 if [ -n "$apt_pid" ]; then
   wait "$apt_pid" || true
   tail -n 3 "$apt_log" && rm -f "$apt_log"
+fi
+if [ -n "$browser_pid" ]; then
+  wait "$browser_pid" || true
+  tail -n 3 "$browser_log" && rm -f "$browser_log"
 fi
 step "done in $((SECONDS - started)) s"

@@ -27,7 +27,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("evaluation",),
     ("algos",),
     # A trained actor as a graph for a robot reads runs as ``algos`` loads them.
-    ("video", "export"),
+    ("video", "replay", "export"),
     # A study is reported, and a sweep is restored from a report's data: one layer.
     ("study", "report"),
     # ``pe-mujoco bench`` is a command, its benchmarks commands of their own.
@@ -35,7 +35,7 @@ LAYERS: list[tuple[str, ...]] = [
 ]
 # The order as DESIGN §1 states it.
 DESIGN_ORDER = [("config",), ("grid", "forces", "observe", "sensing"), ("physics",), ("envs",),
-                ("policies",), ("evaluation",), ("algos",), ("video", "export"),
+                ("policies",), ("evaluation",), ("algos",), ("video", "replay", "export"),
                 ("study", "report"),
                 ("commands", "bench")]
 # layers:end

@@ -18,6 +18,8 @@ from pe_mujoco.policies import make_heuristic
 from pe_mujoco.replay.browser import browser_paths
 
 SEED, STEPS, N = 3, 40, 5
+# One worker runs the module under `--dist loadgroup`: one browser, each page written once.
+pytestmark = pytest.mark.xdist_group("replay")
 
 
 def replay(tmp, name: str, *flags: str) -> object:
