@@ -22,6 +22,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--block", default=None, metavar="NAME",
                         help="name of the README block, between <!-- results:NAME:start --> "
                              "and <!-- results:NAME:end --> (default: the name of OUT)")
+    parser.add_argument("--replays", action="store_true",
+                        help="also write a replay page (pe-mujoco replay) per learner and "
+                             "heuristic on the episode of Fig. 10, linked beside the figures "
+                             "(needs a SWEEP_DIR with the runs' checkpoints)")
     drawn = parser.add_argument_group(
         "one figure on demand", "draw any figure of the results, kept in the report or "
         "not, into --out FILE.png (nothing else is written); --figure list prints every "
@@ -52,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         if getattr(args, flag) is not None:
             raise ConfigError(f"--{flag} only goes with --figure KIND")
     out = Path(args.out or "docs/results")
-    summary = build_report(args.sweep_dir, out)
+    summary = build_report(args.sweep_dir, out, replays=args.replays)
     print(f"wrote {out / 'README.md'}, {len(list((out / 'figures').glob('*.png')))} figures, "
           f"data/ ({sum(1 for p in (out / 'data').rglob('*') if p.is_file())} files)")
     if args.readme:

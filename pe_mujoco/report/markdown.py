@@ -32,8 +32,10 @@ def markers(name: str = "") -> tuple[str, str]:
     return f"<!-- results:{name}:start -->", f"<!-- results:{name}:end -->"
 
 
-def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
-    """Write the whole report; returns its summary (what ``summary.json`` holds)."""
+def build_report(sweep_dir: str | Path, out: Path, replays: bool = False) -> dict[str, Any]:
+    """Write the whole report; returns its summary (what ``summary.json`` holds). With
+    ``replays``, also a replay page per learner and heuristic (``report.replays``),
+    linked from the README beside the figures."""
     from .data import copy_data, load_study
     from .tables import summarise
 
@@ -43,9 +45,17 @@ def build_report(sweep_dir: str | Path, out: Path) -> dict[str, Any]:
     summary = summarise(study)
     with atomic_directory(out / "figures") as figures:  # a killed report keeps the old ones
         shown, robustness, roles = _draw_figures(study, summary, figures)
+    pages = None
+    if replays:
+        from .replays import write_replays
+
+        pages = write_replays(study, Path(sweep_dir), out)
+        if not pages:
+            raise ConfigError(f"--replays: nothing to replay from {str(sweep_dir)!r} (it needs "
+                              f"the episode strip and the runs' checkpoints: a SWEEP_DIR)")
     atomic_write_json(out / "summary.json", _plain(summary))
     atomic_write_text(out / "README.md",
-                      report_markdown(study, summary, shown, robustness, roles))
+                      report_markdown(study, summary, shown, robustness, roles, pages))
     return summary
 
 
@@ -95,9 +105,11 @@ def _plain(x: Any) -> Any:
 def report_markdown(study: Any, summary: dict[str, Any],
                     shown: dict[str, list[tuple[str, str]]],
                     robustness: dict[str, dict[str, str]] | None = None,
-                    roles: dict[str, str] | None = None) -> str:
+                    roles: dict[str, str] | None = None,
+                    replays: list[tuple[str, str]] | None = None) -> str:
     """The report's README; ``robustness``: per scenario, body -> robustness figure;
-    ``roles``: per scenario, the figure of its role weights by situation."""
+    ``roles``: per scenario, the figure of its role weights by situation; ``replays``:
+    (caption, file) of the replay pages, on the strip's scenario."""
     from .robustness import robustness_markdown
     from .roles import roles_markdown
     from .tables import (
@@ -186,6 +198,10 @@ def report_markdown(study: Any, summary: dict[str, Any],
             lines += ["### Figures", ""]
             for caption, file in shown[scenario]:
                 lines += [f"**{caption}**", "", f"![{caption}](figures/{file})", ""]
+        if replays and study.strip and study.strip["scenario"] == scenario:
+            from .replays import replays_markdown
+
+            lines += replays_markdown(replays, scenario, study.strip["seed"])
     lines += _on_demand_markdown()
     return "\n".join(lines).rstrip() + "\n"
 
