@@ -25,7 +25,7 @@ body { font: 13px sans-serif; margin: 12px; color: #222; background: #fafafa; }
 #main { display: flex; gap: 16px; align-items: flex-start; }
 #arenas { display: flex; gap: 16px; }
 .arena canvas { display: block; border: 1px solid #ccc; margin-top: 4px; }
-.meta { font-weight: bold; max-width: 440px; }
+.meta { font-weight: bold; max-width: 440px; min-height: 2.6em; }
 #side { min-width: 260px; max-width: 340px; }
 #side td { padding: 1px 6px; vertical-align: top; }
 #legend span { margin-right: 8px; }

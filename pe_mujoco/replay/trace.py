@@ -103,15 +103,15 @@ def record_replay(policy: Any, scenario: Scenario, scenario_name: str, seed: int
             obs = front.observe()[0].copy()
             moves = np.asarray(policy.act(obs), np.int64)
             info = policy.explain(obs)
+            paper = obs[:, OBS_LAYOUT["forces"]].reshape(P, 3, 2).astype(np.float64)
             if info is not None:
                 now = explained_heads(info)
                 w = np.asarray(info["weights"], np.float64)
-                f = np.asarray(info.get("forces"), np.float64)
+                f = np.asarray(info.get("forces", paper), np.float64)
                 c = info.get("action")
                 c = np.einsum("nk,nkd->nd", w, f) if c is None else np.asarray(c)
             else:
-                now = DEFAULT_HEADS
-                f = obs[:, OBS_LAYOUT["forces"]].reshape(P, 3, 2).astype(np.float64)
+                now, f = DEFAULT_HEADS, paper
                 w = np.full((P, 3), np.nan)
                 c = (policy.control(obs) if hasattr(policy, "control")
                      else np.full((P, 2), np.nan))
