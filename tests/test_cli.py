@@ -98,7 +98,8 @@ def test_bench_env_quick(tmp_path, capsys):
 def test_bench_rejects_unknown_benchmark_and_bad_sizes(capsys):
     with pytest.raises(SystemExit):
         main(["bench", "speed"])
-    assert "choose from 'bodies', 'env', 'physics', 'realism', 'replay', 'train'" in capsys.readouterr().err
+    assert ("choose from 'bodies', 'env', 'physics', 'realism', 'replay', 'train'"
+            in capsys.readouterr().err)
     with pytest.raises(SystemExit):
         main(["bench", "env", "--sizes", "0,64"])
     assert "--sizes" in capsys.readouterr().err
