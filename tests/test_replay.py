@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import json
+import time
 
 import numpy as np
 import pytest
@@ -222,6 +223,7 @@ def test_clicking_a_pursuer_shows_its_weights(browser, pages, reference):
 def test_compare_drives_two_arenas_with_one_scrubber(browser, pages):
     from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys
+    from selenium.webdriver.support.ui import WebDriverWait
 
     for name in ("sides", "policies"):
         load(browser, pages[name])
@@ -234,6 +236,15 @@ def test_compare_drives_two_arenas_with_one_scrubber(browser, pages):
         assert [s["step"] for s in states] == [2, 2]
         for k in (0, 1):
             assert browser.find_element(By.ID, f"status-{k}").get_attribute("data-step") == "2"
+        browser.execute_script("""const s = document.getElementById('speed');
+            s.value = '4'; s.dispatchEvent(new Event('change'));""")
+        body.send_keys(" ")  # space plays; the frame moves on by itself, space stops it
+        WebDriverWait(browser, 5).until(
+            lambda d: d.execute_script("return window.replay.state(0).frame") > 2 * N)
+        body.send_keys(" ")
+        stopped = browser.execute_script("return window.replay.state(0).frame")
+        time.sleep(0.1)
+        assert browser.execute_script("return window.replay.state(0).frame") == stopped
         if name == "sides":  # reserve mode: the arena on the grid's cells at each step
             np.testing.assert_allclose(states[0]["pursuers"], states[1]["pursuers"], atol=0.05)
             assert "mujoco" in browser.find_element(By.ID, "meta-0").text
