@@ -69,6 +69,13 @@ def test_trace_matches_an_independent_replay(grid_trace, reference):
         np.testing.assert_array_equal(steps["alive"][t * E:(t + 1) * E], reference["alive"][t])
         w = at(steps["weights"], t, P, K)
         np.testing.assert_allclose(w[:, 0], reference["alpha"][t], atol=1e-3)
+    invalid, move = np.asarray(steps["invalid"]), np.asarray(steps["move"])
+    assert not invalid[move == 4].any()  # staying is never refused
+    # A refused move leaves the pursuer on its cell.
+    cells = np.asarray(grid_trace["frames"]["pursuers"]).reshape(-1, P, 2)[::N]
+    refused = invalid.reshape(T, P).astype(bool)
+    assert refused.any()  # this seed has one
+    np.testing.assert_array_equal(cells[1:][refused], cells[:-1][refused])
     # In between two steps a pursuer that moved is strictly between its two cells.
     frames = grid_trace["frames"]["pursuers"]
     a, b, mid = at(frames, 0, P), at(frames, N, P), at(frames, 2, P)

@@ -17,8 +17,7 @@ import numpy as np
 
 from ..config import Scenario
 from ..envs.core import RENDER_FPS, GameFront
-from ..grid.rules import MOVES, STAY
-from ..observe import MEMORY_LAYOUT, OBS_LAYOUT, PATCH_RADIUS, PATCH_SIDE
+from ..observe import MEMORY_LAYOUT, OBS_LAYOUT
 from ..policies import DEFAULT_HEADS, explained_heads, observed_scenario, start_episodes
 from ..video.motion import GridMotion
 
@@ -31,15 +30,6 @@ def quantise(values: Any) -> list[int]:
     """``values`` flattened to integers in 1/SCALE (NaN stored as 0)."""
     a = np.nan_to_num(np.asarray(values, np.float64), nan=0.0)
     return np.rint(a * SCALE).astype(np.int64).ravel().tolist()
-
-
-def blocked_move(obs: np.ndarray, moves: np.ndarray) -> np.ndarray:
-    """(P,) whether each pursuer's move points at a cell its 5x5 patch marks blocked (an
-    obstacle or outside the grid): the move the referee refuses as invalid."""
-    patch = obs[:, OBS_LAYOUT["patch"]]
-    d = MOVES[moves]
-    index = (PATCH_RADIUS - d[:, 1]) * PATCH_SIDE + (d[:, 0] + PATCH_RADIUS)
-    return (patch[np.arange(len(moves)), index] > 0.5) & (moves != STAY)
 
 
 class _Frames:
@@ -124,7 +114,6 @@ def record_replay(policy: Any, scenario: Scenario, scenario_name: str, seed: int
             forces.append(f)
             control.append(c)
             move.append(moves)
-            invalid.append(blocked_move(obs, moves))
             seen_p.append(obs[:, OBS_LAYOUT["pursuers"]])
             seen_e.append(obs[:, OBS_LAYOUT["evaders"]])
             if scenario.memory:
@@ -133,6 +122,7 @@ def record_replay(policy: Any, scenario: Scenario, scenario_name: str, seed: int
                                           game.alive[0].copy(),
                                           game.dynamic_obstacles[0].copy())
             out = game.step(moves[None])
+            invalid.append(out.invalid[0].copy())  # the referee refused the move (Eq. 6's r_m)
             if before is not None:
                 p0, e0, alive0, d0 = before
                 motion = GridMotion(p0, game.pursuers[0], e0, alive0, out, d0,
