@@ -4,7 +4,8 @@ its size, the time until it is interactive and the time to draw one frame.
 The goals: a 100-step ``paper`` episode on the MuJoCo arena at 5 frames per step is at
 most 1.5 MB of HTML, interactive within 1 s of loading, and draws a frame (every arena, the
 weights cursor, the side panel) within 16 ms, measured in the page with
-``performance.now()`` over every frame of the episode, a pursuer selected.
+``performance.now()`` over every frame of the episode, a pursuer selected, sensing discs and
+trails on.
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ def measure(html: Path) -> dict[str, Any]:
         times = driver.execute_script("""
             const r = window.replay, out = [];
             r.select(0, 0);
+            document.getElementById('sensing').click();
+            document.getElementById('trails').click();
             for (let f = 0; f < r.frames; f++) { r.seek(f); out.push(r.drawTime()); }
             return out;""")
     finally:
@@ -74,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"HTML {size / 1e6:.3f} MB; interactive after {figures['open_s']:.3f} s; draw one "
           f"frame: mean {figures['draw_ms_mean']:.2f} ms, p95 {figures['draw_ms_p95']:.2f} ms, "
           f"max {figures['draw_ms_max']:.2f} ms", file=out)
-    goals = [goal("HTML size", size / 1e6, 1.5, "MB", "count", at_most=True),
+    goals = [goal("HTML size", size / 1e3, 1500.0, "kB", "count", at_most=True),
              goal("interactive after loading", figures["open_s"], 1.0, "s", "absolute",
                   at_most=True),
              goal("draw one frame (p95)", figures["draw_ms_p95"], 16.0, "ms", "absolute",

@@ -109,17 +109,18 @@
     const b = bodiesAt(v, f), dec = decisionAt(v, t);
     ctx.fillStyle = "#8b5a2b";
     b.dynamic.forEach(q => ctx.fillRect(X(q[0]) - cell * 0.45, Y(q[1]) - cell * 0.45, cell * 0.9, cell * 0.9));
-    if (state.trails) {
+    if (state.trails) {  // the last 10 steps of every pursuer, read from the flat frames
+      const fr = v.trace.frames.pursuers, P = m.n_pursuers, first = Math.max(0, f - 10 * m.frames_per_step);
       ctx.strokeStyle = "rgba(40,90,200,0.35)";
       ctx.lineWidth = 2;
-      for (let i = 0; i < m.n_pursuers; i++) {
-        ctx.beginPath();
-        for (let g = Math.max(0, f - 10 * v.m.frames_per_step); g <= f; g++) {
-          const q = bodiesAt(v, g).pursuers[i];
-          g === Math.max(0, f - 10 * v.m.frames_per_step) ? ctx.moveTo(X(q[0]), Y(q[1])) : ctx.lineTo(X(q[0]), Y(q[1]));
+      ctx.beginPath();
+      for (let i = 0; i < P; i++) {
+        for (let g = first; g <= f; g++) {
+          const o = (g * P + i) * 2, x = X(fr[o] / v.s), y = Y(fr[o + 1] / v.s);
+          g === first ? ctx.moveTo(x, y) : ctx.lineTo(x, y);
         }
-        ctx.stroke();
       }
+      ctx.stroke();
     }
     // An evader caught during the step vanishes at the step's end.
     const aliveNow = v.trace.steps.alive.slice(t * m.n_evaders, t * m.n_evaders + m.n_evaders);
