@@ -200,6 +200,12 @@ def test_scrubbing_shows_the_env_at_that_step(browser, pages, reference):
         assert len(state["move"]) == P
     scrub_to(browser, last * N)
     assert "success" in browser.find_element(By.ID, "status-0").text
+    # The page says what it shows.
+    T = int(np.flatnonzero(np.diff(reference["episode"]))[0]) + 1
+    header = browser.find_element(By.ID, "meta-0").text
+    for words in ("paper", "pursuit-only", f"seed {SEED}", "grid",
+                  f"success, 2/2 captured in {T} steps"):
+        assert words in header, header
 
 
 @needs_browser
@@ -254,7 +260,8 @@ def test_compare_drives_two_arenas_with_one_scrubber(browser, pages):
         assert browser.execute_script("return window.replay.state(0).frame") == stopped
         if name == "sides":  # reserve mode: the arena on the grid's cells at each step
             np.testing.assert_allclose(states[0]["pursuers"], states[1]["pursuers"], atol=0.05)
-            assert "mujoco" in browser.find_element(By.ID, "meta-0").text
+            assert "mujoco · physics default (reserve)" in browser.find_element(
+                By.ID, "meta-0").text
             assert "grid" in browser.find_element(By.ID, "meta-1").text
 
 
@@ -268,6 +275,10 @@ def test_screenshot_is_not_blank_and_changes_between_steps(browser, pages):
         scrub_to(browser, t * N)
         png = browser.find_element(By.ID, "arena-0").screenshot_as_png
         shots.append(np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), np.int16))
+    browser.find_element(By.ID, "sensing").click()  # the discs of radius r_s
+    png = browser.find_element(By.ID, "arena-0").screenshot_as_png
+    discs = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), np.int16)
+    assert (np.abs(discs - shots[1]).sum(axis=2) > 30).sum() > 50
     for shot in shots:
         assert len(np.unique(shot.reshape(-1, 3), axis=0)) > 4  # paper, grid, bodies, arrows
     assert shots[0].shape == shots[1].shape
