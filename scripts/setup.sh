@@ -29,12 +29,20 @@ if [ -z "${PE_MUJOCO_NO_APT:-}" ] && ! ldconfig -p 2>/dev/null | grep -q libOSMe
   } > "$apt_log" 2>&1 &
   apt_pid=$!
 fi
+if [ ! -x .venv/bin/python ]; then
+  step "creating .venv with $("$PY" --version 2>&1)"
+  "$PY" -m venv .venv
+fi
 # The replay page's browser tests (--dev only) drive Debian's chromium and chromium-driver.
-browser_pid=""
+# That install takes longer than the Python one, so set-up does not wait for it: it runs on
+# in the background while the marker file exists, and the browser tests wait for the marker
+# to go (tests/test_replay.py).
+browser_marker=.venv/.browser-installing
 if [ -n "$extras" ] && [ -z "${PE_MUJOCO_NO_APT:-}" ] && ! command -v chromedriver >/dev/null \
     && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
   step "installing chromium and chromium-driver (the replay tests) with apt-get, in the background"
   browser_log=$(mktemp)
+  echo "$browser_log" > "$browser_marker"
   {
     # One apt-get at a time: the OSMesa install above holds the dpkg lock first.
     while [ -n "$apt_pid" ] && kill -0 "$apt_pid" 2>/dev/null; do sleep 1; done
@@ -42,12 +50,8 @@ if [ -n "$extras" ] && [ -z "${PE_MUJOCO_NO_APT:-}" ] && ! command -v chromedriv
     apt-get $lock install -y -q chromium chromium-driver \
       || { apt-get $lock update -q && apt-get $lock install -y -q chromium chromium-driver; } \
       || echo "setup: could not install chromium (the replay browser tests will skip)" >&2
+    rm -f "$browser_marker"
   } > "$browser_log" 2>&1 &
-  browser_pid=$!
-fi
-if [ ! -x .venv/bin/python ]; then
-  step "creating .venv with $("$PY" --version 2>&1)"
-  "$PY" -m venv .venv
 fi
 . .venv/bin/activate
 # uv resolves and unpacks in parallel, several times faster than pip on a fresh venv. It is
@@ -81,9 +85,5 @@ fi
 if [ -n "$apt_pid" ]; then
   wait "$apt_pid" || true
   tail -n 3 "$apt_log" && rm -f "$apt_log"
-fi
-if [ -n "$browser_pid" ]; then
-  wait "$browser_pid" || true
-  tail -n 3 "$browser_log" && rm -f "$browser_log"
 fi
 step "done in $((SECONDS - started)) s"

@@ -7,6 +7,7 @@ from __future__ import annotations
 import io
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -125,12 +126,26 @@ def test_bad_input_names_the_flag(capsys, tmp_path, monkeypatch, argv, flag):
 
 
 # ------------------------------------------------------------------- in a browser
-needs_browser = pytest.mark.skipif(browser_paths() is None,
-                                   reason="chromium and chromedriver are not installed")
+# scripts/setup.sh installs chromium in the background and removes this marker when done.
+BROWSER_INSTALLING = Path(__file__).resolve().parents[1] / ".venv" / ".browser-installing"
 
 
 @pytest.fixture(scope="module")
-def browser():
+def browser_ready() -> None:
+    """Wait for a background chromium install of the set-up to end (at most 5 minutes);
+    skip when chromium or chromedriver is still missing."""
+    deadline = time.monotonic() + 300
+    while BROWSER_INSTALLING.exists() and time.monotonic() < deadline:
+        time.sleep(0.5)
+    if browser_paths() is None:
+        pytest.skip("chromium and chromedriver are not installed")
+
+
+needs_browser = pytest.mark.usefixtures("browser_ready")
+
+
+@pytest.fixture(scope="module")
+def browser(browser_ready):
     from pe_mujoco.replay.browser import close_browser, open_browser
 
     driver = open_browser()
