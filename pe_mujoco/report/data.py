@@ -336,3 +336,19 @@ def _episodes_csv(data: dict[str, Any]) -> str:
     for i, (s, n, r) in enumerate(zip(*(data[k] for k in PER_EPISODE), strict=True)):
         w.writerow([data["first_seed"] + i, int(s), n, f"{r:.6g}"])
     return buf.getvalue()
+
+
+def trained_on(spec: dict[str, Any]) -> dict[str, tuple[str, dict[str, Any], str | None]]:
+    """Per entry of a ``spec.json``'s ``algos``: the backend its runs trained on, its
+    options, and where they started from (an entry's name, a path, or None)."""
+    from ..study.spec import over_run, with_backend
+
+    base = with_backend(spec.get("run", {}), spec.get("backend", {}))
+    out = {}
+    for name in spec["algos"]:
+        variant = spec.get("variants", {}).get(name)
+        run = base if variant is None else with_backend(over_run(base, variant["run"]),
+                                                        variant.get("backend", {}))
+        source = (variant or {}).get("init_from") or run.get("init_from") or None
+        out[name] = (run.get("backend", "grid"), dict(run.get("backend_options", {})), source)
+    return out

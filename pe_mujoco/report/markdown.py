@@ -237,25 +237,11 @@ def _variants_markdown(study: Any) -> list[str]:
     return [*lines, ""]
 
 
-def trained_on(spec: dict[str, Any]) -> dict[str, tuple[str, dict[str, Any], str | None]]:
-    """Per entry of a ``spec.json``'s ``algos``: the backend its runs trained on, its
-    options, and where they started from (an entry's name, a path, or None)."""
-    from ..study.spec import over_run, with_backend
-
-    base = with_backend(spec.get("run", {}), spec.get("backend", {}))
-    out = {}
-    for name in spec["algos"]:
-        variant = spec.get("variants", {}).get(name)
-        run = base if variant is None else with_backend(over_run(base, variant["run"]),
-                                                        variant.get("backend", {}))
-        source = (variant or {}).get("init_from") or run.get("init_from") or None
-        out[name] = (run.get("backend", "grid"), dict(run.get("backend_options", {})), source)
-    return out
-
-
 def trained_on_markdown(study: Any) -> list[str]:
     """Where each row's policies learned, when that is not the grid for all of them, and
     which runs they were fine-tuned from (nothing when every row trained on the grid)."""
+    from .data import trained_on
+
     rows = trained_on(study.spec)
     if all(r == ("grid", {}, None) for r in rows.values()):
         return []

@@ -15,6 +15,7 @@ import json
 from typing import Any
 
 from .data import Study
+from .data import trained_on as spec_trained_on
 from .stats import holm, seed_summary, welch
 
 GRID = "grid"
@@ -43,21 +44,15 @@ def columns(study: Study, scenario: str) -> list[dict[str, str]]:
 
 def trained_on(study: Study, entry: str) -> str:
     """What ``entry`` was trained on: its backend and backend options (a training result's
-    own record first, else the SPEC's ``[backend]`` under its run and variant settings),
-    ``"grid"`` when none is given, and the run it was fine-tuned from."""
-    spec, variant = study.spec, study.variants().get(entry, {})
-    run = {**spec.get("run", {}), **variant.get("run", {})}
-    options = {**spec.get("backend", {}), **run.get("backend_options", {}),
-               **variant.get("backend", {})}
-    # A [backend] table's ``name`` is the backend, its other keys the options.
-    backend = options.pop("name", run.get("backend", GRID))
+    own record first, else the SPEC's, as ``data.trained_on`` reads them), ``"grid"`` when
+    none is given, and the run it was fine-tuned from."""
+    backend, options, init = spec_trained_on(study.spec)[entry]
     recorded = [t for t in study.training.values() if (t.get("variant") or t["algo"]) == entry]
     if recorded and "backend" in recorded[0]:
         backend = recorded[0]["backend"]
         options = dict(recorded[0].get("backend_options", options))
     text = backend + (f" ({', '.join(f'{k}={_value(v)}' for k, v in options.items())})"
                       if options else "")
-    init = run.get("init_from") or variant.get("init_from")
     return text + (f", fine-tuned from {init}" if init else "")
 
 
