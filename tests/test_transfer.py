@@ -90,10 +90,23 @@ def test_bad_profile_keys_name_the_key(edit, message):
     ('groups = {mhddpg = ["mhddpg"]}\ndiffdrive_episodes = -1',
      r"\[transfer\] diffdrive_episodes"),
     ('groups = {mhddpg-plus = ["mhddpg-plus"]}', r"groups.mhddpg-plus: a group may not"),
+    ('groups = {mhddpg = ["mhddpg"]}\nselect_profile = "wet"', r"\[transfer\] select_profile"),
+    ('groups = {mhddpg = ["mhddpg"]}\nselect_episodes = 0', r"\[transfer\] select_episodes"),
 ])
 def test_a_bad_transfer_table_names_the_key(table, message):
     with pytest.raises(ConfigError, match=message):
         _spec(VARIANT_SWEEP_SPEC + f"[transfer]\n{table}\n")
+
+
+def test_the_selection_keys_at_their_defaults_keep_the_saved_spec_of_before():
+    base = VARIANT_SWEEP_SPEC + TRANSFER_TABLE
+    saved = _spec(base).to_dict()
+    assert "select_profile" not in saved["transfer"]  # the spec.json of before the keys
+    assert spec_changes(saved, _spec(base + 'select_profile = "harsh"\n').to_dict()) == []
+    assert spec_changes(saved, _spec(base + 'select_profile = "ideal"\n').to_dict()) == \
+        ["transfer"]
+    job = next(j for j in plan(_spec(base + "select_episodes = 50\n")) if j.kind == "best-row")
+    assert job.arguments()["select_episodes"] == 50
 
 
 def test_the_best_row_job_waits_for_every_training_of_its_group():
@@ -164,13 +177,26 @@ def test_the_best_row_job_plays_the_validation_winner_on_wheels(grown_sweep, tmp
     spec = _spec(VARIANT_SWEEP_SPEC + TRANSFER_TABLE)
     args = next(j for j in plan(spec) if j.kind == "best-row").arguments()
     out = tmp_path / "best.json"
-    best_row_job(grown_sweep, out, **{**args, "episodes": 1})
+    assert args["select_profile"] == "harsh" and args["select_episodes"] == 200
+    best_row_job(grown_sweep, out, **{**args, "episodes": 1, "select_episodes": 3})
     data = json.loads(out.read_text())
-    assert data["chosen"] == "mhddpg-plus"
-    assert data["validation"] == {"mhddpg": [0.25, 0.25], "mhddpg-plus": [0.75, 0.75]}
+    validation = data["validation"]
+    assert set(validation) == {"mhddpg", "mhddpg-plus"}
+    assert data["chosen"] == best_row(validation)
+    assert data["validation_options"] == {"conflicts": "physics", "physics_profile": "harsh"}
+    # the choice is made on validation episodes of the arena, not on the training's record
+    from pe_mujoco.algos import make_policy
+    from pe_mujoco.config import make_scenario
+    from pe_mujoco.evaluation.episodes import evaluate
+    scenario = make_scenario("paper", **spec.entry("mhddpg").scenario)
+    again = evaluate(make_policy(str(grown_sweep / "mhddpg-paper-s1"), scenario),
+                     scenario=scenario, backend="mujoco", episodes=3, seeds="validation",
+                     conflicts="physics", physics_profile="harsh")
+    assert validation["mhddpg"][1] == again.success_rate
     assert data["backend_options"]["body"] == "diffdrive"
-    assert [e["policy_id"] for e in data["evaluations"]] == ["mhddpg-plus-paper-s0",
-                                                            "mhddpg-plus-paper-s1"]
+    chosen = data["chosen"]
+    assert [e["policy_id"] for e in data["evaluations"]] == [f"{chosen}-paper-s0",
+                                                            f"{chosen}-paper-s1"]
     assert all(e["episodes"] == 1 and e["backend"] == "mujoco" for e in data["evaluations"])
 
 
@@ -218,6 +244,8 @@ def hand_data(tmp_path_factory) -> Path:
     (root / "transfer-mhddpg" / "best-row-paper.json").write_text(json.dumps({
         "best_of": "mhddpg", "scenario": "paper", "chosen": "mhddpg-plus",
         "validation": {"mhddpg": [0.1, 0.3, 0.2], "mhddpg-plus": [0.5, 0.6, 0.7]},
+        "validation_options": {"conflicts": "physics", "physics_profile": "harsh"},
+        "validation_episodes": 200,
         "backend_options": {"conflicts": "physics", "physics_profile": "realistic",
                             "body": "diffdrive"}, "episodes": 100,
         "evaluations": [{"policy_id": f"mhddpg-plus-paper-s{s}", "success_rate": r}
@@ -256,6 +284,9 @@ def test_the_transfer_table_gives_known_cells_gaps_and_holm_verdicts(hand_data):
            "81.0 ± 1.0 ▲ | 65.0 ± 5.0 ▲ | -1.0 | -17.0 |" in text
     assert "| heuristic | herd | – | 90.0 | 80.0 | 50.0 | -10.0 | -40.0 |" in text
     assert "| Multi-Head DDPG | MH-DDPG + flank/search/hold (60.0) | 50.0 ± 10.0 |" in text
+    assert "| Multi-Head DDPG | Multi-Head DDPG | 20.0 |  |" in text
+    assert "| Multi-Head DDPG | MH-DDPG + flank/search/hold | 60.0 | ✓ |" in text
+    assert "200 episodes per seed with `conflicts=physics`, `physics_profile=harsh`" in text
     block = readme_block(summary, "docs/results/transfer/README.md", "transfer")
     assert block.count("\n") < 30 and "65.0 ± 5.0 ▲" in block
 

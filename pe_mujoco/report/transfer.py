@@ -113,14 +113,17 @@ def _gaps(cells: dict[str, dict[str, Any]], keys: list[str]) -> dict[str, float 
 
 
 def best_rows_summary(study: Study, scenario: str) -> dict[str, Any]:
-    """Per group, the row chosen on the validation seeds and its wheeled robots'
-    success over the evaluation seeds."""
+    """Per group, the row chosen on the validation seeds (each row's mean validation
+    success, and what those episodes were played under) and its wheeled robots' success
+    over the evaluation seeds."""
     out = {}
     for data in (d for d in study.best_rows if d["scenario"] == scenario):
         rates = [e["success_rate"] for e in data["evaluations"]]
         out[data["best_of"]] = {
             "chosen": data["chosen"], "episodes": data["episodes"],
             "backend_options": data["backend_options"],
+            "validation_options": data.get("validation_options"),
+            "validation_episodes": data.get("validation_episodes"),
             "validation": {r: seed_summary([v for v in vals if v is not None])["mean"]
                            for r, vals in data["validation"].items()},
             "success": {k: v for k, v in seed_summary(rates).items() if k != "ci95"}}
@@ -205,6 +208,7 @@ def transfer_markdown(summary: dict[str, Any], labels: dict[str, str],
         lines.append("")
     best = summary["best_rows"]
     if best:
+        lines += _selection_lines(best, labels, names)
         lines += ["### The wheeled robots", "",
                   "| learner | best row (validation success %) | wheeled robots success % |",
                   "|---|---|---|"]
@@ -215,12 +219,31 @@ def transfer_markdown(summary: dict[str, Any], labels: dict[str, str],
                          f"| {_mean_std(b['success'])} |")
         options = next(iter(best.values()))["backend_options"]
         episodes = next(iter(best.values()))["episodes"]
-        lines += ["", f"Each group's row with the highest mean validation success of its "
-                      f"trainings (seeds 20000+i, never the evaluation seeds), evaluated on "
+        lines += ["", f"Each group's best row on the validation seeds (above), evaluated on "
                       f"{episodes} evaluation episodes per seed with "
                       f"{', '.join(f'`{k}={_value(v)}`' for k, v in options.items())}; "
                       f"mean ± std over seeds.", ""]
     return lines
+
+
+def _selection_lines(best: dict[str, Any], labels: dict[str, str],
+                     names: dict[str, str]) -> list[str]:
+    """Every row's mean validation success per group, the pick marked: the recipe the
+    study keeps, chosen on the validation seeds only."""
+    first = next(iter(best.values()))
+    options, episodes = first.get("validation_options"), first.get("validation_episodes")
+    lines = ["### The recipe chosen on the validation seeds", "",
+             "| learner | row | validation success % | chosen |", "|---|---|---|---|"]
+    for g, b in best.items():
+        for row, mean in b["validation"].items():
+            lines.append(f"| {names.get(g, g)} | {labels.get(row) or names.get(row, row)} | "
+                         f"{_pct(mean)} | {'✓' if row == b['chosen'] else ''} |")
+    played = ("the success its trainings recorded" if options is None else
+              f"{episodes} episodes per seed with "
+              + ", ".join(f"`{k}={_value(v)}`" for k, v in options.items()))
+    return lines + ["", f"Mean over seeds of each seed's `best.pt` on the validation seeds "
+                        f"(20000+i, never the evaluation seeds): {played}. The row with the "
+                        f"highest mean is the group's pick (the first listed on a tie).", ""]
 
 
 def transfer_block(summary: dict[str, Any], labels: dict[str, str],

@@ -159,20 +159,30 @@ def best_row(validation: dict[str, list[float | None]]) -> str | None:
 
 def best_row_job(sweep_dir: Path, output: Path, group: str, scenario: str,
                  runs: dict[str, list[str]], metas: dict[str, list[dict[str, Any]]],
-                 overrides: dict[str, dict[str, Any]], profile: str, episodes: int
+                 overrides: dict[str, dict[str, Any]], profile: str, episodes: int,
+                 select_profile: str = "harsh", select_episodes: int = 200
                  ) -> dict[str, Any]:
     """The wheeled robots (``body="diffdrive"``, physics mode, ``profile``) playing
-    ``episodes`` evaluation episodes with every seed of a ``[transfer]`` group's best row,
-    chosen by ``best_row`` on the ``best_validation_success`` of its trainings."""
+    ``episodes`` evaluation episodes with every seed of a ``[transfer]`` group's best row.
+
+    The rows trained on different games, so the success their trainings recorded is not
+    comparable between them: every seed's ``best.pt`` first plays ``select_episodes``
+    validation episodes (seeds 20000+i) on the holonomic arena in physics mode under
+    ``select_profile``, and ``best_row`` picks on those."""
     from ..algos import make_policy
     from ..config import make_scenario
     from ..evaluation.episodes import evaluate
-    from .paths import training_output
 
     start = time.perf_counter()
-    validation = {row: [json.loads((sweep_dir / training_output(r)).read_text())
-                        ["best_validation_success"] for r in names]
-                  for row, names in runs.items()}
+    select_options = {**MUJOCO_OPTIONS, "physics_profile": select_profile}
+    validation: dict[str, list[float | None]] = {}
+    for row, names in runs.items():
+        scenario_cfg = make_scenario(scenario, **overrides[row])
+        validation[row] = [
+            float(evaluate(make_policy(str(sweep_dir / run), scenario_cfg),
+                           scenario=scenario_cfg, backend="mujoco", episodes=select_episodes,
+                           seeds="validation", **select_options).success_rate)
+            for run in names]
     chosen = best_row(validation)
     options = {**MUJOCO_OPTIONS, "physics_profile": profile, "body": "diffdrive"}
     evaluations = []
@@ -186,9 +196,10 @@ def best_row_job(sweep_dir: Path, output: Path, group: str, scenario: str,
             data.pop("wall_time_s")
             evaluations.append({"policy_id": run, **meta, **data})
     atomic_write_json(output, {
-        "best_of": group, "scenario": scenario, "validation": validation, "chosen": chosen,
-        "backend_options": options, "episodes": episodes, "evaluations": evaluations,
-        "timing": _timing(start)})
+        "best_of": group, "scenario": scenario, "validation": validation,
+        "validation_options": select_options, "validation_episodes": select_episodes,
+        "chosen": chosen, "backend_options": options, "episodes": episodes,
+        "evaluations": evaluations, "timing": _timing(start)})
     return {"group": group, "chosen": chosen}
 
 

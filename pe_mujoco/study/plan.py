@@ -152,7 +152,7 @@ def _profile_evaluations(spec: SweepSpec, policy_id: str, policy: str, scenario:
 
 def _best_row_jobs(spec: SweepSpec) -> list[Job]:
     """Per ``[transfer]`` group and training scenario, the wheeled robots' evaluation of the
-    group's best row, chosen on the validation success its trainings recorded (so it waits
+    group's best row, chosen on validation episodes that the job plays itself (so it waits
     for every training of the group)."""
     tr = spec.transfer
     jobs = []
@@ -167,7 +167,9 @@ def _best_row_jobs(spec: SweepSpec) -> list[Job]:
                                 ("group", group), ("scenario", scenario), ("runs", runs),
                                 ("metas", metas), ("overrides", overrides),
                                 ("profile", tr.diffdrive_profile),
-                                ("episodes", tr.diffdrive_episodes)),
+                                ("episodes", tr.diffdrive_episodes),
+                                ("select_profile", tr.select_profile),
+                                ("select_episodes", tr.select_episodes)),
                             tuple(f"train/{r}" for names in runs.values() for r in names)))
     return jobs
 

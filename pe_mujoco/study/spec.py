@@ -35,6 +35,8 @@ A SPEC is a TOML file (``train/protocol-paper.toml``)::
     [transfer]               # optional: the report's trained-on x tested-on table
     diffdrive_episodes = 100 # the wheeled robots' evaluation of each group's best row
     diffdrive_profile = "realistic"
+    select_profile = "harsh" # the best row: highest mean success on the validation seeds
+    select_episodes = 200    # on the arena (physics mode) under this profile, per seed
     [transfer.groups]        # per learner its rows, the first its grid-trained baseline
     mhddpg = ["mhddpg", "mhddpg-arena"]
 
@@ -112,10 +114,13 @@ VARIANT_KEYS = ("algo", "label", "hyperparameters", "run", "scenario", "backend"
 VARIANT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
 EVALUATE_KEYS = ("presets", "backends", "episodes", "mujoco_episodes", "trace_steps",
                  "roles_episodes", "profiles", "profile_presets")
-TRANSFER_KEYS = ("groups", "diffdrive_episodes", "diffdrive_profile")
+TRANSFER_KEYS = ("groups", "diffdrive_episodes", "diffdrive_profile", "select_profile",
+                 "select_episodes")
 # The wheeled robots' evaluation of each group's best row (``[transfer]``).
 DEFAULT_DIFFDRIVE_EPISODES = 100
 DEFAULT_DIFFDRIVE_PROFILE = "realistic"
+DEFAULT_SELECT_PROFILE = "harsh"
+DEFAULT_SELECT_EPISODES = 200
 DEFAULT_ROLES_EPISODES = 200
 ROBUSTNESS_KEYS = ("scenario", "perturbations", "levels", "episodes", "bodies")
 BACKENDS = ("grid", "mujoco")
@@ -152,11 +157,16 @@ class EvaluateSpec:
 class TransferSpec:
     """The ``[transfer]`` table: the rows of the trained-on x tested-on table, grouped by
     learner, the first of each group its grid-trained baseline; the best row of each group
-    (on the validation seeds) is evaluated on the wheeled robots."""
+    is evaluated on the wheeled robots. Rows trained on different backends validated on
+    different games during training, so the best row is chosen on a common one: every
+    seed's ``best.pt`` plays ``select_episodes`` validation episodes (seeds 20000+i) on the
+    arena in physics mode under ``select_profile``."""
 
     groups: dict[str, tuple[str, ...]]
     diffdrive_episodes: int = DEFAULT_DIFFDRIVE_EPISODES
     diffdrive_profile: str = DEFAULT_DIFFDRIVE_PROFILE
+    select_profile: str = DEFAULT_SELECT_PROFILE
+    select_episodes: int = DEFAULT_SELECT_EPISODES
 
 
 @dataclass(frozen=True)
@@ -247,6 +257,11 @@ class SweepSpec:
                 del data["evaluate"][key]
         if data["transfer"] is None:
             del data["transfer"]
+        else:  # absent at their defaults, as before they existed
+            for key, default in (("select_profile", DEFAULT_SELECT_PROFILE),
+                                 ("select_episodes", DEFAULT_SELECT_EPISODES)):
+                if data["transfer"][key] == default:
+                    del data["transfer"][key]
         if data["robustness"] is None:
             del data["robustness"]
         if not data["variants"]:
@@ -505,7 +520,12 @@ def _transfer(table: Any, algos: tuple[str, ...], variants: dict[str, VariantSpe
     profile = check_choice("[transfer] diffdrive_profile",
                            table.get("diffdrive_profile", DEFAULT_DIFFDRIVE_PROFILE),
                            PHYSICS_PROFILES)
-    return TransferSpec(out, episodes, profile)
+    select_profile = check_choice("[transfer] select_profile",
+                                  table.get("select_profile", DEFAULT_SELECT_PROFILE),
+                                  PHYSICS_PROFILES)
+    select_episodes = check_int("[transfer] select_episodes",
+                                table.get("select_episodes", DEFAULT_SELECT_EPISODES), 1)
+    return TransferSpec(out, episodes, profile, select_profile, select_episodes)
 
 
 def _run_table(run: Any, where: str) -> dict[str, Any]:
