@@ -29,6 +29,9 @@ def _obs():
 def test_defaults_equal_multi_head_ddpg_table2():
     heads = MHDDPGConfig().__dict__
     assert heads.pop("heads") == ("goal", "coh", "sep")
+    # The Multi-Head actor's own aids (DESIGN §6), off by default.
+    assert [heads.pop(k) for k in ("head_entropy", "head_entropy_updates", "logit_bound")] \
+        == [0.0, 0, 0.0]
     assert DDPGConfig().__dict__ == heads
     with pytest.raises(ConfigError, match="--critic-lr"):
         DDPGConfig(critic_lr=0)

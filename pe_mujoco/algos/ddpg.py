@@ -24,6 +24,11 @@ Choices the paper leaves open (each a config field):
 - **Eq. 23 uses the target critic Q'** (Algorithm 1, step viii); the equation's plain Q is
   read as a typo. ``terminated`` only stops the bootstrap: truncation at max_steps
   bootstraps.
+
+Opt-in aids from TD3 (Fujimoto et al. 2018; DESIGN §6), off by default and then absent:
+``twin_critic`` (clipped double-Q: a second critic, Eq. 23 bootstraps from the smaller
+target, Eq. 24 still ascends the first) and ``target_noise`` (target policy smoothing of
+``μ'(O')`` in Eq. 23). No delayed policy updates: one actor step per env step stays.
 """
 
 from __future__ import annotations
@@ -37,7 +42,7 @@ from torch import nn
 from torch.nn.functional import mse_loss
 
 from ..forces import angular_action
-from ..validate import ConfigError, check_choice, check_int, check_number, flag
+from ..validate import ConfigError, check_bool, check_choice, check_int, check_number, flag
 from .common.buffer import ReplayBuffer
 from .common.config import AlgoConfig
 from .common.learner import ActOutput, EnvSpec, Transition
@@ -46,7 +51,7 @@ from .common.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from .common.off_policy import OffPolicyLearner
 from .common.persistence import adam
 from .common.policy import ActorPolicy
-from .common.seeding import child_seeds, seeded_init
+from .common.seeding import RandomStream, child_seeds, seeded_init
 
 NOISE_KINDS = ("gaussian", "ou")
 ACTION_DIM = 2
@@ -72,6 +77,13 @@ class DDPGConfig(AlgoConfig):
     """Mean reversion θ of the OU process (used with --noise ou)."""
     updates_per_step: int = 1
     """Gradient steps per environment step once the buffer holds a batch (DESIGN §6: 1)."""
+    twin_critic: bool = False
+    """TD3's clipped double-Q: a second critic, and Eq. 23 bootstraps from the smaller of the
+    two target critics (DESIGN §6)."""
+    target_noise: float = 0.0
+    """σ of TD3's target policy smoothing: clipped N(0, σ²) noise on μ'(O') in Eq. 23 (0: off)."""
+    target_noise_clip: float = 0.5
+    """c: the target smoothing noise is clipped to [-c, c] per component."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -83,6 +95,10 @@ class DDPGConfig(AlgoConfig):
         check_number(flag("noise_sigma"), self.noise_sigma, 0.0, 100.0)
         check_number(flag("ou_theta"), self.ou_theta, 0.0, 1.0)
         check_int(flag("updates_per_step"), self.updates_per_step, 1)
+        check_bool(flag("twin_critic"), self.twin_critic)
+        check_number(flag("target_noise"), self.target_noise, 0.0, 100.0)
+        check_number(flag("target_noise_clip"), self.target_noise_clip, 0.0, 100.0,
+                     low_open=True)
         if self.buffer_size < self.batch_size:
             raise ConfigError(f"--buffer-size ({self.buffer_size}) must be >= --batch-size "
                               f"({self.batch_size})")
@@ -100,14 +116,28 @@ class DDPG(OffPolicyLearner):
             raise TypeError(f"{self.name}: cfg must be a config dataclass, got {type(cfg)}")
         super().__init__()
         self.cfg, self.spec, self.seed = cfg, spec, int(seed)
-        init_seed, buffer_seed, noise_seed = child_seeds(seed, 3)
+        # Adding a stream never shifts the others (child_seeds), so the aids' streams leave
+        # the plain learner's numbers as they are.
+        init_seed, buffer_seed, noise_seed, twin_seed, smoothing_seed = child_seeds(seed, 5)
         self.actor, self.critic = seeded_init(init_seed, lambda: (
-            self.make_actor(),
-            CentralCritic(spec.state_dim, spec.obs_dim, ACTION_DIM, cfg.hidden)))
+            self.make_actor(), self.make_critic()))
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = adam([(self.actor, cfg.actor_lr)])
-        self.critic_opt = adam([(self.critic, cfg.critic_lr)])
+        critics = [(self.critic, cfg.critic_lr)]
+        # Without an aid its parts do not exist: the checkpoint holds exactly the plain keys.
+        self.critic2: nn.Module | None = None
+        self.critic2_target: nn.Module | None = None
+        if cfg.twin_critic:
+            self.critic2 = seeded_init(twin_seed, self.make_critic)
+            self.critic2_target = copy.deepcopy(self.critic2).requires_grad_(False)
+            critics.append((self.critic2, cfg.critic_lr))
+            self.persistent = (*self.persistent, "critic2", "critic2_target")
+        # Adam is elementwise, so one optimiser over both critics steps each as its own would.
+        self.critic_opt = adam(critics)
+        if cfg.target_noise > 0:
+            self.smoothing_rng = RandomStream(smoothing_seed)
+            self.persistent = (*self.persistent, "smoothing_rng")
         f32 = np.float32
         self.buffer = ReplayBuffer(cfg.buffer_size, {
             "state": ((spec.state_dim,), f32), "obs": ((spec.obs_dim,), f32),
@@ -122,6 +152,10 @@ class DDPG(OffPolicyLearner):
     def make_actor(self) -> nn.Module:
         """μ(O; θ_μ) = tanh(MLP(O)) in [-1, 1]²."""
         return PlainActor(self.spec.obs_dim, self.cfg.hidden)
+
+    def make_critic(self) -> nn.Module:
+        """Q(s, O, a; θ_Q), the centralised critic (Eq. 22-23)."""
+        return CentralCritic(self.spec.state_dim, self.spec.obs_dim, ACTION_DIM, self.cfg.hidden)
 
     # ----------------------------------------------------------------- acting
     def _control(self, obs: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
@@ -145,27 +179,64 @@ class DDPG(OffPolicyLearner):
         self.noise.reset(np.asarray(transition.terminated) | np.asarray(transition.truncated))
 
     # --------------------------------------------------------------- learning
+    def target_action(self, next_obs: torch.Tensor) -> torch.Tensor:
+        """μ'(O') of Eq. 23; with ``target_noise`` σ > 0, TD3's smoothed
+        ``ã' = clip(μ'(O') + clip(ε, -c, c))``, ε ~ N(0, σ²) from the learner's own stream,
+        clipped to the range the actor's outputs can take (``clip_to_range``)."""
+        action = self.actor_target(next_obs)
+        if self.cfg.target_noise > 0:
+            eps = self.smoothing_rng.normal(0.0, self.cfg.target_noise, size=action.shape)
+            clip = self.cfg.target_noise_clip
+            eps = torch.from_numpy(eps.astype(np.float32)).clamp(-clip, clip)
+            action = self.actor_target.clip_to_range(next_obs, action + eps)
+        return action
+
+    def td_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Eq. 23: ``y = r + γ (1 - terminated) Q'(s', O', ã')``; with ``twin_critic``
+        the smaller of the two target critics, ``min(Q1', Q2')`` (TD3's clipped double-Q)."""
+        with torch.no_grad():
+            next_action = self.target_action(b["next_obs"])
+            next_q = self.critic_target(b["next_state"], b["next_obs"], next_action)
+            if self.critic2_target is not None:
+                next_q = torch.minimum(next_q, self.critic2_target(
+                    b["next_state"], b["next_obs"], next_action))
+            return b["reward"] + self.cfg.gamma * (1.0 - b["terminated"]) * next_q
+
+    def twin_critic_loss(self, b: dict[str, torch.Tensor], y: torch.Tensor
+                         ) -> torch.Tensor | None:
+        """Eq. 22 for the second critic, onto the same ``y``; None without ``twin_critic``."""
+        if self.critic2 is None:
+            return None
+        return mse_loss(self.critic2(b["state"], b["obs"], b["action"]), y)
+
+    def actor_regulariser(self, obs: torch.Tensor
+                          ) -> tuple[torch.Tensor, dict[str, float]] | None:
+        """A term added to the Eq. 24 actor loss and what to log of it; None: the plain
+        loss. DDPG has none."""
+        return None
+
     def update(self) -> dict[str, float]:
         """One gradient step of critic and actor, then the target networks (Eq. 22-25)."""
         cfg = self.cfg
         b = self.buffer.sample(cfg.batch_size)
-        # Eq. 23: y = r + (1 - terminated) γ Q'(s', O', μ'(O')).
-        with torch.no_grad():
-            next_q = self.critic_target(b["next_state"], b["next_obs"],
-                                        self.actor_target(b["next_obs"]))
-            y = b["reward"] + cfg.gamma * (1.0 - b["terminated"]) * next_q
+        y = self.td_target(b)
         # Eq. 22: L_Q = mean (y - Q(s, O, a_noisy))².
         q = self.critic(b["state"], b["obs"], b["action"])
         critic_loss = mse_loss(q, y)
-        if not torch.isfinite(critic_loss):
+        twin_loss = self.twin_critic_loss(b, y)
+        fit_loss = critic_loss if twin_loss is None else critic_loss + twin_loss
+        if not torch.isfinite(fit_loss):
             # Checked before any optimiser step, so the learner keeps its last good weights.
             raise FloatingPointError(f"{self.name} update {self.updates + 1}: critic loss "
-                                     f"{critic_loss.item()} (Eq. 22) is not finite")
+                                     f"{fit_loss.item()} (Eq. 22) is not finite")
         self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
+        fit_loss.backward()
         self.critic_opt.step()
         # Eq. 24: ascend Q(s, O, μ(O)); gradients w.r.t. the actor's parameters only.
         actor_loss = -self.critic(b["state"], b["obs"], self.actor(b["obs"])).mean()
+        regulariser = self.actor_regulariser(b["obs"])
+        if regulariser is not None:
+            actor_loss = actor_loss + regulariser[0]
         if not torch.isfinite(actor_loss):
             raise FloatingPointError(f"{self.name} update {self.updates + 1}: actor loss "
                                      f"{actor_loss.item()} (Eq. 24) is not finite")
@@ -176,9 +247,14 @@ class DDPG(OffPolicyLearner):
         # Eq. 25: θ' <- τ θ + (1 - τ) θ'.
         polyak_update(self.critic_target, self.critic, cfg.tau)
         polyak_update(self.actor_target, self.actor, cfg.tau)
+        if self.critic2 is not None:
+            polyak_update(self.critic2_target, self.critic2, cfg.tau)
         self.updates += 1
-        return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(),
-                "q_mean": q.detach().mean().item()}
+        losses = {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(),
+                  "q_mean": q.detach().mean().item()}
+        if twin_loss is not None:
+            losses["critic2_loss"] = twin_loss.item()
+        return losses if regulariser is None else {**losses, **regulariser[1]}
 
     # ------------------------------------------------------------ inference
     def policy(self) -> ActorPolicy:

@@ -9,6 +9,12 @@ chosen ones. ``act`` also returns the weights (``extras["weights"]``) for the lo
 With an observation history (Scenario field ``history``) the backbone, hence the weights, and
 the critic read the whole stacked row, while the forces the weights mix stay those of the
 current observation, so α, β, γ keep their meaning.
+
+Two opt-in aids against a mix that collapses early onto one head (DESIGN §6), both off by
+default: ``head_entropy`` adds ``- c(t) H(w)`` to the Eq. 24 actor loss, the batch's mean
+entropy of the Eq. 15-17 weights, with ``c(t) = head_entropy · max(0, 1 - t / N)`` after
+``t`` updates (``N = head_entropy_updates``; ``N = 0`` keeps ``c`` constant); ``logit_bound``
+``b`` squashes the logits to ``b tanh(z / b)`` before the softmax (``nets.MultiHeadActor``).
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ import torch
 from torch import nn
 
 from ..observe import observation_layout
-from ..validate import ConfigError, check_name_list
+from ..validate import ConfigError, check_int, check_name_list, check_number, flag
 from .common.nets import HEADS, PAPER_HEADS, MultiHeadActor, head_forces
 from .ddpg import DDPG, DDPGConfig
 
@@ -40,10 +46,19 @@ class MHDDPGConfig(DDPGConfig):
     heads: tuple[str, ...] = PAPER_HEADS
     """Behaviour heads of the actor, comma-separated (goal,coh,sep,flank,search,hold,sep_p,herd);
     the paper's goal,coh,sep by default."""
+    head_entropy: float = 0.0
+    """c: weight of the role-weight entropy bonus ``- c(t) H(w)`` in the actor loss (0: off)."""
+    head_entropy_updates: int = 0
+    """N: c(t) anneals linearly to 0 over the first N updates (0: constant c)."""
+    logit_bound: float = 0.0
+    """b: the head logits become ``b tanh(z / b)`` before the softmax (0: off)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
         object.__setattr__(self, "heads", check_heads(self.heads))
+        check_number(flag("head_entropy"), self.head_entropy, 0.0, 100.0)
+        check_int(flag("head_entropy_updates"), self.head_entropy_updates, 0)
+        check_number(flag("logit_bound"), self.logit_bound, 0.0, 100.0)
 
     def observation_fields(self) -> dict[str, Any]:
         """Scenario fields the heads need in the observation: their extra forces."""
@@ -64,9 +79,30 @@ class MultiHeadDDPG(DDPG):
                               f"the observation does not carry; set the scenario field "
                               f"extra_forces to include {missing}")
         layout = observation_layout(spec.memory, spec.extra_forces, spec.history)
-        return MultiHeadActor(spec.obs_dim, self.cfg.hidden, heads, layout)
+        return MultiHeadActor(spec.obs_dim, self.cfg.hidden, heads, layout,
+                              logit_bound=self.cfg.logit_bound)
 
     def _control(self, obs: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """Eq. 15-18/20: the continuous control vector of every pursuer, and its weights."""
         action, weights, _ = self.actor.explained(obs)
         return action, {"weights": weights}
+
+    def entropy_coef(self, updates: int) -> float:
+        """``c(t) = head_entropy · max(0, 1 - t / head_entropy_updates)`` after ``t`` updates
+        (constant ``head_entropy`` when ``head_entropy_updates`` is 0)."""
+        c, n = self.cfg.head_entropy, self.cfg.head_entropy_updates
+        return c if n == 0 else c * max(0.0, 1.0 - updates / n)
+
+    def actor_regulariser(self, obs: torch.Tensor
+                          ) -> tuple[torch.Tensor, dict[str, float]] | None:
+        """``- c(t) H(w)``, ``H(w) = -Σ_k w_k log w_k`` of the Eq. 15-17 weights, averaged
+        over the batch; maximising it keeps the mix open. None once ``c(t) = 0``: the plain
+        Eq. 24 loss."""
+        c = self.entropy_coef(self.updates)
+        if c <= 0:
+            return None
+        logits = self.actor.role_logits(obs)
+        # log_softmax, not log(w): a weight that underflows to 0 gives 0, not 0 · -inf.
+        entropy = -(torch.softmax(logits, dim=-1) * torch.log_softmax(logits, dim=-1)).sum(-1)
+        entropy = entropy.mean()
+        return -c * entropy, {"head_entropy": entropy.item()}

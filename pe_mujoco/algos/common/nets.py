@@ -5,7 +5,8 @@
   weights -> ``a = Σ_k w_k F_k`` with the forces read from the observation itself (paper
   Eq. 15-20; by default the paper's three heads, α F_goal + β F_coh + γ F_sep). Gradients
   reach the backbone and the heads through the weights; the forces are inputs, not
-  parameters;
+  parameters. An optional logit bound ``b`` squashes the logits to ``b tanh(z / b)`` first
+  (DESIGN §6), so no weight can take the whole mix;
 - ``PlainActor``: the standard DDPG actor, a 2x128 ReLU MLP with a tanh 2-D output;
 - ``CentralCritic``: ``Q(s, o_i, a_i)``, global state + own observation + own action (CTDE,
   Eq. 22-23), shared across pursuers.
@@ -78,12 +79,18 @@ class MultiHeadActor(nn.Module):
     but ``hold`` reads its force ``f_<head>`` there, ``hold`` mixes the zero vector. Those
     slices lie in the current observation, which leads the row: with a history the backbone
     (the weights, Eq. 15-17) reads the past observations too, the forces never do.
+
+    ``logit_bound`` ``b > 0`` maps the logits ``z`` to ``b tanh(z / b)`` before the softmax, so
+    no head's weight exceeds ``e^b / (e^b + (K - 1) e^-b)``; 0 leaves them as they are. It is
+    a constant of the network, not a parameter: acting, evaluation and export all see it.
     """
 
     def __init__(self, obs_dim: int, hidden: Sequence[int] = (128, 128),
-                 heads: Sequence[str] = PAPER_HEADS, layout: dict[str, slice] | None = None):
+                 heads: Sequence[str] = PAPER_HEADS, layout: dict[str, slice] | None = None,
+                 logit_bound: float = 0.0):
         super().__init__()
         self.head_names = tuple(heads)
+        self.logit_bound = float(logit_bound)
         layout = observation_layout(False, head_forces(self.head_names)) if layout is None \
             else layout
         self.backbone = nn.Sequential(*hidden_layers(obs_dim, hidden))
@@ -111,9 +118,23 @@ class MultiHeadActor(nn.Module):
         forces = obs[..., self._columns].reshape(*obs.shape[:-1], len(self.head_names), 2)
         return forces * self._mask if self._has_hold else forces
 
+    def role_logits(self, obs: torch.Tensor) -> torch.Tensor:
+        """Eq. 15-16: (α̃, β̃, γ̃, ...) = heads(backbone(O)), as ``b tanh(· / b)`` under a
+        logit bound ``b``."""
+        logits = self.heads(self.backbone(obs))
+        if self.logit_bound > 0:
+            logits = self.logit_bound * torch.tanh(logits / self.logit_bound)
+        return logits
+
     def role_weights(self, obs: torch.Tensor) -> torch.Tensor:
-        """Eq. 15-17: z = backbone(O), (α̃, β̃, γ̃, ...) = heads(z), weights = softmax(·)."""
-        return torch.softmax(self.heads(self.backbone(obs)), dim=-1)
+        """Eq. 17: weights = softmax of the role logits."""
+        return torch.softmax(self.role_logits(obs), dim=-1)
+
+    def clip_to_range(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """``action`` clipped per component to what ``Σ_k w_k F_k`` can take at ``obs``: a
+        convex mix lies in the box between the least and the greatest of the head forces."""
+        forces = self.head_forces(obs)
+        return torch.minimum(torch.maximum(action, forces.amin(dim=-2)), forces.amax(dim=-2))
 
     def explained(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(a, weights (N, K), forces (N, K, 2))`` with ``a`` of Eq. 18/20."""
@@ -138,6 +159,10 @@ class PlainActor(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.body(obs)
+
+    def clip_to_range(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """``action`` clipped to the tanh output's range [-1, 1]."""
+        return action.clamp(-1.0, 1.0)
 
 
 class CentralCritic(nn.Module):
