@@ -47,11 +47,11 @@ class MHDDPGConfig(DDPGConfig):
     """Behaviour heads of the actor, comma-separated (goal,coh,sep,flank,search,hold,sep_p,herd);
     the paper's goal,coh,sep by default."""
     head_entropy: float = 0.0
-    """c: weight of the role-weight entropy bonus ``- c(t) H(w)`` in the actor loss (0: off)."""
+    """c: weight of the role-weight entropy bonus -c(t) H(w) in the actor loss (0: off)."""
     head_entropy_updates: int = 0
     """N: c(t) anneals linearly to 0 over the first N updates (0: constant c)."""
     logit_bound: float = 0.0
-    """b: the head logits become ``b tanh(z / b)`` before the softmax (0: off)."""
+    """b: the head logits z become b tanh(z / b) before the softmax (0: off)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
