@@ -12,7 +12,7 @@ import pytest
 import torch
 from torch.nn.functional import mse_loss
 
-from pe_mujoco.algos.checkpoint import load_checkpoint, save_checkpoint
+from pe_mujoco.algos.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from pe_mujoco.algos.common import EnvSpec
 from pe_mujoco.algos.common.learner import Transition
 from pe_mujoco.algos.common.seeding import RandomStream
@@ -320,10 +320,13 @@ def test_multi_head_aids_are_not_fields_of_plain_ddpg():
 
 # --- a real run ----------------------------------------------------------------------------
 
+TINY_RUN = {"scenario_overrides": {"width": 10, "height": 10, "n_pursuers": 3, "n_evaders": 1,
+                                   "max_steps": 30},
+            "eval_every": 0, "checkpoint_every": 2, "progress": False, "tensorboard": False}
+
+
 def test_run_with_every_aid_records_them_resumes_and_exports_the_bound(tmp_path):
-    run = {"scenario_overrides": {"width": 10, "height": 10, "n_pursuers": 3, "n_evaders": 1,
-                                  "max_steps": 30},
-           "eval_every": 0, "checkpoint_every": 2, "progress": False, "tensorboard": False}
+    run = TINY_RUN
     cfg = MHDDPGConfig(**SMALL, **ALL_MH)
     train(RunConfig(episodes=4, **run), cfg, tmp_path / "straight")
     train(RunConfig(episodes=2, **run), cfg, tmp_path / "split")
@@ -342,3 +345,18 @@ def test_run_with_every_aid_records_them_resumes_and_exports_the_bound(tmp_path)
     expected = torch.softmax(2.0 * torch.tanh(raw / 2.0), -1)
     torch.testing.assert_close(weights, expected, rtol=1e-5, atol=1e-6)
     assert weights.max() <= math.exp(2) / (math.exp(2) + 2 * math.exp(-2)) + 1e-6
+
+
+def test_a_checkpoint_from_before_the_aids_resumes_with_them_off(tmp_path):
+    train(RunConfig(episodes=2, **TINY_RUN), MHDDPGConfig(**SMALL), tmp_path / "old")
+    path = tmp_path / "old" / "checkpoint.pt"
+    content = load_checkpoint(path)
+    for name in ALL_MH:
+        del content["algo_config"][name]
+    save_checkpoint(path, "training", content)
+    with pytest.raises(CheckpointError, match="--twin-critic was False, now True"):
+        train(RunConfig(episodes=4, **TINY_RUN), MHDDPGConfig(**SMALL, twin_critic=True),
+              tmp_path / "old", resume=True)
+    train(RunConfig(episodes=4, **TINY_RUN), MHDDPGConfig(**SMALL), tmp_path / "old",
+          resume=True)
+    assert load_checkpoint(path)["counters"]["episodes"] == 4

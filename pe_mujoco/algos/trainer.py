@@ -145,9 +145,11 @@ def _check_resume(saved: dict[str, Any], run: RunConfig, algo_cfg: AlgoConfig) -
     if "backend_options" not in saved["run_config"]:  # saved before the field existed
         diffs += _option_changes({}, fresh_run.get("backend_options", {}))
     fresh_algo = _plain(asdict(algo_cfg))
+    # A field the checkpoint lacks came after it was written: the run trained with its default.
+    was = {**_plain(asdict(type(algo_cfg)())), **saved["algo_config"]}
     for key in sorted(set(saved["algo_config"]) | set(fresh_algo)):
-        if saved["algo_config"].get(key) != fresh_algo.get(key):
-            diffs.append(f"--{key.replace('_', '-')} was {saved['algo_config'].get(key)!r}, "
+        if was.get(key) != fresh_algo.get(key):
+            diffs.append(f"--{key.replace('_', '-')} was {was.get(key)!r}, "
                          f"now {fresh_algo.get(key)!r}")
     if diffs:
         raise CheckpointError("--resume with different settings than the checkpoint: "
