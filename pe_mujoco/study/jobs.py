@@ -11,6 +11,12 @@ nothing or its whole result. Layout of a SWEEP_DIR::
     results/<policy>/<preset>-mujoco-<profile>.json   one under a physics profile
     results/transfer-<group>/best-row-<scenario>.json the wheeled robots' evaluation of a
                                                 [transfer] group's best row
+    results/<run>/validation-<preset>-grid.json a [selection] candidate's run on the
+                                                validation seeds
+    confirm-<group>-<scenario>-s<seed>/         the run of a [selection] group's pick on a
+                                                confirmation seed (its results/ folder holds
+                                                its training.json, with the pick, and its
+                                                evaluation)
     results/<run>/training.json                 learning curves of one run
     results/<run>/trace.json                    role weights and force norms of 1,000 steps
     results/<run>/roles.json                    role weights per situation (training preset)
@@ -32,13 +38,15 @@ from typing import Any
 import numpy as np
 
 from ..files import atomic_write_json
-from .paths import STRIP_PNG, evaluation_output
+from .paths import CONFIRM_PREFIX, STRIP_PNG, evaluation_output
 
 # The MuJoCo evaluations let collisions decide (DESIGN §5): reserve mode equals the grid
 # step for step, so running it again would only repeat the grid numbers.
 MUJOCO_OPTIONS = {"conflicts": "physics"}
 STRIP_FRAMES = 6
-TRACE_WEIGHTS = ("alpha", "beta", "gamma")  # the paper's heads; other heads trace as w_<head>
+TRACE_WEIGHTS = ("alpha", "beta", "gamma")
+# The kinds of result meta whose policy is a run directory of the sweep.
+RUN_KINDS = ("trained", "confirmed")  # the paper's heads; other heads trace as w_<head>
 
 
 @dataclass(frozen=True)
@@ -64,6 +72,11 @@ def run_id(algo: str, scenario: str, seed: int) -> str:
     return f"{algo}-{scenario}-s{seed}"
 
 
+def confirm_run_id(group: str, scenario: str, seed: int) -> str:
+    """The run of a ``[selection]`` group's pick on the confirmation seed ``seed``."""
+    return run_id(f"{CONFIRM_PREFIX}{group}", scenario, seed)
+
+
 def _variant_fields(variant: str | None, overrides: dict[str, Any] | None) -> dict[str, Any]:
     """What a variant's result files record of it (nothing for a plain algorithm)."""
     if variant is None:
@@ -78,16 +91,18 @@ def _timing(start: float) -> dict[str, float]:
 def train_job(sweep_dir: Path, output: Path, algo: str, scenario: str, seed: int, episodes: int,
               run: dict[str, Any], hyperparameters: dict[str, Any],
               variant: str | None = None, overrides: dict[str, Any] | None = None,
-              init_entry: str | None = None) -> dict[str, Any]:
+              init_entry: str | None = None, name: str | None = None,
+              extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """Train one run (resuming its checkpoint if a killed sweep left one), then write its
     learning curves. A variant's ``run`` already holds its scenario ``overrides``, its
     training backend and options; the overrides are recorded beside its name. With
-    ``init_entry`` it fine-tunes that entry's run of the same scenario and seed."""
+    ``init_entry`` it fine-tunes that entry's run of the same scenario and seed. ``name``:
+    its run directory when not ``run_id``'s; ``extra``: more fields of its result."""
     from ..algos.trainer import CHECKPOINT, train
     from .spec import run_configs
 
     start = time.perf_counter()
-    name = run_id(variant or algo, scenario, seed)
+    name = name or run_id(variant or algo, scenario, seed)
     out = sweep_dir / name
     if init_entry is not None:
         run = {**run, "init_from": str(sweep_dir / run_id(init_entry, scenario, seed))}
@@ -99,7 +114,7 @@ def train_job(sweep_dir: Path, output: Path, algo: str, scenario: str, seed: int
         "seed": seed, "episodes": episodes,
         "env_steps": result.env_steps, "updates": result.updates,
         "best_validation_success": result.best_validation_success, **curves,
-        "timing": _timing(start)})
+        **(extra or {}), "timing": _timing(start)})
     return {"run": name}
 
 
@@ -121,24 +136,25 @@ def learning_curves(run_dir: Path) -> dict[str, list]:
 
 def evaluate_job(sweep_dir: Path, output: Path, policy_id: str, policy: str, preset: str,
                  backend: str, episodes: int, meta: dict[str, Any],
-                 overrides: dict[str, Any] | None = None, profile: str | None = None
-                 ) -> dict[str, Any]:
+                 overrides: dict[str, Any] | None = None, profile: str | None = None,
+                 seeds: str = "evaluation") -> dict[str, Any]:
     """Noise-free evaluation of a run's ``best.pt`` or a heuristic on one preset (with a
     variant's scenario ``overrides``: its policy is executed under them); ``profile``: on
     the arena under that physics profile (recorded as ``"profile"`` and in
-    ``backend_options``)."""
+    ``backend_options``); ``seeds``: the episode block (``"validation"`` for a
+    ``[selection]`` candidate's choice; the result records it)."""
     from ..algos import make_policy
     from ..config import make_scenario
     from ..evaluation.episodes import evaluate
 
     start = time.perf_counter()
-    spec = str(sweep_dir / policy) if meta.get("kind") == "trained" else policy
+    spec = str(sweep_dir / policy) if meta.get("kind") in RUN_KINDS else policy
     options = dict(MUJOCO_OPTIONS) if backend == "mujoco" else {}
     if profile is not None:
         options["physics_profile"] = profile
     scenario = make_scenario(preset, **(overrides or {}))
     result = evaluate(make_policy(spec, scenario), scenario=scenario, backend=backend,
-                      episodes=episodes, seeds="evaluation", **options)
+                      episodes=episodes, seeds=seeds, **options)
     data = result.to_dict(per_episode=True)
     data.pop("wall_time_s")  # the job's own time, policy loading included, is the timing
     atomic_write_json(output, {
@@ -192,6 +208,86 @@ def best_row_job(sweep_dir: Path, output: Path, group: str, scenario: str,
     return {"group": group, "chosen": chosen}
 
 
+@dataclass(frozen=True)
+class Choice:
+    """A ``[selection]`` group's choice: ``chosen`` None while ``missing`` names candidates
+    without every validation result; ``scores`` per candidate its per-seed ``values`` of
+    the metric, their ``mean`` and ``std``, and the mean ``steps`` to capture (the
+    tie-break; None without a capture)."""
+
+    chosen: str | None
+    missing: tuple[str, ...]
+    scores: dict[str, dict[str, Any]]
+
+
+def choose(results: dict[str, list[dict[str, Any] | None]], metric: str) -> Choice:
+    """The candidate with the highest mean ``metric`` over its runs' validation results
+    (seeds 20000+i, never the evaluation seeds); ties: the fewer mean steps to capture
+    (a candidate without a capture ranks after every one with), then the listed order.
+
+    ``results``: per candidate, in the group's order, its runs' validation results in seed
+    order (None: not there yet). A function of those numbers alone, so every confirmation
+    job of the group, and a resumed sweep, make the same choice; with any result missing
+    there is none."""
+    scores: dict[str, dict[str, Any]] = {}
+    missing = tuple(c for c, runs in results.items() if not runs or None in runs)
+    for c, runs in results.items():
+        values = [float(r[metric]) for r in runs if r is not None]
+        steps = [r["steps_to_capture_mean"] for r in runs
+                 if r is not None and r["steps_to_capture_mean"] is not None]
+        scores[c] = {"values": values,
+                     "mean": float(np.mean(values)) if values else None,
+                     "std": float(np.std(values, ddof=1)) if len(values) > 1 else None,
+                     "steps": float(np.mean(steps)) if steps else None}
+    if missing:
+        return Choice(None, missing, scores)
+    order = list(results)
+    chosen = min(order, key=lambda c: (-scores[c]["mean"],
+                                       np.inf if scores[c]["steps"] is None
+                                       else scores[c]["steps"], order.index(c)))
+    return Choice(chosen, (), scores)
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def confirm_job(sweep_dir: Path, output: Path, group: str, scenario: str, seed: int,
+                validation: dict[str, list[str]], settings: dict[str, dict[str, Any]],
+                metric: str) -> dict[str, Any]:
+    """Pick a ``[selection]`` group's candidate from its runs' validation results
+    (``choose``; ``validation``: per candidate its result files) and train it on the
+    confirmation seed ``seed`` into ``confirm-<group>-<scenario>-s<seed>``; its result
+    records the pick, the numbers it was made on and the settings trained (``confirm``)."""
+    results = {c: [_read_json(sweep_dir / p) for p in paths] for c, paths in validation.items()}
+    choice = choose(results, metric)
+    if choice.chosen is None:
+        raise RuntimeError(f"confirm {group} on {scenario}: no validation result yet of "
+                           f"{list(choice.missing)}; it runs after their evaluations")
+    chosen = settings[choice.chosen]
+    record = {"group": group, "entry": choice.chosen, "metric": metric,
+              "candidates": choice.scores, "settings": chosen}
+    return {**train_job(sweep_dir, output, chosen["algo"], scenario, seed, chosen["episodes"],
+                        chosen["run"], chosen["hyperparameters"],
+                        name=confirm_run_id(group, scenario, seed),
+                        extra={"confirm": record}), "chosen": choice.chosen}
+
+
+def confirmed_evaluate_job(sweep_dir: Path, output: Path, run: str, preset: str,
+                           episodes: int) -> dict[str, Any]:
+    """The evaluation of a confirmation run on the evaluation seeds (grid), under the
+    scenario fields of the candidate it trained (read from its ``training.json``)."""
+    from .paths import training_output
+
+    training = json.loads((sweep_dir / training_output(run)).read_text())
+    record = training["confirm"]
+    overrides = record["settings"]["scenario"]
+    meta = {"kind": "confirmed", "algo": training["algo"], "group": record["group"],
+            "entry": record["entry"], "train_scenario": training["scenario"],
+            "seed": training["seed"], "checkpoint": "best.pt", "scenario_overrides": overrides}
+    return evaluate_job(sweep_dir, output, run, run, preset, "grid", episodes, meta, overrides)
+
+
 def trace_job(sweep_dir: Path, output: Path, run: str, scenario: str, steps: int = 1000,
               variant: str | None = None, overrides: dict[str, Any] | None = None
               ) -> dict[str, Any]:
@@ -227,7 +323,7 @@ def roles_job(sweep_dir: Path, output: Path, policy_id: str, policy: str, preset
     from ..evaluation.roles import situation_weights
 
     start = time.perf_counter()
-    spec = str(sweep_dir / policy) if meta.get("kind") == "trained" else policy
+    spec = str(sweep_dir / policy) if meta.get("kind") in RUN_KINDS else policy
     scenario = make_scenario(preset, **(overrides or {}))
     loaded = make_policy(spec, scenario)
     found = situation_weights(loaded, scenario, episodes=episodes, seeds="evaluation",
@@ -317,7 +413,8 @@ def robustness_job(sweep_dir: Path, output: Path, policy_id: str, policy: str,
 
 RUNNERS = {"train": train_job, "evaluate": evaluate_job, "trace": trace_job,
            "roles": roles_job, "strip": strip_job, "robustness": robustness_job,
-           "best-row": best_row_job}
+           "best-row": best_row_job, "confirm": confirm_job,
+           "evaluate-confirmed": confirmed_evaluate_job}
 
 
 def run_job(sweep_dir: str, job: Job) -> dict[str, Any]:

@@ -17,6 +17,8 @@ STRIP = "strip.json"
 STRIP_PNG = "strip.png"
 BEST_ROW = "best-row"
 BEST_ROW_FOLDER = "transfer-"
+VALIDATION = "validation"
+CONFIRM_PREFIX = "confirm-"  # a [selection] group's confirmation runs: confirm-<group>-...
 
 
 def training_output(run: str) -> str:
@@ -29,6 +31,11 @@ def evaluation_output(policy_id: str, preset: str, backend: str,
     the ideal one is ``<preset>-mujoco-<profile>.json``."""
     suffix = f"-{profile}" if profile else ""
     return f"{RESULTS}/{policy_id}/{preset}-{backend}{suffix}.json"
+
+
+def validation_output(run: str, preset: str) -> str:
+    """A ``[selection]`` candidate's run on the validation seeds (grid)."""
+    return f"{RESULTS}/{run}/{VALIDATION}-{preset}-grid.json"
 
 
 def best_row_output(group: str, scenario: str) -> str:

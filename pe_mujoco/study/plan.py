@@ -27,7 +27,7 @@ from typing import Any
 
 from ..files import atomic_write_json
 from ..validate import ConfigError
-from .jobs import Job, run_id, run_job
+from .jobs import Job, confirm_run_id, run_id, run_job
 from .paths import (
     best_row_output,
     evaluation_output,
@@ -36,6 +36,7 @@ from .paths import (
     strip_output,
     trace_output,
     training_output,
+    validation_output,
 )
 from .spec import Entry, EvaluateSpec, SweepSpec
 
@@ -83,6 +84,8 @@ def plan(spec: SweepSpec) -> list[Job]:
                                      overrides=entry.scenario)
                 jobs += _profile_evaluations(spec, name, name, scenario, meta, (train_key,),
                                              {j.key for j in jobs}, entry.scenario)
+                if spec.selection is not None and spec.selection.group_of(entry.name):
+                    jobs.append(_validation_job(spec, entry, scenario, seed))
                 if entry.algo == "mhddpg":
                     jobs.append(Job("trace", f"trace/{name}", trace_output(name),
                                     (("run", name), ("scenario", scenario),
@@ -91,6 +94,8 @@ def plan(spec: SweepSpec) -> list[Job]:
                                     (train_key,)))
                     jobs += _roles_jobs(spec, name, name, scenario, meta, (train_key,),
                                         entry.scenario)
+    if spec.selection is not None:
+        jobs += _confirm_jobs(spec)
     if spec.robustness is not None:
         jobs += _robustness_jobs(spec)
     if spec.transfer is not None and spec.transfer.diffdrive_episodes:
@@ -172,6 +177,51 @@ def _best_row_jobs(spec: SweepSpec) -> list[Job]:
     return jobs
 
 
+def _validation_job(spec: SweepSpec, entry: Entry, scenario: str, seed: int) -> Job:
+    """A candidate's run on the validation seeds (20000+i) of its training scenario, grid,
+    ``[selection]`` ``episodes``: what its group's choice is made on."""
+    name = run_id(entry.name, scenario, seed)
+    extra = (("overrides", dict(entry.scenario)),) if entry.scenario else ()
+    return Job("evaluate", f"validate/{name}", validation_output(name, scenario), (
+        ("policy_id", name), ("policy", name), ("preset", scenario), ("backend", "grid"),
+        ("episodes", spec.selection.episodes), ("meta", entry.meta(scenario, seed)), *extra,
+        ("seeds", "validation")), (f"train/{name}",))
+
+
+def _confirm_jobs(spec: SweepSpec) -> list[Job]:
+    """Per ``[selection]`` group, training scenario and confirmation seed: the training of
+    the group's pick (``confirm``, waiting for every validation result of the group), then
+    its evaluation on the evaluation seeds (training scenario, grid)."""
+    sel = spec.selection
+    jobs = []
+    for scenario in spec.scenarios:
+        for group, candidates in sel.groups.items():
+            validation = {c: [validation_output(run_id(c, scenario, s), scenario)
+                              for s in spec.seeds] for c in candidates}
+            needs = tuple(f"validate/{run_id(c, scenario, s)}" for c in candidates
+                          for s in spec.seeds)
+            settings = {c: _settings(spec, spec.entry(c)) for c in candidates}
+            for seed in sel.confirm_seeds:
+                name = confirm_run_id(group, scenario, seed)
+                jobs.append(Job("confirm", f"confirm/{name}", training_output(name), (
+                    ("group", group), ("scenario", scenario), ("seed", seed),
+                    ("validation", validation), ("settings", settings),
+                    ("metric", sel.metric)), needs))
+                jobs.append(Job("evaluate-confirmed", f"evaluate/{name}/{scenario}-grid",
+                                evaluation_output(name, scenario, "grid"), (
+                                    ("run", name), ("preset", scenario),
+                                    ("episodes", spec.evaluate.episodes)),
+                                (f"confirm/{name}",)))
+    return jobs
+
+
+def _settings(spec: SweepSpec, entry: Entry) -> dict[str, Any]:
+    """What a confirmation of ``entry`` trains with: its runs' settings."""
+    return {"algo": entry.algo, "episodes": entry.episodes or spec.episodes,
+            "run": dict(entry.run), "hyperparameters": dict(entry.hyperparameters),
+            "scenario": dict(entry.scenario)}
+
+
 def _roles_jobs(spec: SweepSpec, policy_id: str, policy: str, preset: str,
                 meta: dict[str, Any], needs: tuple[str, ...],
                 overrides: dict[str, Any] | None = None) -> list[Job]:
@@ -222,8 +272,8 @@ GROWING_KEYS = ("algos", "scenarios", "seeds", "heuristics")
 
 def _grown(old: dict, new: dict) -> bool:
     """Whether ``new`` is ``old`` with entries added to ``GROWING_KEYS`` lists, variants
-    added, a ``[robustness]`` or ``[transfer]`` section added, profiles or profile presets
-    added to ``[evaluate]`` and role weights turned on, its ``reference``
+    added, a ``[robustness]``, ``[transfer]`` or ``[selection]`` section added, profiles or
+    profile presets added to ``[evaluate]`` and role weights turned on, its ``reference``
     (the report's, no job's) set to any entry; nothing changed or removed (both with every
     ``[evaluate]`` key, ``_with_defaults``)."""
     old, new = dict(old), dict(new)
@@ -239,8 +289,9 @@ def _grown(old: dict, new: dict) -> bool:
         return False
     if "robustness" not in old:
         new.pop("robustness", None)
-    if "transfer" not in old:
-        new.pop("transfer", None)
+    for section in ("transfer", "selection"):
+        if section not in old:
+            new.pop(section, None)
     ev_old, ev_new = old["evaluate"], new["evaluate"]
     presets_old, presets_new = ev_old["profile_presets"], ev_new["profile_presets"]
     if not (set(ev_old["profiles"]) <= set(ev_new["profiles"]) and all(
@@ -257,7 +308,8 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
     """Create SWEEP_DIR with its ``spec.json``, or check that it holds this same SPEC.
 
     A SPEC may grow on a saved sweep: more algorithms, variants, scenarios, seeds or
-    heuristics, a ``[robustness]`` or ``[transfer]`` section where it had none, more
+    heuristics, a ``[robustness]``, ``[transfer]`` or ``[selection]`` section where it had
+    none, more
     ``profiles`` or ``profile_presets`` in ``[evaluate]``, or ``roles_episodes`` where
     it was 0, and it may name another ``reference``. That only adds jobs, so the finished
     ones stay valid and ``spec.json`` takes the grown SPEC. Any other change is refused."""
@@ -270,9 +322,8 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
             raise ConfigError(f"SWEEP_DIR {str(sweep_dir)!r} holds a different SPEC (keys "
                               f"{changed} differ; a SPEC may only add algos, variants, "
                               f"scenarios, seeds, heuristics, [robustness], [transfer], "
-                              f"profiles, profile_presets or roles_episodes, or change "
-                              f"reference); choose another "
-                              f"--out or remove it")
+                              f"[selection], profiles, profile_presets or roles_episodes, or "
+                              f"change reference); choose another --out or remove it")
         if _with_defaults(old) != _with_defaults(data):  # grown
             atomic_write_json(saved, data)
     else:

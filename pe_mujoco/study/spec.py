@@ -87,6 +87,27 @@ picks another), ``episodes`` (its runs' training budget) and ``init_from = "ENTR
 its runs then starts from the networks of ENTRY's run of the same scenario and seed (ENTRY
 another entry of the same algorithm; the training waits for that run). The evaluation matrix
 is the same for every row whatever it trained on.
+
+Selection (``[selection]``): every choice among candidates made on the validation seeds, the
+chosen configuration confirmed on fresh training seeds and reported on the evaluation
+seeds::
+
+    [selection]
+    episodes = 1000          # validation episodes (seeds 20000+i) of each candidate's run
+    metric = "success_rate"  # what picks (ties: fewer steps to capture, then the listed order)
+    confirm_seeds = [100, 101, 102, 103, 104]
+    [selection.groups]       # per group its candidates, entries of algos
+    mhddpg = ["mhddpg", "mhddpg-plus"]
+
+Every candidate trains on ``seeds`` (the selection seeds) like any entry, and each of its
+runs also plays ``episodes`` grid episodes of the validation seeds on its training
+scenario. Per group, training scenario and confirmation seed, a ``confirm`` job waits for
+those results, picks the group's candidate with them alone and trains it on the
+confirmation seed (``confirm-<group>-<scenario>-s<seed>``), which is then evaluated on the
+evaluation seeds (the training scenario on the grid, ``[evaluate]`` ``episodes``). The
+confirmation seeds may not be training seeds a choice used (``seeds``), the validation and
+evaluation blocks may not overlap for the episode counts given, a candidate belongs to one
+group and may not fine-tune (``init_from``: its source has no run on a confirmation seed).
 """
 
 from __future__ import annotations
@@ -102,10 +123,11 @@ from typing import Any
 from ..config import PRESETS, SCENARIO_FIELDS, make_scenario
 from ..policies import HEURISTICS
 from ..validate import ConfigError, check_choice, check_int, check_names
+from .paths import CONFIRM_PREFIX
 
 TOP_KEYS = ("algos", "scenarios", "seeds", "episodes", "heuristics", "reference",
             "hyperparameters", "run", "backend", "evaluate", "robustness", "variants",
-            "transfer")
+            "transfer", "selection")
 VARIANT_KEYS = ("algo", "label", "hyperparameters", "run", "scenario", "backend", "init_from",
                 "episodes")
 # Variant names become directory names and run ids (<variant>-<scenario>-s<seed>).
@@ -117,6 +139,14 @@ TRANSFER_KEYS = ("groups", "diffdrive_episodes", "diffdrive_profile")
 DEFAULT_DIFFDRIVE_EPISODES = 100
 DEFAULT_DIFFDRIVE_PROFILE = "realistic"
 DEFAULT_ROLES_EPISODES = 200
+SELECTION_KEYS = ("groups", "episodes", "metric", "confirm_seeds")
+# What may pick a group's candidate: the higher the better, over its runs' validation.
+SELECTION_METRICS = ("success_rate", "avg_reward_mean")
+DEFAULT_SELECTION_EPISODES = 1000
+DEFAULT_SELECTION_METRIC = "success_rate"
+# The first seeds of the episode blocks (evaluation.episodes.SEED_SETS): evaluation
+# episodes 10_000 + i, validation episodes 20_000 + i.
+EVALUATION_BASE, VALIDATION_BASE = 10_000, 20_000
 ROBUSTNESS_KEYS = ("scenario", "perturbations", "levels", "episodes", "bodies")
 BACKENDS = ("grid", "mujoco")
 # Run settings a SPEC may not set: the sweep owns them.
@@ -157,6 +187,21 @@ class TransferSpec:
     groups: dict[str, tuple[str, ...]]
     diffdrive_episodes: int = DEFAULT_DIFFDRIVE_EPISODES
     diffdrive_profile: str = DEFAULT_DIFFDRIVE_PROFILE
+
+
+@dataclass(frozen=True)
+class SelectionSpec:
+    """The ``[selection]`` section (module docstring): per group its candidates, entries of
+    ``algos``; the fresh training seeds the chosen one is confirmed on."""
+
+    groups: dict[str, tuple[str, ...]]
+    confirm_seeds: tuple[int, ...]
+    episodes: int = DEFAULT_SELECTION_EPISODES
+    metric: str = DEFAULT_SELECTION_METRIC
+
+    def group_of(self, entry: str) -> str | None:
+        """The group ``entry`` is a candidate of (None: of no group)."""
+        return next((g for g, rows in self.groups.items() if entry in rows), None)
 
 
 @dataclass(frozen=True)
@@ -232,6 +277,7 @@ class SweepSpec:
     robustness: RobustnessSpec | None = None
     variants: dict[str, VariantSpec] = field(default_factory=dict)
     transfer: TransferSpec | None = None
+    selection: SelectionSpec | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain, order-stable data (the SWEEP_DIR's ``spec.json``); a SPEC without
@@ -245,8 +291,9 @@ class SweepSpec:
         for key in ("profiles", "profile_presets"):
             if not data["evaluate"][key]:
                 del data["evaluate"][key]
-        if data["transfer"] is None:
-            del data["transfer"]
+        for key in ("transfer", "selection"):
+            if data[key] is None:
+                del data[key]
         if data["robustness"] is None:
             del data["robustness"]
         if not data["variants"]:
@@ -374,12 +421,7 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
         raise ConfigError(f"[variants.{unlisted[0]}] is not listed in algos {list(algos)}; "
                           f"list it there or remove the table")
     trained = tuple(dict.fromkeys(variants[a].algo if a in variants else a for a in algos))
-    seeds = data["seeds"]
-    if not isinstance(seeds, list) or not seeds:
-        raise ConfigError(f"seeds must be a non-empty list of ints >= 0, got {seeds!r}")
-    seeds = tuple(check_int("seeds entry", s, 0) for s in seeds)
-    if len(set(seeds)) != len(seeds):
-        raise ConfigError(f"seeds lists a seed twice: {list(seeds)}")
+    seeds = seed_list("seeds", data["seeds"])
     episodes = check_int("episodes", data["episodes"], 1)
     heuristics = (_names("heuristics", data["heuristics"], HEURISTICS)
                   if "heuristics" in data else DEFAULT_HEURISTICS)
@@ -414,7 +456,12 @@ def parse_spec(data: dict[str, Any], where: str = "SPEC") -> SweepSpec:
                                  if "robustness" in data else None),
                      variants=variants,
                      transfer=(_transfer(data["transfer"], algos, variants)
-                               if "transfer" in data else None))
+                               if "transfer" in data else None),
+                     selection=(parse_selection(data["selection"], algos, seeds,
+                                                {v: t.init_from for v, t in variants.items()})
+                                if "selection" in data else None))
+    if spec.selection is not None:
+        check_episode_blocks(spec.selection.episodes, _evaluation_episodes(spec))
     _check_sources(spec)
     _check_configs(spec)
     return spec
@@ -475,37 +522,132 @@ def _check_name(where: str, name: str, kind: str, taken: Any, like: str) -> None
         raise ConfigError(f"{where}: a {kind} may not be named like {like}")
 
 
+def _groups(table: Any, where: str, keys: tuple[str, ...], meaning: str,
+            algos: tuple[str, ...], taken: Any, like: str) -> dict[str, tuple[str, ...]]:
+    """The ``groups`` of a section (``[transfer]``, ``[selection]``): per group name a
+    non-empty list of entries of ``algos`` (``meaning`` says what they are), no entry in two
+    groups, no group named like one of ``taken``."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where} must be a table, got {table!r}")
+    check_names(f"{where} key(s)", list(table), keys)
+    groups = table.get("groups")
+    if not isinstance(groups, dict) or not groups:
+        raise ConfigError(f"{where} groups must be a non-empty table of group name -> list "
+                          f"of entries of algos ({meaning}), got {groups!r}")
+    out: dict[str, tuple[str, ...]] = {}
+    seen: dict[str, str] = {}
+    for group, rows in groups.items():
+        at = f"{where} groups.{group}"
+        _check_name(at, group, "group", taken, like.replace("GROUP", group))
+        out[group] = _names(at, rows, algos)
+        for row in out[group]:
+            if row in seen:
+                raise ConfigError(f"{at}: {row!r} is in groups.{seen[row]} too; an entry "
+                                  f"belongs to one group")
+            seen[row] = group
+    return out
+
+
 def _transfer(table: Any, algos: tuple[str, ...], variants: dict[str, VariantSpec]
               ) -> TransferSpec:
     """The ``[transfer]`` table: every group a non-empty list of entries of ``algos`` (its
     first the baseline), no entry in two groups."""
     from ..physics.profiles import PHYSICS_PROFILES
 
-    if not isinstance(table, dict):
-        raise ConfigError(f"[transfer] must be a table, got {table!r}")
-    check_names("[transfer] key(s)", list(table), TRANSFER_KEYS)
-    groups = table.get("groups")
-    if not isinstance(groups, dict) or not groups:
-        raise ConfigError(f"[transfer] groups must be a non-empty table of group name -> list "
-                          f"of entries of algos (the first the baseline), got {groups!r}")
-    out: dict[str, tuple[str, ...]] = {}
-    seen: dict[str, str] = {}
-    for group, rows in groups.items():
-        where = f"[transfer] groups.{group}"
-        _check_name(where, group, "group", variants,
-                    f"a variant (its name picks its figures: --policy {group})")
-        out[group] = _names(where, rows, algos)
-        for row in out[group]:
-            if row in seen:
-                raise ConfigError(f"{where}: {row!r} is in groups.{seen[row]} too; a row "
-                                  f"belongs to one group")
-            seen[row] = group
+    out = _groups(table, "[transfer]", TRANSFER_KEYS, "the first the baseline", algos, variants,
+                  "a variant (its name picks its figures: --policy GROUP)")
     episodes = check_int("[transfer] diffdrive_episodes",
                          table.get("diffdrive_episodes", DEFAULT_DIFFDRIVE_EPISODES), 0)
     profile = check_choice("[transfer] diffdrive_profile",
                            table.get("diffdrive_profile", DEFAULT_DIFFDRIVE_PROFILE),
                            PHYSICS_PROFILES)
     return TransferSpec(out, episodes, profile)
+
+
+def seed_list(where: str, value: Any) -> tuple[int, ...]:
+    """A non-empty list of distinct ints >= 0."""
+    if not isinstance(value, list) or not value:
+        raise ConfigError(f"{where} must be a non-empty list of ints >= 0, got {value!r}")
+    seeds = tuple(check_int(f"{where} entry", s, 0) for s in value)
+    if len(set(seeds)) != len(seeds):
+        raise ConfigError(f"{where} lists a seed twice: {list(seeds)}")
+    return seeds
+
+
+def parse_selection(table: Any, algos: Any, seeds: Any, init_from: dict[str, str | None],
+                    where: str = "[selection]") -> SelectionSpec:
+    """The ``[selection]`` section (or a saved ``spec.json``'s ``selection``): groups of
+    entries of ``algos``, no candidate in two groups nor one that fine-tunes (``init_from``:
+    entry -> its source), confirmation seeds that no choice trained on (``seeds``, the
+    selection seeds)."""
+    out = _groups(table, where, SELECTION_KEYS, "its candidates", tuple(algos), (), "")
+    for group, rows in out.items():
+        at = f"{where} groups.{group}"
+        clash = f"{CONFIRM_PREFIX}{group}"
+        if clash in algos:
+            raise ConfigError(f"{at}: its confirmation runs {clash}-<scenario>-s<seed> would be "
+                              f"the runs of the entry {clash!r}; rename one")
+        for row in rows:
+            if init_from.get(row):
+                raise ConfigError(f"{at}: {row!r} fine-tunes {init_from[row]!r}'s runs "
+                                  f"(init_from), which have no run on a confirmation seed; a "
+                                  f"candidate trains from scratch")
+    if "confirm_seeds" not in table:
+        raise ConfigError(f"{where} lacks the key 'confirm_seeds' (the fresh training seeds "
+                          f"the chosen candidate of each group is confirmed on)")
+    confirm = seed_list(f"{where} confirm_seeds", table["confirm_seeds"])
+    check_confirm_seeds(confirm, tuple(seeds), where)
+    episodes = check_int(f"{where} episodes", table.get("episodes", DEFAULT_SELECTION_EPISODES),
+                         1)
+    metric = check_choice(f"{where} metric", table.get("metric", DEFAULT_SELECTION_METRIC),
+                          SELECTION_METRICS)
+    return SelectionSpec(out, confirm, episodes, metric)
+
+
+def check_confirm_seeds(confirm: tuple[int, ...], chosen_on: tuple[int, ...],
+                        where: str = "[selection]") -> None:
+    """The confirmation seeds are fresh: none is a training seed of the runs the choice was
+    made on (``chosen_on``, the SPEC's ``seeds``). Training env seeds are drawn from the run
+    seed far above the episode blocks (``trainer.segment_seeds``), so those are the only
+    training seeds a choice uses."""
+    shared = sorted(set(confirm) & set(chosen_on))
+    if shared:
+        raise ConfigError(f"{where} confirm_seeds {shared} are selection seeds too (seeds "
+                          f"{list(chosen_on)}): a confirmation trains on seeds no choice "
+                          f"used; pick others")
+
+
+def check_episode_blocks(validation: int, evaluation: int) -> None:
+    """The validation episodes (20000+i, ``validation`` of them) and every evaluation's
+    episodes (10000+i, at most ``evaluation``) are seeded from disjoint blocks."""
+    if EVALUATION_BASE + evaluation > VALIDATION_BASE:
+        raise ConfigError(
+            f"an evaluation of {evaluation} episodes plays seeds {EVALUATION_BASE} to "
+            f"{EVALUATION_BASE + evaluation - 1}, into the validation seeds from "
+            f"{VALIDATION_BASE} ([selection] episodes = {validation}); evaluate at most "
+            f"{VALIDATION_BASE - EVALUATION_BASE} episodes")
+
+
+def _evaluation_episodes(spec: SweepSpec) -> int:
+    """The most episodes any evaluation of the SPEC plays (from seed 10000)."""
+    counts = [spec.evaluate.episodes, spec.evaluate.mujoco_episodes,
+              spec.evaluate.roles_episodes]
+    if spec.robustness is not None:
+        counts.append(spec.robustness.episodes)
+    if spec.transfer is not None:
+        counts.append(spec.transfer.diffdrive_episodes)
+    return max(counts)
+
+
+def saved_entry(data: dict[str, Any], name: str) -> Entry:
+    """The settings of entry ``name`` of a saved ``spec.json`` (``SweepSpec.to_dict``),
+    as ``SweepSpec.entry`` gives them."""
+    spec = SweepSpec(algos=tuple(data["algos"]), scenarios=tuple(data["scenarios"]),
+                     seeds=tuple(data["seeds"]), episodes=data["episodes"],
+                     hyperparameters=data.get("hyperparameters", {}),
+                     run=data.get("run", {}), backend=data.get("backend", {}),
+                     variants={v: VariantSpec(**t) for v, t in data.get("variants", {}).items()})
+    return spec.entry(name)
 
 
 def _run_table(run: Any, where: str) -> dict[str, Any]:
