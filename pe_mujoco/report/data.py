@@ -74,6 +74,12 @@ class Study:
     best_rows: list[dict[str, Any]] = field(default_factory=list)
     """The wheeled robots' evaluations of each ``[transfer]`` group's best row, without
     timings, in file order."""
+    validations: list[dict[str, Any]] = field(default_factory=list)
+    """The ``[selection]`` candidates' runs on the validation seeds (metrics, as
+    ``evaluations``), apart so that no table of the evaluation seeds holds them."""
+    confirmations: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """The ``training.json`` of each ``[selection]`` confirmation run (with its
+    ``confirm`` record: the pick and what it was made on), by run."""
 
     # --------------------------------------------------------------------------- queries
     def algos(self) -> list[str]:
@@ -121,6 +127,11 @@ class Study:
         return [r[metric] for r in sorted(rows, key=lambda r: r["seed"])
                 if r[metric] is not None]
 
+    def validation(self, run: str, preset: str) -> dict[str, Any] | None:
+        """The validation result of ``run`` on ``preset`` (grid), or None."""
+        return next((v for v in self.validations
+                     if v["policy_id"] == run and v["preset"] == preset), None)
+
     def heuristic(self, name: str, preset: str, backend: str) -> dict[str, Any] | None:
         for e in self.evaluations:
             if (e["kind"] == "heuristic" and e["algo"] == name and e["preset"] == preset
@@ -159,7 +170,8 @@ def load_study(results: str | Path) -> Study:
         data = read_result(path)
         name = plain_name(path)
         if name == TRAINING:
-            study.training[data["run"]] = _without_timing(data)
+            kept = study.confirmations if "confirm" in data else study.training
+            kept[data["run"]] = _without_timing(data)
         elif name == TRACE:
             study.traces[data["run"]] = reduce_trace(_without_timing(data))
         elif name == ROBUSTNESS:
@@ -169,7 +181,9 @@ def load_study(results: str | Path) -> Study:
         elif "best_of" in data:
             study.best_rows.append(_without_timing(data))
         elif "policy_id" in data:
-            study.evaluations.append(_metrics(data))
+            kept = study.validations if data.get("seeds") == "validation" else \
+                study.evaluations
+            kept.append(_metrics(data))
     study.evaluations.sort(key=lambda e: (e["policy_id"], e["preset"], condition_of(e)))
     if (root / STRIP).is_file():
         study.strip = _without_timing(json.loads((root / STRIP).read_text()))

@@ -20,6 +20,7 @@ from typing import Any
 
 from ..files import atomic_directory, atomic_write_json, atomic_write_text, json_text
 from ..validate import ConfigError
+from .selection import chosen_tomls
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
 
@@ -56,6 +57,8 @@ def build_report(sweep_dir: str | Path, out: Path, replays: bool = False) -> dic
     atomic_write_json(out / "summary.json", _plain(summary))
     atomic_write_text(out / "README.md",
                       report_markdown(study, summary, shown, robustness, roles, pages))
+    for file, text in chosen_tomls(study, summary).items():
+        atomic_write_text(out / file, text)
     return summary
 
 
@@ -70,7 +73,8 @@ def report_texts(data: Path) -> dict[str, str]:
     summary = summarise(study)
     shown, robustness, roles = _draw_figures(study, summary, None)
     return {"summary.json": json_text(_plain(summary)),
-            "README.md": report_markdown(study, summary, shown, robustness, roles)}
+            "README.md": report_markdown(study, summary, shown, robustness, roles),
+            **chosen_tomls(study, summary)}
 
 
 def _draw_figures(study: Any, summary: dict[str, Any], figures: Path | None
@@ -112,6 +116,7 @@ def report_markdown(study: Any, summary: dict[str, Any],
     (caption, file) of the replay pages, on the strip's scenario."""
     from .robustness import robustness_markdown
     from .roles import roles_markdown
+    from .selection import selection_markdown
     from .tables import (
         NAMES,
         aggregate_markdown,
@@ -186,6 +191,8 @@ def report_markdown(study: Any, summary: dict[str, Any],
         if "transfer" in summary[scenario]:
             lines += transfer_markdown(summary[scenario]["transfer"],
                                        labels_of(summary, scenario), NAMES)
+        if "selection" in summary[scenario]:
+            lines += selection_markdown(summary[scenario]["selection"], study.labels(), NAMES)
         if "robustness" in summary[scenario]:
             lines += robustness_markdown(summary[scenario]["robustness"],
                                          [*study.algos(), *study.heuristics()],
@@ -265,11 +272,9 @@ def trained_on_markdown(study: Any) -> list[str]:
 
 def _selection_markdown(study: Any) -> list[str]:
     """Where a choice among the SPEC's variants stands: every row here is measured on the
-    evaluation seeds, so a choice made from these tables was made on them (``select`` makes
-    it on the validation seeds, once their evaluations exist)."""
-    if not study.variants():
-        return []
-    if any(e.get("seeds") == "validation" for e in study.evaluations):
+    evaluation seeds, so a choice made from these tables was made on them (a ``[selection]``
+    section makes it on the validation seeds, and its own section replaces this note)."""
+    if not study.variants() or "selection" in study.spec:
         return []
     return ["Selection: every row here is measured on the evaluation seeds 10000+i only. A "
             "choice made from these tables (a preset, a variant, an aid kept or dropped, such "
@@ -299,6 +304,8 @@ def readme_block(summary: dict[str, Any], link: str, name: str = "") -> str:
     first = next(iter(summary))
     if "transfer" in summary[first]:
         return _transfer_block(summary, link, name)
+    if "selection" in summary[first]:
+        return _selection_block(summary, link, name)
     labels = summary[first].get("labels")
     ref = policy_name(reference_of(summary, first), labels)
     columns = [(s, pr, "grid") for s, v in summary.items() for pr in v["presets"]]
@@ -324,19 +331,36 @@ def readme_block(summary: dict[str, Any], link: str, name: str = "") -> str:
 
 def _transfer_block(summary: dict[str, Any], link: str, name: str) -> str:
     """The README block of a SPEC with ``[transfer]``: the trained-on x tested-on table of
-    each training scenario (its first ``BLOCK_LINES`` lines, markers included)."""
-    from .tables import NAMES
+    each training scenario."""
     from .transfer import transfer_block
 
+    return _section_block(summary, link, name, "transfer", transfer_block, (
+        "success % on the evaluation seeds, mean ± std over seeds (heuristics: over their "
+        "episodes), by what each row was trained on and where it is tested. ▲ / ▼: above / "
+        "below the learner's grid-trained row, significant at 5 % after Holm."))
+
+
+def _selection_block(summary: dict[str, Any], link: str, name: str) -> str:
+    """The README block of a SPEC with ``[selection]``: each group's pick (made on the
+    validation seeds) confirmed on fresh training seeds, per training scenario."""
+    from .selection import selection_block
+
+    return _section_block(summary, link, name, "selection", selection_block, (
+        "each group's pick, chosen on the validation seeds and trained again on fresh "
+        "seeds, with its success % on the evaluation seeds (mean ± std over those seeds, "
+        "bootstrap 95 % interval)."))
+
+
+def _section_block(summary: dict[str, Any], link: str, name: str, key: str,
+                   table: Any, intro: str) -> str:
+    """A README block of one section's table per training scenario (``table`` gives its
+    lines), cut to ``BLOCK_LINES`` lines, markers included."""
+    from .tables import NAMES
+
     start, end = markers(name)
-    lines = [start, f"Generated by `pe-mujoco report` ([full report]({link})): success % on "
-                    f"the evaluation seeds, mean ± std over seeds (heuristics: over their "
-                    f"episodes), by what each row was trained on and where it is tested. "
-                    f"▲ / ▼: above / below the learner's grid-trained row, significant at "
-                    f"5 % after Holm.", ""]
+    lines = [start, f"Generated by `pe-mujoco report` ([full report]({link})): {intro}", ""]
     for scenario, s in summary.items():
-        lines += [f"`{scenario}`:", "", *transfer_block(s["transfer"], s.get("labels", {}),
-                                                       NAMES), ""]
+        lines += [f"`{scenario}`:", "", *table(s[key], s.get("labels", {}), NAMES), ""]
     if len(lines) + 1 > BLOCK_LINES:
         lines = [*lines[:BLOCK_LINES - 2], "… (the rest in the full report)"]
     return "\n".join([*lines, end])

@@ -6,6 +6,8 @@
   seeds, or against a heuristic's per-episode 0/1 outcomes, with Holm's step-down
   correction over the family of comparisons;
 - ``select``: a choice made on the validation seeds, reported on the evaluation seeds;
+- ``bootstrap_mean``: the bootstrap 95 % interval of a mean over seeds (the aggregates'
+  resampling and percentile interval, one task);
 - ``aggregate``: rliable's interquartile mean with stratified-bootstrap 95 % intervals,
   probability of improvement, and score distributions (performance profiles), with a
   fixed bootstrap seed so that a report is reproducible to the byte. The bootstrap is
@@ -201,6 +203,19 @@ def _paired_resamples(x: np.ndarray, y: np.ndarray, reps: int
     ix, iy = zip(*[(np.random.choice(nx, (nx, tasks)), np.random.choice(ny, (ny, tasks)))
                    for _ in range(reps)], strict=True)
     return x[np.array(ix), cols], y[np.array(iy), cols]
+
+
+def bootstrap_mean(values: Sequence[float]) -> tuple[float, float] | None:
+    """The 95 % percentile interval of the mean of per-seed ``values`` over
+    ``BOOTSTRAP_REPS`` resamples of the seeds (with replacement), drawn as ``aggregate``
+    draws them with its fixed seed; None with fewer than two values."""
+    x = np.asarray(values, np.float64)
+    if len(x) < 2:
+        return None
+    with _seeded_global_numpy():
+        means = _resample(x[:, None], BOOTSTRAP_REPS).mean(axis=(1, 2))
+    lo, hi = _percentile_interval(means[:, None])[:, 0]
+    return float(lo), float(hi)
 
 
 def aggregate(scores: dict[str, np.ndarray], reference: str | None = None) -> dict[str, Any]:

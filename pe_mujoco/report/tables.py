@@ -1,12 +1,13 @@
 """The report's numbers and words: a summary computed from a ``Study``, then markdown.
 
 ``summarise`` does every computation (seed statistics, tests, rliable aggregates, transfer
-gaps, robustness curves, role weights by situation); the markdown functions only format it,
-and ``findings`` turns it into sentences, so a sentence can never disagree with a table.
-Each variant of the SPEC is a policy of its own, printed with its label (the summary's
-``labels``, present only when the SPEC has variants); the tests compare the SPEC's
-``reference`` (Multi-Head DDPG itself by default; the summary's ``reference``, present only
-when it is another entry) with every other policy.
+gaps, the selection's picks and confirmation rows, robustness curves, role weights by
+situation); the markdown functions only format it, and ``findings`` turns it into
+sentences, so a sentence can never disagree with a table. Each variant of the SPEC is a
+policy of its own, printed with its label (the summary's ``labels``, present only when the
+SPEC has variants); the tests compare the SPEC's ``reference`` (Multi-Head DDPG itself by
+default; the summary's ``reference``, present only when it is another entry) with every
+other policy.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from .data import Study
 from .figures import profile_scores
 from .robustness import robustness_summary
 from .roles import roles_summary
+from .selection import selection_summary
 from .stats import Episodes, aggregate, clip_unit, compare, holm, seed_summary, wilson
 from .transfer import transfer_summary
 
@@ -158,6 +160,9 @@ def summarise(study: Study) -> dict[str, Any]:
         transfer = transfer_summary(study, scenario)
         if transfer is not None:  # likewise only SPECs with [transfer]
             out[scenario]["transfer"] = transfer
+        selection = selection_summary(study, scenario)
+        if selection is not None:  # likewise only SPECs with [selection]
+            out[scenario]["selection"] = selection
     return out
 
 

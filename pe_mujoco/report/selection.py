@@ -1,0 +1,244 @@
+"""The selection protocol's tables: every ``[selection]`` group's candidates on the
+validation seeds with the pick marked, and the pick confirmed on fresh training seeds and
+reported on the evaluation seeds.
+
+The pick is remade here from the validation results alone (``study.jobs.choose``, the
+confirmation jobs' own function) and must be the candidate every confirmation run of the
+group trained. A confirmation row is the mean over the confirmation seeds of the success on
+the training scenario (grid, evaluation seeds 10000+i) with a bootstrap 95 % interval of
+the mean (``stats.bootstrap_mean``). Each row is tested against every heuristic (Welch's
+t-test against its per-episode outcomes) and against every other group's row (Welch over
+seeds), Holm-corrected over the scenario's tests. ``chosen_tomls`` writes each group's pick
+as a ``pe-mujoco train --config`` file.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from ..study.jobs import choose, run_id
+from ..study.spec import parse_selection, saved_entry
+from ..validate import ConfigError
+from .data import Study
+from .stats import Episodes, bootstrap_mean, holm, seed_summary, welch, welch_episodes
+
+# RunConfig fields a train file leaves to its command line (the run's seed, its bar, its
+# threads) or that the file gives apart (the algorithm, the scenario, the budget).
+LEFT_TO_TRAIN = ("seed", "progress", "torch_threads", "algo", "scenario", "episodes")
+
+
+def selection_spec(study: Study) -> Any:
+    """The saved SPEC's ``[selection]`` (None without one), checked as the sweep checks
+    it: a ``spec.json`` whose confirmation seeds overlap its selection seeds is refused."""
+    table = study.spec.get("selection")
+    if table is None:
+        return None
+    init_from = {v: t.get("init_from") for v, t in study.variants().items()}
+    return parse_selection(table, study.algos(), study.spec["seeds"], init_from,
+                           "spec.json [selection]")
+
+
+def selection_summary(study: Study, scenario: str) -> dict[str, Any] | None:
+    """Every number of the selection of ``scenario`` (None without ``[selection]``): per
+    group its candidates' validation scores, the pick (None while validation results are
+    missing) and its confirmation row; the Holm-corrected tests of the rows."""
+    sel = selection_spec(study)
+    if sel is None:
+        return None
+    seeds = list(study.spec["seeds"])
+    groups: dict[str, Any] = {}
+    for group, candidates in sel.groups.items():
+        results = {c: [study.validation(run_id(c, scenario, s), scenario) for s in seeds]
+                   for c in candidates}
+        choice = choose(results, sel.metric)
+        trained = sorted({t["confirm"]["entry"] for t in study.confirmations.values()
+                          if t["confirm"]["group"] == group and t["scenario"] == scenario})
+        if trained and (choice.chosen is None or trained != [choice.chosen]):
+            raise ConfigError(
+                f"[selection] group {group!r} on {scenario}: its confirmation runs trained "
+                f"{trained}, but the validation results pick {choice.chosen!r}; the selection "
+                f"seeds or their results changed after the confirmation: confirm again in a "
+                f"new SWEEP_DIR")
+        rows = sorted((e for e in study.evaluations if e["kind"] == "confirmed"
+                       and e["group"] == group and e["train_scenario"] == scenario
+                       and e["preset"] == scenario and e["backend"] == "grid"),
+                      key=lambda e: e["seed"])
+        success = [e["success_rate"] for e in rows]
+        steps = [e["steps_to_capture_mean"] for e in rows
+                 if e["steps_to_capture_mean"] is not None]
+        groups[group] = {
+            "candidates": choice.scores, "chosen": choice.chosen,
+            "missing": list(choice.missing),
+            "confirmation": {"seeds": [e["seed"] for e in rows], "values": success,
+                             **{k: v for k, v in seed_summary(success).items() if k != "ci95"},
+                             "ci95": bootstrap_mean(success),
+                             "steps": seed_summary(steps)["mean"],
+                             "episodes": rows[0]["episodes"] if rows else None}}
+    return {"metric": sel.metric, "episodes": sel.episodes, "selection_seeds": seeds,
+            "confirm_seeds": list(sel.confirm_seeds), "groups": groups,
+            "tests": _tests(study, scenario, groups)}
+
+
+def _tests(study: Study, scenario: str, groups: dict[str, Any]) -> list[dict[str, Any]]:
+    """Each confirmation row against every heuristic's episodes and every later group's
+    row, Holm over them all."""
+    tests: list[dict[str, Any]] = []
+    names = list(groups)
+    for i, group in enumerate(names):
+        values = groups[group]["confirmation"]["values"]
+        for h in study.heuristics():
+            e = study.heuristic(h, scenario, "grid")
+            if e is not None:
+                tests.append({"row": group, "against": h, "kind": "heuristic",
+                              "p": welch_episodes(values, Episodes.of(e["success_rate"],
+                                                                      e["episodes"]))})
+        for other in names[i + 1:]:
+            tests.append({"row": group, "against": other, "kind": "group",
+                          "p": welch(values, groups[other]["confirmation"]["values"])})
+    for t, adjusted in zip(tests, holm([t["p"] for t in tests]), strict=True):
+        t["p_holm"] = adjusted
+    return tests
+
+
+# ------------------------------------------------------------------------------ format
+def _pct(x: float | None) -> str:
+    return "–" if x is None else f"{100 * x:.1f}"
+
+
+def _num(x: float | None) -> str:
+    return "–" if x is None else f"{x:.1f}"
+
+
+def _p(x: float | None) -> str:
+    return "–" if x is None else "< 0.001" if x < 0.001 else f"{x:.3f}"
+
+
+def _score(s: dict[str, Any], metric: str) -> str:
+    """A candidate's validation mean ± std (success in %)."""
+    scale = _pct if metric == "success_rate" else (lambda x: "–" if x is None else f"{x:.3f}")
+    if s["mean"] is None:
+        return "–"
+    return scale(s["mean"]) + ("" if s["std"] is None else f" ± {scale(s['std'])}")
+
+
+def _confirmation_row(group: str, g: dict[str, Any], who: str) -> str:
+    c = g["confirmation"]
+    if not c["n"]:
+        return f"| {group} | {who} | 0 | – | – | – |"
+    ci = "–" if c["ci95"] is None else f"[{_pct(c['ci95'][0])}, {_pct(c['ci95'][1])}]"
+    spread = f" ± {_pct(c['std'])}" if c["n"] > 1 else ""
+    return (f"| {group} | {who} | {c['n']} | {_pct(c['mean'])}{spread} | {ci} | "
+            f"{_num(c['steps'])} |")
+
+
+def confirmation_table(summary: dict[str, Any], labels: dict[str, str],
+                       names: dict[str, str]) -> list[str]:
+    """The confirmation rows: per group its pick, seeds, success and interval."""
+    lines = ["| group | pick | seeds | success % (mean ± std) | 95 % CI (bootstrap) | "
+             "steps to capture |", "|---|---|---|---|---|---|"]
+    for group, g in summary["groups"].items():
+        chosen = g["chosen"]
+        who = "pending" if chosen is None else labels.get(chosen) or names.get(chosen, chosen)
+        lines.append(_confirmation_row(group, g, who))
+    return lines
+
+
+def selection_markdown(summary: dict[str, Any], labels: dict[str, str],
+                       names: dict[str, str]) -> list[str]:
+    """The report's section: the selection table, the confirmation rows and their tests."""
+    metric = summary["metric"]
+    what = "success %" if metric == "success_rate" else metric
+    seeds = ", ".join(map(str, summary["selection_seeds"]))
+    lines = ["### Selection on the validation seeds", "",
+             f"| group | candidate | validation {what} (mean ± std over seeds) | "
+             f"steps to capture | pick |", "|---|---|---|---|---|"]
+    for group, g in summary["groups"].items():
+        for c, s in g["candidates"].items():
+            mark = "**picked**" if c == g["chosen"] else ""
+            lines.append(f"| {group} | {labels.get(c) or names.get(c, c)} | "
+                         f"{_score(s, metric)} | {_num(s['steps'])} | {mark} |")
+    pending = {g: v["missing"] for g, v in summary["groups"].items() if v["missing"]}
+    lines += ["", f"Each candidate trained on the selection seeds {seeds}; its runs' "
+                  f"`best.pt` played {summary['episodes']} grid episodes of the validation "
+                  f"seeds 20000+i on the training scenario. The pick of each group: the "
+                  f"highest mean {metric} over those runs (ties: fewer mean steps to "
+                  f"capture, then the listed order). The evaluation seeds take no part in it.",
+              ""]
+    if pending:
+        lines += ["Waiting for validation results of: " + "; ".join(
+            f"{g}: {', '.join(m)}" for g, m in pending.items()) + ".", ""]
+    lines += ["### The picks confirmed on fresh seeds", "",
+              *confirmation_table(summary, labels, names), "",
+              f"Each group's pick trained again on the confirmation seeds "
+              f"{', '.join(map(str, summary['confirm_seeds']))}, which no choice used, and "
+              f"evaluated on the evaluation seeds 10000+i (training scenario, grid). Success: "
+              f"mean ± std over those seeds, the interval a bootstrap 95 % interval of the "
+              f"mean over seeds; steps to capture: over the successful episodes.", ""]
+    tested = [t for t in summary["tests"] if t["p"] is not None]
+    if tested:
+        lines += ["| row | against | p | Holm |", "|---|---|---|---|"]
+        lines += [f"| {t['row']} | {t['against']}"
+                  f"{' (heuristic)' if t['kind'] == 'heuristic' else ''} | {_p(t['p'])} | "
+                  f"{_p(t['p_holm'])} |" for t in tested]
+        lines += ["", "p: Welch's t-test of a confirmation row's seeds against a heuristic's "
+                      "per-episode outcomes, or against another group's confirmation seeds; "
+                      "Holm: corrected over every test of this table.", ""]
+    return lines
+
+
+def selection_block(summary: dict[str, Any], labels: dict[str, str],
+                    names: dict[str, str]) -> list[str]:
+    """The confirmation rows for a README block."""
+    return confirmation_table(summary, labels, names)
+
+
+# --------------------------------------------------------------------------- train files
+def chosen_tomls(study: Study, summary: dict[str, Any]) -> dict[str, str]:
+    """Per group with a pick, its settings as a ``pe-mujoco train --config`` file:
+    ``chosen-<group>.toml``, or ``chosen-<group>-<scenario>.toml`` when the SPEC trains on
+    several scenarios (the pick may differ between them)."""
+    scenarios = list(summary)
+    out = {}
+    for scenario, s in summary.items():
+        for group, g in (s.get("selection") or {}).get("groups", {}).items():
+            if g["chosen"] is None:
+                continue
+            file = (f"chosen-{group}.toml" if len(scenarios) == 1
+                    else f"chosen-{group}-{scenario}.toml")
+            out[file] = _train_file(study, group, scenario, g, file)
+    return out
+
+
+def _train_file(study: Study, group: str, scenario: str, g: dict[str, Any], file: str) -> str:
+    entry = saved_entry(study.spec, g["chosen"])
+    run = {k: v for k, v in entry.run.items() if k not in LEFT_TO_TRAIN}
+    tables = {k: run.pop(k, None) for k in ("scenario_overrides", "backend_options",
+                                             "curriculum")}
+    validation = g["candidates"][g["chosen"]]
+    lines = [f"# The pick of the [selection] group {group!r} on {scenario}: the candidate "
+             f"{g['chosen']!r},",
+             f"# chosen on the validation seeds (mean "
+             f"{study.spec['selection'].get('metric', 'success_rate')} "
+             f"{validation['mean']:.4g} over the selection seeds "
+             f"{', '.join(map(str, study.spec['seeds']))}).",
+             "# Written by pe-mujoco report; copy it over a preset in train/ to adopt the pick.",
+             f"#   pe-mujoco train --config {file} --seed 0 --out runs/{group}-s0",
+             f"algo = {_toml(entry.algo)}", f"scenario = {_toml(scenario)}",
+             f"episodes = {_toml(entry.episodes or study.spec['episodes'])}"]
+    lines += [f"{k} = {_toml(v)}" for k, v in run.items() if v is not None]
+    for name, table in [*tables.items(), ("hyperparameters", entry.hyperparameters)]:
+        if table:
+            lines += ["", f"[{name}]", *(f"{k} = {_toml(v)}" for k, v in table.items()
+                                        if v is not None)]
+    return "\n".join(lines) + "\n"
+
+
+def _toml(value: Any) -> str:
+    """A TOML value: JSON's spelling of strings, numbers, booleans and arrays is TOML's;
+    a table is written inline."""
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return json.dumps(value)
