@@ -15,6 +15,7 @@ import pytest
 from conftest import VARIANT_SWEEP_SPEC
 
 from pe_mujoco.report.data import load_study
+from pe_mujoco.report.stats import Episodes, bootstrap_mean, holm, welch_episodes
 from pe_mujoco.report.tables import summarise
 from pe_mujoco.study.jobs import choose, confirm_job
 from pe_mujoco.study.plan import plan, spec_changes
@@ -131,17 +132,20 @@ def test_missing_validation_results_give_no_pick_and_a_confirm_job_refuses(tmp_p
     assert not (tmp_path / "out.json").exists()
 
 
+GROWN = VARIANT_SWEEP_SPEC + SELECTION.replace("[5]", "[5, 6]")
+
+
 @pytest.fixture(scope="module")
 def selected_sweep(variant_sweep, tmp_path_factory) -> Path:
     """A copy of the variant sweep grown by a [selection] section and run on: each of its
-    four runs plays the validation seeds, then the pick trains on seed 5 and is evaluated."""
+    four runs plays the validation seeds, then the pick trains on seeds 5 and 6 and is
+    evaluated."""
     from pe_mujoco.study.plan import InProcessExecutor, run_sweep
 
     sweep = tmp_path_factory.mktemp("selection") / "sweep"
     shutil.copytree(variant_sweep, sweep, symlinks=True)
-    counts = run_sweep(_spec(VARIANT_SWEEP_SPEC + SELECTION), sweep, InProcessExecutor(),
-                       progress=False)
-    assert counts["ran"] == 6  # four validations, one confirmation training, its evaluation
+    counts = run_sweep(_spec(GROWN), sweep, InProcessExecutor(), progress=False)
+    assert counts["ran"] == 8  # four validations, two confirmation trainings and evaluations
     return sweep
 
 
@@ -161,16 +165,16 @@ def test_a_grown_sweep_confirms_its_pick_and_reports_it(selected_sweep, tmp_path
     assert all(r["seeds"] == "validation" and r["first_seed"] == 20_000 and r["episodes"] == 4
                for runs in results.values() for r in runs)
     pick = choose(results, "success_rate").chosen
-    training = json.loads((sweep / "results" / "confirm-mh-paper-s5" / "training.json")
-                          .read_text())
-    assert training["confirm"]["entry"] == pick and training["seed"] == 5
-    assert (sweep / "confirm-mh-paper-s5" / "best.pt").is_file()
-    evaluation = json.loads((sweep / "results" / "confirm-mh-paper-s5" / "paper-grid.json")
-                            .read_text())
-    assert (evaluation["kind"], evaluation["entry"], evaluation["seeds"],
-            evaluation["first_seed"]) == ("confirmed", pick, "evaluation", 10_000)
-    assert run_sweep(_spec(VARIANT_SWEEP_SPEC + SELECTION), sweep, InProcessExecutor(),
-                     progress=False)["ran"] == 0
+    evaluations = []
+    for seed in (5, 6):
+        folder = sweep / "results" / f"confirm-mh-paper-s{seed}"
+        training = json.loads((folder / "training.json").read_text())
+        assert training["confirm"]["entry"] == pick and training["seed"] == seed
+        assert (sweep / f"confirm-mh-paper-s{seed}" / "best.pt").is_file()
+        evaluations.append(json.loads((folder / "paper-grid.json").read_text()))
+        assert (evaluations[-1]["kind"], evaluations[-1]["entry"], evaluations[-1]["seeds"],
+                evaluations[-1]["first_seed"]) == ("confirmed", pick, "evaluation", 10_000)
+    assert run_sweep(_spec(GROWN), sweep, InProcessExecutor(), progress=False)["ran"] == 0
 
     out = tmp_path / "report"
     summary = build_report(sweep, out)
@@ -178,7 +182,17 @@ def test_a_grown_sweep_confirms_its_pick_and_reports_it(selected_sweep, tmp_path
     assert sel["chosen"] == pick
     assert sel["candidates"]["mhddpg"]["values"] == [r["success_rate"]
                                                      for r in results["mhddpg"]]
-    assert sel["confirmation"]["values"] == [evaluation["success_rate"]]
+    confirmed = [e["success_rate"] for e in evaluations]
+    assert sel["confirmation"]["values"] == confirmed
+    assert tuple(sel["confirmation"]["ci95"]) == bootstrap_mean(confirmed)
+    # Tested against each heuristic's episodes, Holm over those tests.
+    tests = summary["paper"]["selection"]["tests"]
+    raw = [welch_episodes(confirmed, Episodes.of(h["success_rate"], h["episodes"]))
+           for h in (json.loads((sweep / "results" / name / "paper-grid.json").read_text())
+                     for name in ("pursuit-only", "equal-weights"))]
+    assert [(t["row"], t["against"]) for t in tests] == [("mh", "pursuit-only"),
+                                                         ("mh", "equal-weights")]
+    assert [t["p"] for t in tests] == raw and [t["p_holm"] for t in tests] == holm(raw)
     # The validation results stay out of every evaluation-seed table.
     study = load_study(out / "data")
     assert len(study.validations) == 4
@@ -206,7 +220,7 @@ def test_the_report_refuses_a_saved_spec_whose_confirm_seeds_overlap(selected_sw
     data = tmp_path / "sweep"
     shutil.copytree(selected_sweep / "results", data / "results")
     spec = json.loads((selected_sweep / "spec.json").read_text())
-    spec["selection"]["confirm_seeds"] = [1, 5]
+    spec["selection"]["confirm_seeds"] = [1, 5, 6]
     (data / "spec.json").write_text(json.dumps(spec))
     with pytest.raises(ConfigError, match=r"spec.json \[selection\] confirm_seeds \[1\] are "
                                           r"selection seeds too"):

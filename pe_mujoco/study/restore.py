@@ -74,7 +74,8 @@ def restore(spec: SweepSpec, sweep_dir: str | Path, report: str | Path) -> Resto
         for need in job.needs:
             later.setdefault(need, []).append(job.key)
     out = Restored()
-    for train in (j for j in missing if j.kind == "train" and j.key in sources):
+    # A confirmation trains a run too: restored only with what needs its checkpoint.
+    for train in (j for j in missing if j.kind in ("train", "confirm") and j.key in sources):
         run = Path(train.output).parent.name  # results/<run>/training.json
         complete = all(k in done or k in sources for k in later.get(train.key, ()))
         if not complete and not has_policy(sweep_dir / run):
