@@ -202,6 +202,8 @@ def test_a_grown_sweep_confirms_its_pick_and_reports_it(selected_sweep, tmp_path
     assert "### Selection on the validation seeds" in readme
     assert "### The picks confirmed on fresh seeds" in readme
     assert "| mh | " in readme and "**picked**" in readme
+    assert "(figures/selection-paper.png)" in readme
+    assert (out / "figures" / "selection-paper.png").is_file()
 
     # chosen-mh.toml trains what the confirmation trained, with `train --config`.
     argv = ["train", "--config", str(out / "chosen-mh.toml"), "--seed", "5", "--out",

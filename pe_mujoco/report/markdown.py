@@ -99,7 +99,21 @@ def _draw_figures(study: Any, summary: dict[str, Any], figures: Path | None
             roles[f.scenario] = f.file
         else:
             shown.setdefault(f.scenario, []).append((f.caption, f.file))
+    if figures is not None:
+        _draw_selection(study, summary, figures)
     return shown, robustness, roles
+
+
+def _draw_selection(study: Any, summary: dict[str, Any], figures: Path) -> None:
+    """The selection figure of each scenario whose candidates have validation results
+    (the selection section links it)."""
+    from .selection import figure_file, has_figure, selection_figure
+    from .tables import NAMES
+
+    for scenario, s in summary.items():
+        if "selection" in s and has_figure(s["selection"]):
+            selection_figure(s["selection"], study.labels(), NAMES,
+                             figures / figure_file(scenario))
 
 
 def _plain(x: Any) -> Any:
@@ -192,7 +206,8 @@ def report_markdown(study: Any, summary: dict[str, Any],
             lines += transfer_markdown(summary[scenario]["transfer"],
                                        labels_of(summary, scenario), NAMES)
         if "selection" in summary[scenario]:
-            lines += selection_markdown(summary[scenario]["selection"], study.labels(), NAMES)
+            lines += selection_markdown(summary[scenario]["selection"], scenario,
+                                        study.labels(), NAMES)
         if "robustness" in summary[scenario]:
             lines += robustness_markdown(summary[scenario]["robustness"],
                                          [*study.algos(), *study.heuristics()],

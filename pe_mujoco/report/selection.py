@@ -15,6 +15,7 @@ as a ``pe-mujoco train --config`` file.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 from ..study.jobs import choose, run_id
@@ -144,7 +145,7 @@ def confirmation_table(summary: dict[str, Any], labels: dict[str, str],
     return lines
 
 
-def selection_markdown(summary: dict[str, Any], labels: dict[str, str],
+def selection_markdown(summary: dict[str, Any], scenario: str, labels: dict[str, str],
                        names: dict[str, str]) -> list[str]:
     """The report's section: the selection table, the confirmation rows and their tests."""
     metric = summary["metric"]
@@ -158,6 +159,9 @@ def selection_markdown(summary: dict[str, Any], labels: dict[str, str],
             mark = "**picked**" if c == g["chosen"] else ""
             lines.append(f"| {group} | {labels.get(c) or names.get(c, c)} | "
                          f"{_score(s, metric)} | {_num(s['steps'])} | {mark} |")
+    if has_figure(summary):
+        caption = f"Validation scores of the candidates, {scenario}"
+        lines += ["", f"![{caption}](figures/{figure_file(scenario)})"]
     pending = {g: v["missing"] for g, v in summary["groups"].items() if v["missing"]}
     lines += ["", f"Each candidate trained on the selection seeds {seeds}; its runs' "
                   f"`best.pt` played {summary['episodes']} grid episodes of the validation "
@@ -185,6 +189,47 @@ def selection_markdown(summary: dict[str, Any], labels: dict[str, str],
                       "per-episode outcomes, or against another group's confirmation seeds; "
                       "Holm: corrected over every test of this table.", ""]
     return lines
+
+
+def figure_file(scenario: str) -> str:
+    """The selection figure of ``scenario`` in the report's ``figures/``."""
+    return f"selection-{scenario}.png"
+
+
+def has_figure(summary: dict[str, Any]) -> bool:
+    """Whether any candidate has a validation result to draw."""
+    return any(c["values"] for g in summary["groups"].values() for c in g["candidates"].values())
+
+
+def selection_figure(summary: dict[str, Any], labels: dict[str, str], names: dict[str, str],
+                     path: Path) -> None:
+    """Each candidate's validation score (its mean a bar, its runs dots), group by group,
+    the pick in a darker colour."""
+    from .figures import pyplot, save
+
+    plt = pyplot()
+    rows = [(group, c, s, c == g["chosen"]) for group, g in summary["groups"].items()
+            for c, s in g["candidates"].items()]
+    fig, ax = plt.subplots(figsize=(max(4.0, 0.35 * len(rows) + 1.5), 3.0))
+    scale = 100 if summary["metric"] == "success_rate" else 1
+    for x, (_, _, s, picked) in enumerate(rows):
+        colour = "#1f77b4" if picked else "#aec7e8"
+        if s["mean"] is not None:
+            ax.bar(x, scale * s["mean"], color=colour, width=0.7)
+        ax.plot([x] * len(s["values"]), [scale * v for v in s["values"]], "o", ms=3,
+                color="0.15", zorder=3)
+    for x in [i for i in range(1, len(rows)) if rows[i][0] != rows[i - 1][0]]:
+        ax.axvline(x - 0.5, color="0.6", lw=0.6)
+    ax.set_xticks(range(len(rows)))
+    ax.set_xticklabels([f"{group}: {labels.get(c) or names.get(c, c)}"
+                        for group, c, _, _ in rows], rotation=60, ha="right")
+    what = "success %" if summary["metric"] == "success_rate" else summary["metric"]
+    ax.set_ylabel(f"validation {what}")
+    if scale == 100:
+        ax.set_ylim(0, 100)
+    ax.set_title("Dark: each group's pick; dots: its runs", fontsize=8)
+    fig.tight_layout()
+    save(fig, path)
 
 
 def selection_block(summary: dict[str, Any], labels: dict[str, str],
