@@ -15,6 +15,7 @@ import pytest
 from conftest import VARIANT_SWEEP_SPEC
 
 from pe_mujoco.report.data import load_study
+from pe_mujoco.report.markdown import BLOCK_LINES, readme_block
 from pe_mujoco.report.stats import Episodes, bootstrap_mean, holm, welch_episodes
 from pe_mujoco.report.tables import summarise
 from pe_mujoco.study.jobs import choose, confirm_job
@@ -155,7 +156,8 @@ def test_a_grown_sweep_confirms_its_pick_and_reports_it(selected_sweep, tmp_path
     selection table, the confirmation row and the pick as a train file."""
     from pe_mujoco.commands.cli import build_parser
     from pe_mujoco.commands.train import resolve_configs
-    from pe_mujoco.report.markdown import build_report
+    from pe_mujoco.report.data import copy_data
+    from pe_mujoco.report.markdown import report_texts
     from pe_mujoco.study.plan import InProcessExecutor, run_sweep
 
     sweep = selected_sweep
@@ -176,8 +178,13 @@ def test_a_grown_sweep_confirms_its_pick_and_reports_it(selected_sweep, tmp_path
                 evaluations[-1]["first_seed"]) == ("confirmed", pick, "evaluation", 10_000)
     assert run_sweep(_spec(GROWN), sweep, InProcessExecutor(), progress=False)["ran"] == 0
 
+    # The report's texts as `pe-mujoco report` writes them, without drawing a figure (the
+    # slow sibling below draws them).
     out = tmp_path / "report"
-    summary = build_report(sweep, out)
+    copy_data(sweep, out / "data")
+    for name, text in report_texts(out / "data").items():
+        (out / name).write_text(text)
+    summary = json.loads((out / "summary.json").read_text())
     sel = summary["paper"]["selection"]["groups"]["mh"]
     assert sel["chosen"] == pick
     assert sel["candidates"]["mhddpg"]["values"] == [r["success_rate"]
@@ -203,7 +210,10 @@ def test_a_grown_sweep_confirms_its_pick_and_reports_it(selected_sweep, tmp_path
     assert "### The picks confirmed on fresh seeds" in readme
     assert "| mh | " in readme and "**picked**" in readme
     assert "(figures/selection-paper.png)" in readme
-    assert (out / "figures" / "selection-paper.png").is_file()
+    block = readme_block(summary, "docs/results/selection/README.md", "selection")
+    assert block.startswith("<!-- results:selection:start -->")
+    assert "| group | pick | seeds | success % (mean ± std) | 95 % CI (bootstrap) |" in block
+    assert len(block.splitlines()) <= BLOCK_LINES
 
     # chosen-mh.toml trains what the confirmation trained, with `train --config`.
     argv = ["train", "--config", str(out / "chosen-mh.toml"), "--seed", "5", "--out",
@@ -215,6 +225,19 @@ def test_a_grown_sweep_confirms_its_pick_and_reports_it(selected_sweep, tmp_path
         mine.pop(key), saved["run"].pop(key)
     assert mine == saved["run"]
     assert json.loads(json.dumps(dataclasses.asdict(algo_cfg))) == saved["algo_config"]
+
+
+@pytest.mark.slow
+def test_the_selection_report_draws_its_figure(selected_sweep, tmp_path):
+    """The whole report of the grown sweep, figures drawn: the selection figure is there
+    and the section links it (the fast sibling: the texts of the same report above)."""
+    from pe_mujoco.report.markdown import build_report
+
+    out = tmp_path / "report"
+    build_report(selected_sweep, out)
+    assert (out / "figures" / "selection-paper.png").is_file()
+    assert "(figures/selection-paper.png)" in (out / "README.md").read_text()
+    assert (out / "chosen-mh.toml").is_file()
 
 
 def test_the_report_refuses_a_saved_spec_whose_confirm_seeds_overlap(selected_sweep,
