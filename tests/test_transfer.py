@@ -375,3 +375,19 @@ def test_a_grown_sweep_runs_its_profile_evaluations_and_reports_the_table(varian
     assert table["groups"]["mhddpg"]["rows"]["mhddpg-plus"]["cells"]["paper/mujoco-harsh"][
         "n"] == 2
     assert "### Trained on × tested on" in (tmp_path / "report" / "README.md").read_text()
+
+
+def test_rows_appended_to_a_transfer_group_grow_the_sweep_and_choose_again(tmp_path):
+    base = VARIANT_SWEEP_SPEC + '[transfer]\ngroups = {mhddpg = ["mhddpg"]}\n'
+    grown = VARIANT_SWEEP_SPEC + TRANSFER_TABLE  # mhddpg-plus appended to the group
+    assert spec_changes(_spec(base).to_dict(), _spec(grown).to_dict()) == []
+    assert spec_changes(_spec(grown).to_dict(), _spec(base).to_dict()) == ["transfer"]
+    reordered = VARIANT_SWEEP_SPEC + ("[transfer]\ngroups = {mhddpg = [\"mhddpg-plus\", "
+                                       "\"mhddpg\"]}\n")
+    assert spec_changes(_spec(grown).to_dict(), _spec(reordered).to_dict()) == ["transfer"]
+    old_job = next(j for j in plan(_spec(base)) if j.kind == "best-row")
+    new_job = next(j for j in plan(_spec(grown)) if j.kind == "best-row")
+    out = tmp_path / old_job.output
+    out.parent.mkdir(parents=True)
+    out.write_text(json.dumps({"validation": {"mhddpg": [0.5, 0.5]}, "chosen": "mhddpg"}))
+    assert old_job.done(tmp_path) and not new_job.done(tmp_path)

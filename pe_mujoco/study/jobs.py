@@ -56,7 +56,15 @@ class Job:
         return dict(self.args)
 
     def done(self, sweep_dir: Path) -> bool:
-        return (sweep_dir / self.output).is_file()
+        """Its output exists; a group's best row must also have been chosen among the
+        group's rows of today (rows appended to a ``[transfer]`` group choose again)."""
+        path = sweep_dir / self.output
+        if not path.is_file():
+            return False
+        if self.kind == "best-row":
+            chosen_among = json.loads(path.read_text()).get("validation", {})
+            return list(chosen_among) == list(self.arguments()["runs"])
+        return True
 
 
 def run_id(algo: str, scenario: str, seed: int) -> str:

@@ -218,6 +218,18 @@ def _robustness_jobs(spec: SweepSpec) -> list[Job]:
     return jobs
 
 
+def _transfer_grown(old: dict, new: dict) -> bool:
+    """Whether the ``[transfer]`` table ``new`` is ``old`` with rows appended to its groups
+    or groups added, every other key the same: new rows only add jobs (a group's best row
+    is chosen among the rows its job found, which its result records)."""
+    old_groups, new_groups = old["groups"], new["groups"]
+    if any(list(new_groups.get(g, []))[:len(rows)] != list(rows)
+           for g, rows in old_groups.items()):
+        return False
+    return ({k: v for k, v in old.items() if k != "groups"}
+            == {k: v for k, v in new.items() if k != "groups"})
+
+
 # SPEC keys whose lists may grow on a saved sweep: more entries only add jobs.
 GROWING_KEYS = ("algos", "scenarios", "seeds", "heuristics")
 
@@ -243,6 +255,8 @@ def _grown(old: dict, new: dict) -> bool:
         new.pop("robustness", None)
     if "transfer" not in old:
         new.pop("transfer", None)
+    elif "transfer" in new and _transfer_grown(old["transfer"], new["transfer"]):
+        old["transfer"] = new["transfer"]
     ev_old, ev_new = old["evaluate"], new["evaluate"]
     presets_old, presets_new = ev_old["profile_presets"], ev_new["profile_presets"]
     if not (set(ev_old["profiles"]) <= set(ev_new["profiles"]) and all(
@@ -259,7 +273,8 @@ def prepare(spec: SweepSpec, sweep_dir: Path) -> None:
     """Create SWEEP_DIR with its ``spec.json``, or check that it holds this same SPEC.
 
     A SPEC may grow on a saved sweep: more algorithms, variants, scenarios, seeds or
-    heuristics, a ``[robustness]`` or ``[transfer]`` section where it had none, more
+    heuristics, a ``[robustness]`` or ``[transfer]`` section where it had none, rows or
+    groups appended to ``[transfer]``'s groups, more
     ``profiles`` or ``profile_presets`` in ``[evaluate]``, or ``roles_episodes`` where
     it was 0, and it may name another ``reference``. That only adds jobs, so the finished
     ones stay valid and ``spec.json`` takes the grown SPEC. Any other change is refused."""
