@@ -77,6 +77,10 @@ class Scenario:
     history: int = 0
     """Past observations stacked after each pursuer's current one, newest first (DESIGN §3;
     0 = none, up to ``HISTORY_MAX``). They change what pursuers see, not the game."""
+    dead_reckoning: bool = False
+    """Under a sensing delay d, each pursuer sees itself where its own commanded moves since
+    the delayed observation have taken it, clamped to the grid (DESIGN §3, §5.1); the other
+    agents stay where they were sensed. No change without a delay, nor to the game."""
 
     def __post_init__(self) -> None:
         check_int("width", self.width, 3, 1024)
@@ -100,6 +104,7 @@ class Scenario:
         check_bool("memory", self.memory)
         object.__setattr__(self, "extra_forces", _canonical_forces(self.extra_forces))
         check_int("history", self.history, 0, HISTORY_MAX)
+        check_bool("dead_reckoning", self.dead_reckoning)
         cells = self.width * self.height
         bodies = self.n_agents + self.n_static_obstacles + self.n_dynamic_obstacles
         if bodies > cells:
@@ -125,8 +130,8 @@ class Scenario:
 
 
 SCENARIO_FIELDS = tuple(f.name for f in fields(Scenario))
-OBSERVATION_FIELDS = ("memory", "extra_forces", "history")
-"""Scenario fields that change only the observation layout, never the game."""
+OBSERVATION_FIELDS = ("memory", "extra_forces", "history", "dead_reckoning")
+"""Scenario fields that change only the observation, never the game."""
 
 
 def _canonical_forces(value: Any) -> tuple[str, ...]:

@@ -147,12 +147,15 @@ def _write_slots(cells, b, a, x, y, best_j, n_best, k, r_s, rel, pres, obs, slot
 
 
 @njit(cache=True)
-def _fill_local(pursuers, evaders, alive, occ, r_s, r_rep, obs, rel_p, pres_p, rel_e, pres_e,
-                forces, seen, noise):
+def _fill_local(pursuers, own, evaders, alive, occ, r_s, r_rep, obs, rel_p, pres_p, rel_e,
+                pres_e, forces, seen, noise):
     """Neighbour slots, wall distances, obstacle patch and forces of every pursuer.
 
-    ``seen`` (B, P, P + E) and ``noise`` (B, P, P + E, 2), or None: what each pursuer's
-    sensors miss and their error on each body's offset (pursuers first, then evaders).
+    ``own`` (B, P, 2): the cell each pursuer takes itself to be on, which every offset, range
+    test, wall distance and patch is relative to (``pursuers`` itself, or its dead-reckoned
+    cell). ``seen`` (B, P, P + E) and ``noise`` (B, P, P + E, 2), or None: what each
+    pursuer's sensors miss and their error on each body's offset (pursuers first, then
+    evaders).
     """
     n_b, n_p = pursuers.shape[0], pursuers.shape[1]
     W, H = occ.shape[1], occ.shape[2]
@@ -161,7 +164,7 @@ def _fill_local(pursuers, evaders, alive, occ, r_s, r_rep, obs, rel_p, pres_p, r
     best_j = np.empty(N_OBS_PURSUERS + 1, np.int64)
     for b in range(n_b):
         for a in range(n_p):
-            x, y = pursuers[b, a, 0], pursuers[b, a, 1]
+            x, y = own[b, a, 0], own[b, a, 1]
             row = obs[b, a]
             row[:] = 0.0
             n = _nearest(pursuers, None, b, x, y, a, r_s2, N_OBS_PURSUERS, best_d, best_j,
@@ -194,17 +197,17 @@ def _fill_local(pursuers, evaders, alive, occ, r_s, r_rep, obs, rel_p, pres_p, r
 
 
 @njit(cache=True)
-def _fill_memory(pursuers, rel_e, pres_e, t, r_s, cap, mem_pos, mem_t, mem_on, obs):
+def _fill_memory(own, rel_e, pres_e, t, r_s, cap, mem_pos, mem_t, mem_on, obs):
     """Each pursuer's last-seen evader, from its own observation only (DESIGN §3).
 
-    The remembered cell is kept in the pursuer's own frame of reference (its cell, i.e. the
-    sum of its own moves) and read out relative to where it is now. Seeing an evader (its
+    The remembered cell is kept in the pursuer's own frame of reference (its cell ``own``,
+    i.e. the sum of its own moves) and read out relative to where it is now. Seeing an evader (its
     nearest, slot 0) overwrites the memory with age 0; an episode start (t = 0, or t below the
     sighting's step), an age above ``cap`` or reaching the remembered cell forgets it.
     """
     for b in range(obs.shape[0]):
         for a in range(obs.shape[1]):
-            x, y = float(pursuers[b, a, 0]), float(pursuers[b, a, 1])
+            x, y = float(own[b, a, 0]), float(own[b, a, 1])
             if t[b] == 0 or t[b] < mem_t[b, a]:
                 mem_on[b, a] = False
             if pres_e[b, a, 0]:
@@ -319,21 +322,28 @@ class Observer:
 
     def observe(self, pursuers: np.ndarray, evaders: np.ndarray, alive: np.ndarray,
                 occ: np.ndarray, seen: np.ndarray | None = None,
-                noise: np.ndarray | None = None, t: np.ndarray | None = None) -> np.ndarray:
+                noise: np.ndarray | None = None, t: np.ndarray | None = None,
+                own: np.ndarray | None = None) -> np.ndarray:
         """Fill and return ``self.obs``; ``self.forces`` holds the same forces in float64.
 
         ``seen`` (B, P, P + E) bool and ``noise`` (B, P, P + E, 2) cells model imperfect
         sensors (``None``: perfect): pursuer a misses body j where ``seen[b, a, j]`` is
         False and reads its offset with the error ``noise[b, a, j]``; bodies are indexed
         pursuers first, then evaders. ``t`` (B,) is each env's step counter (the memory's
-        clock; required with ``memory``, ignored without).
+        clock; required with ``memory``, ignored without). ``own`` (B, P, 2), like
+        ``pursuers``: the cell each pursuer takes itself to be on (Scenario field
+        ``dead_reckoning``, DESIGN §5.1), which everything it observes is relative to; None:
+        its cell in ``pursuers``. The other pursuers stay at their cells in ``pursuers``.
         """
-        _fill_local(pursuers, evaders, alive, occ, self.r_s, self.r_rep, self.obs, self.rel_p,
-                    self.pres_p, self.rel_e, self.pres_e, self.forces, seen, noise)
+        # Without an estimate the pursuers' own cells are passed in its place: one compiled
+        # signature serves both.
+        me = pursuers if own is None else own
+        _fill_local(pursuers, me, evaders, alive, occ, self.r_s, self.r_rep, self.obs,
+                    self.rel_p, self.pres_p, self.rel_e, self.pres_e, self.forces, seen, noise)
         if self.memory:
             if t is None:
                 raise ValueError("Observer(memory=True).observe needs the step counters t")
-            _fill_memory(pursuers, self.rel_e, self.pres_e,
+            _fill_memory(me, self.rel_e, self.pres_e,
                          np.ascontiguousarray(t, dtype=np.int64), self.r_s, MEMORY_AGE_CAP,
                          self.mem_pos, self.mem_t, self.mem_on, self.obs)
         if self.extra_forces:

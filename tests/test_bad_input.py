@@ -63,6 +63,8 @@ BAD_FIELDS = [
     ("history", -1, r"history must be in \[0, 32\], got -1"),
     ("history", 33, r"history must be in \[0, 32\], got 33"),
     ("history", True, r"history must be an int, got True"),
+    ("dead_reckoning", 1, r"dead_reckoning must be a bool, got 1"),
+    ("dead_reckoning", "true", r"dead_reckoning must be a bool"),
 ]
 
 

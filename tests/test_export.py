@@ -187,7 +187,8 @@ def test_graph_inputs_outputs_and_sidecar(runs, exported):
     assert meta["scenario"] == {"width": 8, "height": 8, "r_s": 5.0, "r_rep": 1.5,
                                 "memory": True,
                                 "extra_forces": ["flank", "search", "sep_p", "herd"],
-                                "history": 0, "stay_norm": 0.05}
+                                "history": 0, "dead_reckoning": False,
+                                "stay_norm": 0.05}
     assert meta["layout"]["memory"] == [53, 57] and meta["layout"]["f_herd"] == [63, 65]
     discrete = exported("ppo", "onnx").meta
     assert discrete["outputs"] == ["scores"] and discrete["action"] == "argmax"

@@ -92,7 +92,8 @@ def env_spec(run: RunConfig) -> EnvSpec:
     return EnvSpec(obs_dim=observation_dim(sc.memory, sc.extra_forces, sc.history),
                    state_dim=state_dim(sc.n_pursuers, sc.n_evaders),
                    n_pursuers=sc.n_pursuers, n_actions=5, stay_norm=sc.stay_norm,
-                   memory=sc.memory, extra_forces=sc.extra_forces, history=sc.history)
+                   memory=sc.memory, extra_forces=sc.extra_forces, history=sc.history,
+                   dead_reckoning=sc.dead_reckoning)
 
 
 def with_observation_needs(run: RunConfig, algo_cfg: AlgoConfig) -> RunConfig:

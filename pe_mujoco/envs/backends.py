@@ -140,7 +140,8 @@ class GridBackend(GridGame):
     def step(self, actions: Any, active: np.ndarray | None = None) -> StepOutcome:
         out = super().step(actions, active)
         if self.sensors is not None:
-            self.sensors.record_step(self, self._draws.__getitem__, active, self.num_envs)
+            self.sensors.record_step(self, self._draws.__getitem__, active, self.num_envs,
+                                     actions)
         return out
 
     def levels(self) -> dict[str, np.ndarray]:

@@ -142,7 +142,7 @@ class GameFront:
             obs = self.observer.observe(b.pursuers, b.evaders, b.alive, b.occ, t=b.t)
         else:
             obs = self.observer.observe(s.pursuers, s.evaders, s.alive, s.occ, s.seen,
-                                        s.noise, t=b.t)
+                                        s.noise, t=b.t, own=s.own)
         return obs if self.history is None else self.history.push(obs, b.t)
 
     @property

@@ -94,7 +94,8 @@ class PursuitEvasionTask(control.Task):
                                            t=t)
         else:  # imperfect sensors (DESIGN §5.1)
             local = self._observer.observe(sensed.pursuers, sensed.evaders, sensed.alive,
-                                           sensed.occ, sensed.seen, sensed.noise, t=t)
+                                           sensed.occ, sensed.seen, sensed.noise, t=t,
+                                           own=sensed.own)
         if self._history is not None:
             local = self._history.push(local, t)
         state = global_state(pursuers, evaders, alive, t,

@@ -102,7 +102,8 @@ def policy_graph(run: str | Path, which: str = "best") -> tuple[nn.Module, dict[
         "scenario": {"width": scenario["width"], "height": scenario["height"],
                      "r_s": scenario["r_s"], "r_rep": scenario["r_rep"],
                      "memory": spec.memory, "extra_forces": list(spec.extra_forces),
-                     "history": spec.history, "stay_norm": spec.stay_norm},
+                     "history": spec.history, "dead_reckoning": spec.dead_reckoning,
+                     "stay_norm": spec.stay_norm},
     }
     return module.eval(), meta
 

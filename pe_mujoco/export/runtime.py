@@ -11,7 +11,9 @@ sidecar written beside the graph (``PolicyRuntime.load``).
   builds from the same cells: neighbour slots, wall distances, the 5x5 patch, F_goal, F_coh,
   F_sep (Eq. 9-14), the opt-in memory and the extra forces F_flank, F_search, F_sep^P, F_herd
   (DESIGN §3.1). Its arithmetic follows the compiled code step for step, so that the same
-  float64 operations give the same float32 values.
+  float64 operations give the same float32 values. With ``dead_reckoning`` in the sidecar
+  (DESIGN §5.1) cells ``age`` steps old are read from where the moves this runtime returned
+  since then have taken each pursuer.
 - ``PolicyRuntime.move`` turns the graph's first output into moves (Table 1: 0 up, 1 down,
   2 left, 3 right, 4 stay): Eq. 19, the angular mapping with ``stay_norm``, for a control
   vector (Multi-Head DDPG, DDPG), the highest of the five move scores (first on ties) for
@@ -38,6 +40,8 @@ PATCH_RADIUS = 2
 PATCH_SIDE = 2 * PATCH_RADIUS + 1
 BASE_DIM, MEMORY_DIM = 53, 4
 MEMORY_AGE_CAP = 20
+MAX_AGE = 20
+"""Oldest observation ``observe`` takes, in steps (the largest ``obs_delay``)."""
 EXTRA_FORCES = ("flank", "search", "sep_p", "herd")
 _CLOCKWISE = (3, 2, 0, 1)  # a wander heading turned clockwise: up->right, down->left, ...
 _SECTOR_TO_ACTION = np.array([3, 0, 2, 1], dtype=np.int64)  # right, up, left, down
@@ -227,6 +231,10 @@ class PolicyRuntime:
         self.history = int(sc.get("history", 0))
         if self.history < 0:
             raise ValueError(f"scenario.history: must be >= 0, got {self.history}")
+        self.dead_reckoning = sc.get("dead_reckoning", False)
+        if not isinstance(self.dead_reckoning, bool):
+            raise ValueError(f"scenario.dead_reckoning: must be true or false, got "
+                             f"{self.dead_reckoning!r}")
         self.obs_dim = int(meta["obs_dim"])
         self.frame_dim = BASE_DIM + MEMORY_DIM * self.memory + 2 * len(self.extra_forces)
         expected = self.frame_dim * (1 + self.history)
@@ -252,29 +260,59 @@ class PolicyRuntime:
         return dict(self.meta["scenario"])
 
     def reset(self) -> None:
-        """Forget the memory and the wander headings, and restart the step counter."""
+        """Forget the memory, the wander headings and the moves returned, and restart the
+        step counter."""
         self.t = 0
         self._mem: dict[int, tuple[float, float, int]] = {}  # pursuer -> (x, y, step seen)
         self._heading: dict[int, int] = {}
         self._past: np.ndarray | None = None  # (history, P, frame_dim), newest first
+        self._moved: dict[int, np.ndarray] = {}  # step -> (P, 2) cells each move went
 
     def move(self, output: np.ndarray) -> np.ndarray:
         """The moves (N,) of the graph's first output: Eq. 19 on a control (N, 2) with the
-        policy's ``stay_norm``, or the best of five move scores (N, 5)."""
-        if self.action == "eq19":
-            return control_moves(output, self.stay_norm)
-        return score_moves(output)
+        policy's ``stay_norm``, or the best of five move scores (N, 5). With
+        ``dead_reckoning`` they are remembered as the pursuers' commands of the step last
+        observed (a second call in that step replaces them)."""
+        moves = (control_moves(output, self.stay_norm) if self.action == "eq19"
+                 else score_moves(output))
+        if self.dead_reckoning:
+            step = self.t - 1
+            self._moved[step] = MOVES[moves]
+            for old in [s for s in self._moved if s < step - MAX_AGE]:
+                del self._moved[old]
+        return moves
+
+    def _reckoned(self, pursuers: np.ndarray, step: int, age: int) -> np.ndarray:
+        """DESIGN §5.1: p̂ = clamp(p_{t-d} + Σ_{τ=t-d}^{t-1} m_τ) with d = ``age``, m_τ the
+        move returned at step τ (none before the episode start, nor for a step without a
+        ``move`` call)."""
+        total = np.zeros_like(pursuers)
+        for tau in range(max(0, step - age), step):
+            moved = self._moved.get(tau)
+            if moved is None:
+                continue
+            if moved.shape != pursuers.shape:
+                raise ValueError(f"pursuers: {len(pursuers)} cells, but the moves returned "
+                                 f"at step {tau} were for {len(moved)} pursuers")
+            total += moved
+        return np.clip(pursuers + total, 0, (self.width - 1, self.height - 1))
 
     def observe(self, pursuers: np.ndarray, evaders: np.ndarray,
                 alive: np.ndarray | None = None, obstacles: np.ndarray | None = None,
-                t: int | None = None) -> np.ndarray:
+                t: int | None = None, age: int = 0) -> np.ndarray:
         """(P, obs_dim) float32 observations of the pursuers at cells ``pursuers`` (P, 2).
 
         ``evaders`` (E, 2) cells, ``alive`` (E,) whether each is still free (default all),
         ``obstacles`` (K, 2) blocked cells (static and dynamic obstacles), ``t`` the step
         of the episode (default: 0 after ``reset``, then one more per call), which the
-        memory and F_search read; a call at ``t = 0`` starts an episode.
+        memory and F_search read; a call at ``t = 0`` starts an episode. ``age``: how many
+        steps old the cells are (0 to ``MAX_AGE``; from the localisation's timestamps);
+        with ``dead_reckoning`` each pursuer then sees itself advanced by the moves ``move``
+        returned in the last ``age`` steps, and the other bodies where the cells put them.
         """
+        if isinstance(age, bool) or not isinstance(age, (int, np.integer)) or not (
+                0 <= age <= MAX_AGE):
+            raise ValueError(f"age: must be an int in [0, {MAX_AGE}] (steps), got {age!r}")
         pursuers = np.asarray(pursuers, dtype=np.int64).reshape(-1, 2)
         evaders = np.asarray(evaders, dtype=np.int64).reshape(-1, 2)
         alive = (np.ones(len(evaders), bool) if alive is None
@@ -295,12 +333,14 @@ class PolicyRuntime:
         if step == 0:
             self.reset()
         self.t = step + 1
+        own = (self._reckoned(pursuers, step, int(age)) if self.dead_reckoning and age
+               else pursuers)
         obs = np.zeros((len(pursuers), self.frame_dim), np.float32)
         for a in range(len(pursuers)):
-            rel_p, pres_p, rel_e, pres_e = self._local(pursuers, evaders, alive, blocked, a,
-                                                       obs[a])
+            rel_p, pres_p, rel_e, pres_e = self._local(pursuers, own[a], evaders, alive,
+                                                       blocked, a, obs[a])
             if self.memory:
-                self._remember(a, pursuers[a], rel_e, pres_e, step, obs[a])
+                self._remember(a, own[a], rel_e, pres_e, step, obs[a])
             if self.extra_forces:
                 self._extra(a, rel_p, pres_p, rel_e, pres_e, step, obs[a])
         return self._stack(obs)
@@ -337,9 +377,10 @@ class PolicyRuntime:
         rel = [[f[2], f[3]] for f in found[:k]] + [[0.0, 0.0]] * max(0, k - len(found))
         return rel, [s < len(found) for s in range(k)]
 
-    def _local(self, pursuers, evaders, alive, blocked, a, row):
-        """DESIGN §3: neighbour slots, walls, patch and F_goal, F_coh, F_sep into ``row``."""
-        x, y = int(pursuers[a, 0]), int(pursuers[a, 1])
+    def _local(self, pursuers, cell, evaders, alive, blocked, a, row):
+        """DESIGN §3: neighbour slots, walls, patch and F_goal, F_coh, F_sep into ``row``,
+        of pursuer ``a`` at ``cell``."""
+        x, y = int(cell[0]), int(cell[1])
         r_s, W, H = self.r_s, self.width, self.height
         rel_p, pres_p = self._nearest(pursuers, x, y, a, None, N_OBS_PURSUERS)
         rel_e, pres_e = self._nearest(evaders, x, y, -1, alive, N_OBS_EVADERS)

@@ -132,7 +132,7 @@ class MujocoBackend:
         out = self._mode.step(self, actions, active)
         if self.sensors is not None:
             self.sensors.record_step(self.game, lambda b: self.arenas[b].sensor_draws, active,
-                                     self.num_envs)
+                                     self.num_envs, actions)
         return out
 
     def sensed(self) -> SensorHistory | None:

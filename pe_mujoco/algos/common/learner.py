@@ -17,8 +17,8 @@ import numpy as np
 @dataclass(frozen=True)
 class EnvSpec:
     """Sizes an algorithm needs: local observation, global state, pursuers, moves, and the
-    observation's opt-in parts (Scenario fields ``memory``, ``extra_forces`` and
-    ``history``)."""
+    observation's opt-in parts (Scenario fields ``memory``, ``extra_forces``, ``history`` and
+    ``dead_reckoning``)."""
 
     obs_dim: int
     state_dim: int
@@ -28,15 +28,21 @@ class EnvSpec:
     memory: bool = False
     extra_forces: tuple[str, ...] = ()
     history: int = 0
+    dead_reckoning: bool = False
 
     def __post_init__(self) -> None:
         # Checkpoints store the spec as JSON-like data, where tuples come back as lists.
         object.__setattr__(self, "extra_forces", tuple(self.extra_forces))
 
     def observation_fields(self) -> dict[str, Any]:
-        """The scenario fields an env needs to produce this spec's observations."""
-        return {"memory": self.memory, "extra_forces": self.extra_forces,
-                "history": self.history}
+        """The scenario fields an env needs to produce this spec's observations.
+        ``dead_reckoning`` is named only when on: it sizes nothing, so a policy trained
+        without it also runs with the predictor if the scenario asks for it."""
+        fields: dict[str, Any] = {"memory": self.memory, "extra_forces": self.extra_forces,
+                                  "history": self.history}
+        if self.dead_reckoning:
+            fields["dead_reckoning"] = True
+        return fields
 
 
 @dataclass
