@@ -9,7 +9,7 @@ builds on this module for the arena's other imperfections.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -127,8 +127,8 @@ class SensorHistory:
     ``game`` is anything with the grid's cell arrays and its ``scenario`` (a ``GridGame``).
 
     With the scenario's ``dead_reckoning`` and a delay, ``own`` (B, P, 2) is each pursuer's
-    estimate of its current cell (``dead_reckoned``) from a ring of the moves it was
-    commanded; otherwise ``own`` is None and a pursuer's own cell is its sensed one.
+    estimate of its current cell from a ring of the moves it was commanded (``record_step``);
+    otherwise ``own`` is None and a pursuer's own cell is its sensed one.
     """
 
     NAMES = ("pursuers", "evaders", "alive", "occ")
@@ -151,15 +151,17 @@ class SensorHistory:
         self.noise = np.zeros((B, P, P + E, 2)) if cfg.obs_noise else None
         self.own: np.ndarray | None = None
         if d and game.scenario.dead_reckoning:
-            # Slot tau % d: the (dx, dy) of the move commanded at step tau, the last d steps.
-            self._moved = np.zeros((d, B, P, 2), np.int64)
+            # Slot tau % (d + 1): the (dx, dy) of the moves commanded at step tau; ``_ahead``
+            # their sum over each env's window, kept as a running sum; ``_window`` its d.
+            self._moved = np.zeros((d + 1, B, P, 2), np.int64)
+            self._ahead = np.zeros((B, P, 2), np.int64)
+            self._window = np.zeros(B, np.int64)
             self.own = self.pursuers.copy()
-            self._size = np.array([game.occ.shape[1], game.occ.shape[2]], np.int64)
+            self._top = np.array([game.occ.shape[1] - 1, game.occ.shape[2] - 1], np.int64)
 
-    def record(self, game: Any, b: int, draws: SensorDraws, fresh: bool,
-               moves: np.ndarray | None = None) -> None:
-        """Env ``b`` reset (``fresh``) or stepped with the commanded ``moves`` (B, P), Table 1
-        order (needed with ``own``): store its cells, take its sensor errors."""
+    def record(self, game: Any, b: int, draws: SensorDraws, fresh: bool) -> None:
+        """Env ``b`` reset (``fresh``) or stepped: store its cells, take its sensor errors
+        (a step's commanded moves come through ``record_step``)."""
         ring_d = self.delay
         t = self._count[b] = 0 if fresh else self._count[b] + 1
         if ring_d:
@@ -174,44 +176,40 @@ class SensorHistory:
             old = (t - d) % (ring_d + 1) if t >= d else 0
             for name, ring in self._ring.items():
                 getattr(self, name)[b] = ring[old, b]
-            if self.own is not None:
-                self._reckon(b, t, d, fresh, moves)
+            if fresh and self.own is not None:  # no move before the episode start
+                self._moved[:, b] = 0
+                self._ahead[b] = 0
+                self._window[b] = d
+                self.own[b] = self.pursuers[b]
         if self.seen is not None:
             self.seen[b] = draws.seen[min(t, len(draws.seen) - 1)]
         if self.noise is not None:
             self.noise[b] = draws.noise[min(t, len(draws.noise) - 1)]
 
-    def _reckon(self, b: int, t: int, d: int, fresh: bool, moves: np.ndarray | None) -> None:
-        """``own[b]``: the sensed cells of step max(0, t - d) advanced by the moves commanded
-        from that step to t - 1, clamped to the grid (``dead_reckoned``)."""
-        moved = self._moved
-        if fresh:
-            moved[:, b] = 0
-        else:
-            if moves is None:
-                raise ValueError("dead_reckoning: a step must pass its commanded moves")
-            moved[(t - 1) % len(moved), b] = MOVES[moves[b]]
-        self.own[b] = dead_reckoned(self.pursuers[b], moved[:, b], t, d, self._size)
-
     def record_step(self, game: Any, draws_of: Callable[[int], SensorDraws],
                     active: np.ndarray | None, num_envs: int,
                     moves: np.ndarray | None = None) -> None:
-        """The ``active`` envs (default all) stepped with the commanded ``moves`` (B, P);
-        ``draws_of(b)``: env ``b``'s draws."""
-        envs: Iterable[int] = range(num_envs) if active is None else np.flatnonzero(active)
-        if moves is not None:
-            moves = np.asarray(moves, np.int64)
+        """The ``active`` envs (default all) stepped with the commanded ``moves`` (B, P),
+        Table 1 order (needed with ``own``); ``draws_of(b)``: env ``b``'s draws."""
+        envs = np.arange(num_envs) if active is None else np.flatnonzero(active)
         for b in envs:
-            self.record(game, int(b), draws_of(int(b)), fresh=False, moves=moves)
+            self.record(game, int(b), draws_of(int(b)), fresh=False)
+        if self.own is not None:
+            if moves is None:
+                raise ValueError("dead_reckoning: a step must pass its commanded moves")
+            self._reckon(envs, np.asarray(moves, np.int64))
 
-
-def dead_reckoned(sensed: np.ndarray, moved: np.ndarray, t: int, d: int,
-                  size: np.ndarray) -> np.ndarray:
-    """Each pursuer's estimate of its current cell (DESIGN §5.1), (P, 2):
-    p̂ = clamp(p_{t-d} + Σ_{τ=t-d}^{t-1} m_τ), with m_τ the unit vector of the move commanded
-    at step τ (``moved[τ % len(moved)]``, (R, P, 2), R >= d) and no move before step 0;
-    ``sensed`` (P, 2) the cells the sensors read (of step max(0, t - d)), ``size`` (W, H)."""
-    total = np.zeros_like(sensed)
-    for tau in range(max(0, t - d), t):
-        total += moved[tau % len(moved)]
-    return np.clip(sensed + total, 0, size - 1)
+    def _reckon(self, envs: np.ndarray, moves: np.ndarray) -> None:
+        """DESIGN §5.1: ``own`` of the stepped ``envs`` is
+        p̂ = clamp(p_{t-d} + Σ_{τ=t-d}^{t-1} m_τ), m_τ the unit vector of the move commanded
+        at step τ (none before step 0), p_{t-d} the sensed cells; the sum is kept running:
+        the step's move enters the window and the one of step t - 1 - d leaves it."""
+        moved, ahead = self._moved, self._ahead
+        t, d = self._count[envs], self._window[envs]
+        new = MOVES[moves[envs]]
+        moved[(t - 1) % len(moved), envs] = new
+        ahead[envs] += new
+        leaving = t - 1 - d
+        out = leaving >= 0
+        ahead[envs[out]] -= moved[leaving[out] % len(moved), envs[out]]
+        self.own[envs] = np.clip(self.pursuers[envs] + ahead[envs], 0, self._top)

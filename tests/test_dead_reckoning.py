@@ -194,12 +194,24 @@ def test_the_runtime_reckons_with_the_moves_it_returned_as_the_env_does():
     assert len(set(ages.tolist())) > 1 or ages.max() > 0
 
 
-def test_the_runtime_refuses_a_bad_age():
+def test_the_runtime_counts_the_moves_commanded_and_refuses_bad_input():
+    """A pursuer at (3, 3) commanded right at step 0 sees itself at (4, 3) in cells one step
+    old; a move the robot replaced (``commanded``) counts instead of the one returned."""
     sc = make_scenario("paper", dead_reckoning=True)
     runtime = PolicyRuntime(sidecar(sc, 53))
+    left = OBS_LAYOUT["walls"].start + 2
+    runtime.observe([[3, 3]], [[9, 9]], t=0)
+    assert runtime.move(np.array([[1.0, 0.0]])).tolist() == [RIGHT]
+    assert runtime.observe([[3, 3]], [[9, 9]], t=1, age=1)[0, left] == np.float32(4 / sc.r_s)
+    assert runtime.observe([[3, 3]], [[9, 9]], t=1, age=0)[0, left] == np.float32(3 / sc.r_s)
+    runtime.move(np.array([[1.0, 0.0]]))
+    runtime.commanded([STAY])
+    assert runtime.observe([[3, 3]], [[9, 9]], t=2, age=2)[0, left] == np.float32(4 / sc.r_s)
     for age in (-1, 21, 1.5, True):
         with pytest.raises(ValueError, match=r"age: must be an int in \[0, 20\]"):
             runtime.observe([[0, 0]], [[3, 3]], age=age)
+    with pytest.raises(ValueError, match=r"moves: each must be in 0..4"):
+        runtime.commanded([5])
     with pytest.raises(ValueError, match="dead_reckoning: must be true or false"):
         PolicyRuntime({**sidecar(sc, 53), "scenario": {**sidecar(sc, 53)["scenario"],
                                                        "dead_reckoning": "yes"}})

@@ -276,11 +276,20 @@ class PolicyRuntime:
         moves = (control_moves(output, self.stay_norm) if self.action == "eq19"
                  else score_moves(output))
         if self.dead_reckoning:
-            step = self.t - 1
-            self._moved[step] = MOVES[moves]
-            for old in [s for s in self._moved if s < step - MAX_AGE]:
-                del self._moved[old]
+            self.commanded(moves)
         return moves
+
+    def commanded(self, moves: np.ndarray) -> None:
+        """Remember ``moves`` (P,), Table 1 order, as the pursuers' commands of the step last
+        observed (``move`` calls it; a robot that sends other moves calls it with those)."""
+        moves = np.asarray(moves, dtype=np.int64).reshape(-1)
+        if moves.size and (moves.min() < 0 or moves.max() >= len(MOVES)):
+            raise ValueError(f"moves: each must be in 0..{len(MOVES) - 1} (up, down, left, "
+                             f"right, stay), got {moves.tolist()}")
+        step = self.t - 1
+        self._moved[step] = MOVES[moves]
+        for old in [s for s in self._moved if s < step - MAX_AGE]:
+            del self._moved[old]
 
     def _reckoned(self, pursuers: np.ndarray, step: int, age: int) -> np.ndarray:
         """DESIGN §5.1: p̂ = clamp(p_{t-d} + Σ_{τ=t-d}^{t-1} m_τ) with d = ``age``, m_τ the
