@@ -20,9 +20,10 @@ from pe_mujoco.algos.trainer import train
 from pe_mujoco.config import make_scenario
 from pe_mujoco.envs.core import GameFront
 from pe_mujoco.evaluation.episodes import evaluate
+from pe_mujoco.export.graph import policy_graph
 from pe_mujoco.export.runtime import PolicyRuntime
 from pe_mujoco.grid.rules import DYNAMIC, STATIC
-from pe_mujoco.observe import OBS_LAYOUT, observation_dim
+from pe_mujoco.observe import OBS_DIM, OBS_LAYOUT, observation_dim
 from pe_mujoco.policies.base import observed_scenario
 
 TINY = {"width": 8, "height": 8, "n_pursuers": 4, "n_evaders": 1, "max_steps": 16,
@@ -231,6 +232,11 @@ def test_a_run_trained_with_it_records_it_and_plays_with_it(tmp_path, one_torch_
     result = evaluate(policy, make_scenario("paper", **TINY), episodes=2, num_envs=2,
                       obs_delay=2)
     assert result.scenario["dead_reckoning"] is True
+    # The export's sidecar carries it, in the form the runtime test above builds by hand.
+    _, meta = policy_graph(tmp_path / "run", "final")
+    trained = make_scenario("paper", **TINY, dead_reckoning=True)
+    assert meta["scenario"] == sidecar(trained, OBS_DIM)["scenario"]
+    assert PolicyRuntime(meta).dead_reckoning
     # A policy trained without it names nothing: the scenario chooses.
     plain = make_policy("pursuit-only", "paper")
     sc = make_scenario("paper", dead_reckoning=True)

@@ -63,8 +63,9 @@ def explained_heads(info: dict) -> tuple[str, ...]:
 
 def observed_scenario(scenario: Scenario, policy: object) -> Scenario:
     """``scenario`` with the observation a policy was trained on: its ``observation_fields``
-    (Scenario fields ``memory`` and ``extra_forces``, which change what pursuers see and
-    never the game). Policies without the attribute read the scenario's own observation."""
+    (Scenario fields ``memory``, ``extra_forces``, ``history`` and, when it was trained with
+    it, ``dead_reckoning``: they change what pursuers see and never the game). Policies
+    without the attribute read the scenario's own observation."""
     fields = getattr(policy, "observation_fields", None) or {}
     unknown = set(fields) - set(OBSERVATION_FIELDS)
     if unknown:
