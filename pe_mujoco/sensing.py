@@ -9,12 +9,13 @@ builds on this module for the arena's other imperfections.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 
+from .grid.rules import MOVES
 from .validate import check_choice, check_int, check_number
 
 STREAMS = ("mass", "gain", "damping", "radius", "floor_friction", "wall_friction",
@@ -123,7 +124,11 @@ class SensorHistory:
     ``pursuers``/``evaders``/``alive``/``occ`` are the sensed (delayed) arrays; ``seen``
     (B, P, N) and ``noise`` (B, P, N, 2) are None when that imperfection is off. They are
     drawn when an env resets or steps, so reading the observation twice gives the same.
-    ``game`` is anything with the grid's cell arrays (a ``GridGame``).
+    ``game`` is anything with the grid's cell arrays and its ``scenario`` (a ``GridGame``).
+
+    With the scenario's ``dead_reckoning`` and a delay, ``own`` (B, P, 2) is each pursuer's
+    estimate of its current cell from a ring of the moves it was commanded (``record_step``);
+    otherwise ``own`` is None and a pursuer's own cell is its sensed one.
     """
 
     NAMES = ("pursuers", "evaders", "alive", "occ")
@@ -144,9 +149,19 @@ class SensorHistory:
                 setattr(self, name, getattr(game, name))
         self.seen = np.ones((B, P, P + E), np.bool_) if cfg.obs_dropout else None
         self.noise = np.zeros((B, P, P + E, 2)) if cfg.obs_noise else None
+        self.own: np.ndarray | None = None
+        if d and game.scenario.dead_reckoning:
+            # Slot tau % (d + 1): the (dx, dy) of the moves commanded at step tau; ``_ahead``
+            # their sum over each env's window, kept as a running sum; ``_window`` its d.
+            self._moved = np.zeros((d + 1, B, P, 2), np.int64)
+            self._ahead = np.zeros((B, P, 2), np.int64)
+            self._window = np.zeros(B, np.int64)
+            self.own = self.pursuers.copy()
+            self._top = np.array([game.occ.shape[1] - 1, game.occ.shape[2] - 1], np.int64)
 
     def record(self, game: Any, b: int, draws: SensorDraws, fresh: bool) -> None:
-        """Env ``b`` reset (``fresh``) or stepped: store its cells, take its sensor errors."""
+        """Env ``b`` reset (``fresh``) or stepped: store its cells, take its sensor errors
+        (a step's commanded moves come through ``record_step``)."""
         ring_d = self.delay
         t = self._count[b] = 0 if fresh else self._count[b] + 1
         if ring_d:
@@ -161,14 +176,40 @@ class SensorHistory:
             old = (t - d) % (ring_d + 1) if t >= d else 0
             for name, ring in self._ring.items():
                 getattr(self, name)[b] = ring[old, b]
+            if fresh and self.own is not None:  # no move before the episode start
+                self._moved[:, b] = 0
+                self._ahead[b] = 0
+                self._window[b] = d
+                self.own[b] = self.pursuers[b]
         if self.seen is not None:
             self.seen[b] = draws.seen[min(t, len(draws.seen) - 1)]
         if self.noise is not None:
             self.noise[b] = draws.noise[min(t, len(draws.noise) - 1)]
 
     def record_step(self, game: Any, draws_of: Callable[[int], SensorDraws],
-                    active: np.ndarray | None, num_envs: int) -> None:
-        """The ``active`` envs (default all) stepped; ``draws_of(b)``: env ``b``'s draws."""
-        envs: Iterable[int] = range(num_envs) if active is None else np.flatnonzero(active)
+                    active: np.ndarray | None, num_envs: int,
+                    moves: np.ndarray | None = None) -> None:
+        """The ``active`` envs (default all) stepped with the commanded ``moves`` (B, P),
+        Table 1 order (needed with ``own``); ``draws_of(b)``: env ``b``'s draws."""
+        envs = np.arange(num_envs) if active is None else np.flatnonzero(active)
         for b in envs:
             self.record(game, int(b), draws_of(int(b)), fresh=False)
+        if self.own is not None:
+            if moves is None:
+                raise ValueError("dead_reckoning: a step must pass its commanded moves")
+            self._reckon(envs, np.asarray(moves, np.int64))
+
+    def _reckon(self, envs: np.ndarray, moves: np.ndarray) -> None:
+        """DESIGN §5.1: ``own`` of the stepped ``envs`` is
+        p̂ = clamp(p_{t-d} + Σ_{τ=t-d}^{t-1} m_τ), m_τ the unit vector of the move commanded
+        at step τ (none before step 0), p_{t-d} the sensed cells; the sum is kept running:
+        the step's move enters the window and the one of step t - 1 - d leaves it."""
+        moved, ahead = self._moved, self._ahead
+        t, d = self._count[envs], self._window[envs]
+        new = MOVES[moves[envs]]
+        moved[(t - 1) % len(moved), envs] = new
+        ahead[envs] += new
+        leaving = t - 1 - d
+        out = leaving >= 0
+        ahead[envs[out]] -= moved[leaving[out] % len(moved), envs[out]]
+        self.own[envs] = np.clip(self.pursuers[envs] + ahead[envs], 0, self._top)
