@@ -328,11 +328,11 @@ def test_the_transfer_protocol_plans_its_matrix():
 
     root = Path(__file__).resolve().parents[1]
     spec = load_spec(root / "train" / "protocol-transfer.toml")
-    assert len(spec.seeds) == 5 and len(spec.algos) == 20
+    assert len(spec.seeds) == 5 and len(spec.algos) == 22
     assert spec.evaluate.episodes == 1000 and spec.evaluate.mujoco_episodes >= 500
     jobs = {j.key: j for j in plan(spec)}
     for group, rows in spec.transfer.groups.items():
-        assert len(rows) == 5, group
+        assert len(rows) == (7 if group == "mhddpg" else 5), group
         for row in rows:
             for c in ("paper-grid", "paper-mujoco", "paper-mujoco-realistic",
                       "paper-mujoco-harsh", "fast-evaders-mujoco-harsh"):
@@ -340,7 +340,14 @@ def test_the_transfer_protocol_plans_its_matrix():
         assert f"best-row/{group}/paper" in jobs
         finetune = jobs[f"train/{rows[3]}-paper-s0"]
         assert f"train/{rows[0]}-paper-s0" in finetune.needs  # (d) starts from (a)
-        assert spec.entry(rows[4]).scenario == {**spec.entry(rows[2]).scenario, "history": 3}
+        arena, predictor = spec.entry(rows[2]), spec.entry(rows[-1])  # (c) and (g)
+        assert predictor.scenario == {**arena.scenario, "dead_reckoning": True}
+        assert {k: v for k, v in predictor.run.items() if k != "scenario_overrides"} == \
+            {k: v for k, v in arena.run.items() if k != "scenario_overrides"}
+    mh = spec.transfer.groups["mhddpg"]
+    assert spec.entry(mh[4]).scenario == {"history": 3}  # (e)
+    assert spec.entry(mh[5]).scenario == {"dead_reckoning": True}  # (f): (a) + the predictor
+    assert "backend" not in spec.entry(mh[5]).run and "backend" not in spec.entry(mh[0]).run
     for h in ("herd", "encircle"):
         assert f"evaluate/{h}/fast-evaders-mujoco-harsh" in jobs
     assert spec.robustness is not None
