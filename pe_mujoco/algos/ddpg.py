@@ -29,7 +29,9 @@ Choices the paper leaves open (each a config field):
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -41,10 +43,10 @@ from ..validate import ConfigError, check_choice, check_int, check_number, flag
 from .common.buffer import ReplayBuffer
 from .common.config import AlgoConfig
 from .common.learner import ActOutput, EnvSpec, Transition
-from .common.nets import CentralCritic, PlainActor, polyak_update
+from .common.nets import CentralCritic, MLPPass, PlainActor, polyak_update
 from .common.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from .common.off_policy import OffPolicyLearner
-from .common.persistence import adam
+from .common.persistence import adam, adam_step
 from .common.policy import ActorPolicy
 from .common.seeding import child_seeds, seeded_init
 
@@ -88,6 +90,42 @@ class DDPGConfig(AlgoConfig):
                               f"({self.batch_size})")
 
 
+class UpdatePasses:
+    """The hand-written passes of ``DDPG.update`` over the learner's four networks, and the
+    buffers they reuse: the critic's input ``[s, O, a]`` and the constant ∂L_μ/∂Q."""
+
+    def __init__(self, actor: nn.Module, critic: nn.Module, actor_target: nn.Module,
+                 critic_target: nn.Module, action_start: int):
+        self.actor_net, self.actor_target_net = actor, actor_target
+        self.actor, self.critic = MLPPass(actor), MLPPass(critic)
+        self.actor_target, self.critic_target = MLPPass(actor_target), MLPPass(critic_target)
+        self.action_columns = slice(action_start, None)
+        self.targets = [*critic_target.parameters(), *actor_target.parameters()]
+        self.sources = [*critic.parameters(), *actor.parameters()]
+        self._inputs: dict[int, torch.Tensor] = {}
+        self._mean_grad: dict[int, torch.Tensor] = {}
+
+    def act(self, net: MLPPass, obs: torch.Tensor) -> tuple[torch.Tensor, Any]:
+        """μ(O) of the actor (or target actor) ``net``, and what its ``output_grad`` needs."""
+        module = self.actor_net if net is self.actor else self.actor_target_net
+        return module.output(net.forward(obs), obs)
+
+    def q(self, net: MLPPass, state: torch.Tensor, obs: torch.Tensor, action: torch.Tensor
+          ) -> torch.Tensor:
+        """Q(s, O, a) (N,) of the critic (or target critic) ``net``, as ``CentralCritic``."""
+        x = self._inputs.get(id(net))
+        if x is None or x.shape[0] != state.shape[0]:
+            width = state.shape[1] + obs.shape[1] + action.shape[1]
+            x = self._inputs[id(net)] = state.new_empty((state.shape[0], width))
+        return net.forward(torch.cat([state, obs, action], dim=-1, out=x)).squeeze(-1)
+
+    def mean_grad(self, n: int) -> torch.Tensor:
+        """∂(-mean Q)/∂Q: -1/N for each of the N rows, (N, 1)."""
+        if n not in self._mean_grad:
+            self._mean_grad[n] = torch.full((n, 1), -1.0 / n)
+        return self._mean_grad[n]
+
+
 class DDPG(OffPolicyLearner):
     """Parameter-shared DDPG with a centralised critic (CTDE); the actor outputs ``a``."""
 
@@ -118,6 +156,8 @@ class DDPG(OffPolicyLearner):
                       if cfg.noise == "ou" else GaussianNoise(cfg.noise_sigma, noise_seed))
         self.learning_starts = cfg.batch_size
         self.updates_per_step = cfg.updates_per_step
+        self._fast = UpdatePasses(self.actor, self.critic, self.actor_target,
+                                  self.critic_target, spec.state_dim + spec.obs_dim)
 
     def make_actor(self) -> nn.Module:
         """μ(O; θ_μ) = tanh(MLP(O)) in [-1, 1]²."""
@@ -146,7 +186,44 @@ class DDPG(OffPolicyLearner):
 
     # --------------------------------------------------------------- learning
     def update(self) -> dict[str, float]:
-        """One gradient step of critic and actor, then the target networks (Eq. 22-25)."""
+        """One gradient step of critic and actor, then the target networks (Eq. 22-25).
+
+        The math of ``update_autograd``, in its order, through hand-written passes
+        (``nets.MLPPass``): no autograd graph, the batch gathered into one reused tensor, the
+        fused Adam kernel called directly (``adam_step``). Equal to ``update_autograd`` to
+        float rounding (``tests/test_fast_update.py`` holds them together over 200 steps)."""
+        cfg, fast = self.cfg, self._fast
+        b = self.buffer.sample(cfg.batch_size)
+        with torch.no_grad():
+            # Eq. 23: y = r + (1 - terminated) γ Q'(s', O', μ'(O')).
+            next_action, _ = fast.act(fast.actor_target, b["next_obs"])
+            next_q = fast.q(fast.critic_target, b["next_state"], b["next_obs"], next_action)
+            y = b["reward"] + cfg.gamma * (1.0 - b["terminated"]) * next_q
+            # Eq. 22: L_Q = mean (y - Q(s, O, a_noisy))²; ∂L_Q/∂Q = 2 (Q - y) / N.
+            q = fast.q(fast.critic, b["state"], b["obs"], b["action"])
+            td = q - y
+            critic_loss = self._finite(td.square().mean(), "critic", 22)
+            q_mean = q.mean().item()  # now: the next critic pass reuses q's buffer
+            fast.critic.backward(td.unsqueeze(-1).mul_(2.0 / td.shape[0]))
+            adam_step(self.critic_opt)
+            # Eq. 24: L_μ = -mean Q(s, O, μ(O)) through the updated critic; ∂L_μ/∂Q = -1/N,
+            # carried to the action only (the critic's weights stay as they are), then into
+            # the actor.
+            action, saved = fast.act(fast.actor, b["obs"])
+            actor_loss = self._finite(-fast.q(fast.critic, b["state"], b["obs"], action).mean(),
+                                      "actor", 24)
+            grad_a = fast.critic.backward(fast.mean_grad(td.shape[0]), weight_grads=False,
+                                          input_columns=fast.action_columns)
+            fast.actor.backward(self.actor.output_grad(saved, grad_a))
+            adam_step(self.actor_opt)
+            # Eq. 25: θ' <- τ θ + (1 - τ) θ' (critic and actor in one fused lerp).
+            torch._foreach_lerp_(fast.targets, fast.sources, cfg.tau)
+        self.updates += 1
+        return {"critic_loss": critic_loss, "actor_loss": actor_loss, "q_mean": q_mean}
+
+    def update_autograd(self) -> dict[str, float]:
+        """``update`` written plainly with autograd: the reference of the fast path (and the
+        path for a loss term ``nets.MLPPass`` does not differentiate)."""
         cfg = self.cfg
         b = self.buffer.sample(cfg.batch_size)
         # Eq. 23: y = r + (1 - terminated) γ Q'(s', O', μ'(O')).
@@ -157,18 +234,13 @@ class DDPG(OffPolicyLearner):
         # Eq. 22: L_Q = mean (y - Q(s, O, a_noisy))².
         q = self.critic(b["state"], b["obs"], b["action"])
         critic_loss = mse_loss(q, y)
-        if not torch.isfinite(critic_loss):
-            # Checked before any optimiser step, so the learner keeps its last good weights.
-            raise FloatingPointError(f"{self.name} update {self.updates + 1}: critic loss "
-                                     f"{critic_loss.item()} (Eq. 22) is not finite")
+        self._finite(critic_loss, "critic", 22)
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_opt.step()
         # Eq. 24: ascend Q(s, O, μ(O)); gradients w.r.t. the actor's parameters only.
         actor_loss = -self.critic(b["state"], b["obs"], self.actor(b["obs"])).mean()
-        if not torch.isfinite(actor_loss):
-            raise FloatingPointError(f"{self.name} update {self.updates + 1}: actor loss "
-                                     f"{actor_loss.item()} (Eq. 24) is not finite")
+        self._finite(actor_loss, "actor", 24)
         params = list(self.actor.parameters())
         for p, g in zip(params, torch.autograd.grad(actor_loss, params), strict=True):
             p.grad = g
@@ -179,6 +251,15 @@ class DDPG(OffPolicyLearner):
         self.updates += 1
         return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(),
                 "q_mean": q.detach().mean().item()}
+
+    def _finite(self, loss: torch.Tensor, which: str, equation: int) -> float:
+        """The loss as a float, refused when not finite; called before that network's
+        optimiser step, so a refused update leaves the learner's last good weights."""
+        value = loss.item()
+        if not math.isfinite(value):
+            raise FloatingPointError(f"{self.name} update {self.updates + 1}: {which} loss "
+                                     f"{value} (Eq. {equation}) is not finite")
+        return value
 
     # ------------------------------------------------------------ inference
     def policy(self) -> ActorPolicy:

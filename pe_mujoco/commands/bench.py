@@ -1,5 +1,5 @@
-"""``pe-mujoco bench bodies|env|physics|realism|replay|train``: throughput benchmarks, one module
-each.
+"""``pe-mujoco bench bodies|env|physics|realism|replay|train|update``: throughput benchmarks,
+one module each.
 
 Each benchmark module exposes ``add_arguments(parser)`` and ``run(args)``. What every
 benchmark prints the same way (the machine header, the goal table) lives in ``bench_goals``,
@@ -17,6 +17,7 @@ from ..bench import physics as bench_physics
 from ..bench import realism as bench_realism
 from ..bench import replay as bench_replay
 from ..bench import train as bench_train
+from ..bench import update as bench_update
 
 # name -> (module, one-line help)
 BENCHMARKS: dict[str, tuple[ModuleType, str]] = {
@@ -28,6 +29,7 @@ BENCHMARKS: dict[str, tuple[ModuleType, str]] = {
     "realism": (bench_realism, "cost of each physics imperfection, and the harsh arena crowded"),
     "replay": (bench_replay, "the replay page in headless Chromium: size, open and draw time"),
     "train": (bench_train, "training updates and env steps per second"),
+    "update": (bench_update, "DDPG update and a 300-episode training against another checkout"),
 }
 
 

@@ -18,7 +18,10 @@ class ReplayBuffer:
     """Fixed-capacity ring buffer; ``fields`` maps a name to ``(shape, dtype)`` of one sample.
 
     Samples are drawn uniformly with the buffer's own seeded stream, so a resumed run draws
-    exactly what an uninterrupted one would.
+    exactly what an uninterrupted one would. When every field is float32 (DDPG, Multi-Head
+    DDPG) the fields are column blocks of one ``(capacity, width)`` store, in the order given,
+    so that ``sample`` is one gather into a reused batch; ``data[name]`` is then a view of its
+    block and the checkpoint format (one array per field) is unchanged.
     """
 
     def __init__(self, capacity: int, fields: dict[str, tuple[tuple[int, ...], Any]],
@@ -26,8 +29,21 @@ class ReplayBuffer:
         if capacity < 1:
             raise ValueError(f"buffer capacity must be >= 1, got {capacity}")
         self.capacity = int(capacity)
-        self.data = {k: np.zeros((self.capacity, *shape), dtype) for k, (shape, dtype)
-                     in fields.items()}
+        self._store: torch.Tensor | None = None
+        self._batch: torch.Tensor | None = None
+        self._views: dict[str, torch.Tensor] = {}
+        if all(np.dtype(dtype) == np.float32 for _, dtype in fields.values()):
+            widths = {k: int(np.prod(shape, dtype=np.int64)) for k, (shape, _) in fields.items()}
+            store = np.zeros((self.capacity, sum(widths.values())), np.float32)
+            self._store = torch.from_numpy(store)
+            self.data, self._columns, start = {}, {}, 0
+            for k, (shape, _) in fields.items():
+                self._columns[k] = (start, start + widths[k], tuple(shape))
+                self.data[k] = store[:, start:start + widths[k]].reshape(self.capacity, *shape)
+                start += widths[k]
+        else:
+            self.data = {k: np.zeros((self.capacity, *shape), dtype) for k, (shape, dtype)
+                         in fields.items()}
         self.pos = 0
         self.size = 0
         self.rng = RandomStream(seed)
@@ -44,15 +60,26 @@ class ReplayBuffer:
         self.size = int(min(self.size + n, self.capacity))
 
     def sample(self, batch_size: int) -> dict[str, torch.Tensor]:
+        """``batch_size`` uniform draws. With the one float32 store the tensors are views of a
+        batch that the next ``sample`` overwrites: use them before drawing again."""
         idx = self.rng.integers(0, self.size, size=batch_size)
-        return {k: torch.as_tensor(v[idx]) for k, v in self.data.items()}
+        if self._store is None:
+            return {k: torch.as_tensor(v[idx]) for k, v in self.data.items()}
+        if self._batch is None or self._batch.shape[0] != batch_size:
+            self._batch = batch = self._store.new_empty((batch_size, self._store.shape[1]))
+            self._views = {k: batch[:, start:stop].view(batch_size, *shape)
+                           for k, (start, stop, shape) in self._columns.items()}
+        torch.index_select(self._store, 0, torch.from_numpy(idx), out=self._batch)
+        return dict(self._views)
 
     def __len__(self) -> int:
         return self.size
 
     def state_dict(self) -> dict[str, Any]:
         """Only the filled part is saved (plain arrays: safe to load with weights_only)."""
-        return {"data": {k: torch.as_tensor(v[: self.size]) for k, v in self.data.items()},
+        # A copy per field: a view of the shared store would save the whole store with it.
+        return {"data": {k: torch.from_numpy(np.ascontiguousarray(v[: self.size]))
+                         for k, v in self.data.items()},
                 "pos": self.pos, "size": self.size, "capacity": self.capacity,
                 "rng": self.rng.state_dict()}
 

@@ -8,7 +8,9 @@
   parameters;
 - ``PlainActor``: the standard DDPG actor, a 2x128 ReLU MLP with a tanh 2-D output;
 - ``CentralCritic``: ``Q(s, o_i, a_i)``, global state + own observation + own action (CTDE,
-  Eq. 22-23), shared across pursuers.
+  Eq. 22-23), shared across pursuers;
+- ``MLPPass``: the hand-written forward and backward of those ReLU MLPs for DDPG's update
+  (no autograd graph), with each actor's output layer (``output`` / ``output_grad``).
 """
 
 from __future__ import annotations
@@ -115,6 +117,22 @@ class MultiHeadActor(nn.Module):
         """Eq. 15-17: z = backbone(O), (α̃, β̃, γ̃, ...) = heads(z), weights = softmax(·)."""
         return torch.softmax(self.heads(self.backbone(obs)), dim=-1)
 
+    def output(self, logits: torch.Tensor, obs: torch.Tensor
+               ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+        """Eq. 17-20 from the heads' logits: ``a = Σ_k softmax(logits)_k F_k``; with
+        ``(weights, forces)`` for ``output_grad``."""
+        weights, forces = torch.softmax(logits, dim=-1), self.head_forces(obs)
+        return (weights.unsqueeze(-1) * forces).sum(dim=-2), (weights, forces)
+
+    @staticmethod
+    def output_grad(saved: tuple[torch.Tensor, torch.Tensor], grad_a: torch.Tensor
+                    ) -> torch.Tensor:
+        """∂L/∂logits from ∂L/∂a: ``g_w = F g_a``, then the softmax Jacobian
+        ``w ⊙ (g_w - Σ_k w_k g_w,k)``."""
+        weights, forces = saved
+        grad_w = (forces * grad_a.unsqueeze(-2)).sum(dim=-1)
+        return weights * (grad_w - (weights * grad_w).sum(dim=-1, keepdim=True))
+
     def explained(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(a, weights (N, K), forces (N, K, 2))`` with ``a`` of Eq. 18/20."""
         weights = self.role_weights(obs)
@@ -139,6 +157,17 @@ class PlainActor(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.body(obs)
 
+    @staticmethod
+    def output(pre: torch.Tensor, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``a = tanh(pre)``, with ``a`` for ``output_grad``."""
+        action = torch.tanh(pre)
+        return action, action
+
+    @staticmethod
+    def output_grad(action: torch.Tensor, grad_a: torch.Tensor) -> torch.Tensor:
+        """∂L/∂pre = ∂L/∂a ⊙ (1 - a²)."""
+        return grad_a * (1.0 - action * action)
+
 
 class CentralCritic(nn.Module):
     """``Q(s, o_i, a_i)``: 2x128 ReLU MLP over [state, observation, action] -> scalar."""
@@ -153,3 +182,76 @@ class CentralCritic(nn.Module):
     def forward(self, state: torch.Tensor, obs: torch.Tensor, action: torch.Tensor
                 ) -> torch.Tensor:
         return self.body(torch.cat([state, obs, action], dim=-1)).squeeze(-1)
+
+
+class MLPPass:
+    """Hand-written forward and backward of ``module``'s ``Linear -> ReLU -> ... -> Linear``
+    stack (every ``nn.Linear`` in registration order, ReLU between them), without autograd.
+
+    With ``h_0 = x``, ``h_l = relu(h_{l-1} W_lᵀ + b_l)`` and the last layer left linear, the
+    backward of ``g = ∂L/∂out`` runs from the last layer down:
+    ``∂L/∂W_l = gᵀ h_{l-1}``, ``∂L/∂b_l = Σ_n g``, ``g <- (g W_l) ⊙ [h_{l-1} > 0]``; the weight
+    gradients are written into each parameter's ``.grad``. The activations of the last
+    ``forward`` are kept in buffers reused from call to call, so a ``backward`` belongs to the
+    ``forward`` just before it. The results equal autograd's to rounding.
+    """
+
+    def __init__(self, module: nn.Module):
+        linears = [m for m in module.modules() if isinstance(m, nn.Linear)]
+        if not linears or any(m.bias is None for m in linears):
+            raise ValueError(f"MLPPass: {type(module).__name__} needs Linear layers with bias")
+        # Views of the parameters, made once: in-place updates (Adam, Polyak, loading) keep them
+        # current.
+        self.weights = [m.weight for m in linears]
+        self.biases = [m.bias for m in linears]
+        self.weights_t = [w.t() for w in self.weights]
+        self._first_columns: dict[tuple[int, int | None], torch.Tensor] = {}
+        self._batch = -1
+        self._input: torch.Tensor | None = None
+
+    def _allocate(self, x: torch.Tensor) -> None:
+        n = self._batch = x.shape[0]
+        self._outs = [x.new_empty((n, w.shape[0])) for w in self.weights]
+        self._grads = [x.new_empty((n, w.shape[0])) for w in self.weights[:-1]]
+
+    @torch.no_grad()
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The last layer's output (before any output activation), (N, out)."""
+        if x.shape[0] != self._batch:
+            self._allocate(x)
+        self._input = h = x
+        for b, w_t, out in zip(self.biases[:-1], self.weights_t[:-1], self._outs[:-1],
+                               strict=True):
+            # ReLU in place: the kept h_l is also its backward mask
+            h = torch.addmm(b, h, w_t, out=out).clamp_min_(0.0)
+        return torch.addmm(self.biases[-1], h, self.weights_t[-1], out=self._outs[-1])
+
+    @torch.no_grad()
+    def backward(self, grad: torch.Tensor, weight_grads: bool = True,
+                 input_columns: slice | None = None) -> torch.Tensor | None:
+        """Back-propagate ``grad`` (∂L/∂out); with ``weight_grads`` set each parameter's
+        ``.grad``, and return ∂L/∂x of ``input_columns`` (None: no input gradient)."""
+        if self._input is None:
+            raise RuntimeError("MLPPass.backward needs a forward first")
+        if weight_grads and self.weights[0].grad is None:
+            for p in (*self.weights, *self.biases):
+                p.grad = torch.empty_like(p)
+        inputs = [self._input, *self._outs[:-1]]
+        for i in range(len(self.weights) - 1, -1, -1):
+            if weight_grads:
+                torch.mm(grad.t(), inputs[i], out=self.weights[i].grad)
+                torch.sum(grad, dim=0, out=self.biases[i].grad)
+            if i > 0:
+                grad = torch.mm(grad, self.weights[i], out=self._grads[i - 1])
+                # ReLU backward: zero where h_{l-1} = relu(pre) is 0, i.e. where pre <= 0
+                torch.ops.aten.threshold_backward.grad_input(grad, self._outs[i - 1], 0.0,
+                                                             grad_input=grad)
+            elif input_columns is not None:
+                return torch.mm(grad, self._columns(input_columns))
+        return None
+
+    def _columns(self, columns: slice) -> torch.Tensor:
+        key = (columns.start, columns.stop)
+        if key not in self._first_columns:
+            self._first_columns[key] = self.weights[0][:, columns]
+        return self._first_columns[key]

@@ -25,6 +25,35 @@ def adam(groups: Iterable[tuple[nn.Module, float]]) -> torch.optim.Adam:
                             fused=True)
 
 
+def adam_step(opt: torch.optim.Adam) -> None:
+    """``opt.step()`` of an ``adam`` optimiser, as one call of the same fused kernel.
+
+    ``Optimizer.step`` spends most of its time in Python around that kernel for these small
+    MLPs; this does what its fused branch does (count the step, then ``torch._fused_adam_``)
+    on the optimiser's own state, so ``opt.state_dict()`` stays what it is. The first step
+    (state not created yet) and any non-default option go through ``opt.step()``."""
+    groups = opt.param_groups
+    if any(p.grad is not None and p not in opt.state for g in groups for p in g["params"]):
+        opt.step()
+        return
+    for group in groups:
+        if group["amsgrad"] or group["weight_decay"] or group["maximize"] \
+                or group.get("decoupled_weight_decay") or not group["fused"]:
+            opt.step()
+            return
+        params = [p for p in group["params"] if p.grad is not None]
+        if not params:
+            continue
+        states = [opt.state[p] for p in params]
+        steps = [s["step"] for s in states]
+        torch._foreach_add_(steps, 1)
+        beta1, beta2 = group["betas"]
+        torch._fused_adam_(params, [p.grad for p in params], [s["exp_avg"] for s in states],
+                           [s["exp_avg_sq"] for s in states], [], steps, amsgrad=False,
+                           lr=group["lr"], beta1=beta1, beta2=beta2, weight_decay=0.0,
+                           eps=group["eps"], maximize=False, grad_scale=None, found_inf=None)
+
+
 class Persistent:
     """``state_dict`` / ``load_state_dict`` over the parts named in ``persistent``."""
 
