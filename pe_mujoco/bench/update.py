@@ -4,15 +4,17 @@ Two figures, each measured in subprocesses whose ``PYTHONPATH`` is this checkout
 other one (``--against``, e.g. a worktree of an older commit), the two sides alternated
 round by round (A B A B ...), the median of each side counting:
 
-- **the update alone**: ms per ``update()`` of a learner (default ``mhddpg``, the paper
+- **the update alone**: CPU ms per ``update()`` of a learner (default ``mhddpg``, the paper
   game's spec, Table 2 defaults, torch threads 1) on a buffer filled with seeded random
   samples, after a warm-up;
-- **a whole training**: the wall time of ``pe-mujoco train`` with ``--episodes`` (default
-  300) on ``--scenario`` (default ``paper``), every other setting at its default (validation
-  evaluations included), from process start to exit.
+- **a whole training**: the CPU time (and the wall) of ``pe-mujoco train`` with
+  ``--episodes`` (default 300) on ``--scenario`` (default ``paper``), every other setting at
+  its default (validation evaluations included), from process start to exit.
 
 Both are printed with the ratio this / other against the goal (<= 0.5), and the load average
-beside each round, since only ratios of the same run mean anything on a shared machine.
+beside each round, since only ratios of the same run mean anything on a shared machine. The
+goals are judged on CPU time, which other processes inflate far less than the wall: a
+process waiting for a core accrues none.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import argparse
 import csv
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -94,23 +97,30 @@ def update_ms(root: Path, algo: str, scenario: str, updates: int) -> float:
     return float(json.loads(out.stdout.strip().splitlines()[-1])["ms_per_update"])
 
 
-def training_s(root: Path, algo: str, scenario: str, episodes: int) -> tuple[float, int]:
-    """Wall seconds of ``pe-mujoco train`` (``episodes``, defaults otherwise) in a child
-    running the checkout ``root``, and the gradient updates it made."""
+def training_s(root: Path, algo: str, scenario: str, episodes: int
+               ) -> tuple[float, float, int]:
+    """CPU and wall seconds of ``pe-mujoco train`` (``episodes``, defaults otherwise) in a
+    child running the checkout ``root``, and the gradient updates it made."""
     with tempfile.TemporaryDirectory(prefix="bench-update-") as tmp:
         out_dir = Path(tmp) / "run"
         cmd = [sys.executable, "-m", "pe_mujoco.commands.cli", "train", "--out", str(out_dir),
                "--algo", algo, "--scenario", scenario, "--episodes", str(episodes),
                "--no-progress", "--no-tensorboard", "--torch-threads", "1"]
-        start = time.perf_counter()
+        cpu0, start = _children_cpu(), time.perf_counter()
         out = subprocess.run(cmd, env=_child_env(root), capture_output=True, text=True,
                              check=False)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, _children_cpu() - cpu0
         if out.returncode != 0:
             raise RuntimeError(f"training in {root} failed:\n{out.stderr[-2000:]}")
         with open(out_dir / "episodes.csv", newline="") as f:
             rows = list(csv.DictReader(f))
-    return wall, int(rows[-1]["updates"]) if rows else 0
+    return round(cpu, 1), round(wall, 1), int(rows[-1]["updates"]) if rows else 0
+
+
+def _children_cpu() -> float:
+    """User + system CPU seconds of the finished child processes so far."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def _alternate(measure: Any, roots: dict[str, Path], rounds: int, label: str
@@ -141,20 +151,23 @@ def run(args: argparse.Namespace) -> int:
                                                   args.updates), 3),
                     roots, args.rounds, "update ms")
     this_ms, other_ms = (median(v for v, _ in ms[s]) for s in ("this", "other"))
-    rows.append(["update alone (ms/update)", f"{this_ms:.3f}", f"{other_ms:.3f}",
+    rows.append(["update alone (CPU ms/update)", f"{this_ms:.3f}", f"{other_ms:.3f}",
                  f"{this_ms / other_ms:.3f}", _loads(ms)])
     goals.append(goal(f"{args.algo}: update time, this / other", this_ms / other_ms, GOAL,
                       "x", "ratio", at_most=True))
     if args.episodes > 0:
         tr = _alternate(lambda root: training_s(root, args.algo, args.scenario, args.episodes),
                         roots, args.rounds, "training (s, updates)")
-        this_s, other_s = (median(v[0] for v, _ in tr[s]) for s in ("this", "other"))
-        this_u, other_u = (median(v[1] for v, _ in tr[s]) for s in ("this", "other"))
-        rows.append([f"training, {args.episodes} episodes (s)", f"{this_s:.1f}",
+        (this_s, other_s), (this_w, other_w), (this_u, other_u) = (
+            [median(v[i] for v, _ in tr[side]) for side in ("this", "other")]
+            for i in range(3))
+        rows.append([f"training, {args.episodes} episodes (CPU s)", f"{this_s:.1f}",
                      f"{other_s:.1f}", f"{this_s / other_s:.3f}", _loads(tr)])
+        rows.append(["  its wall (s)", f"{this_w:.1f}", f"{other_w:.1f}",
+                     f"{this_w / other_w:.3f}", ""])
         rows.append(["  its gradient updates", f"{this_u:.0f}", f"{other_u:.0f}",
                      f"{this_u / other_u:.3f}", ""])
-        goals.append(goal(f"{args.algo}: {args.episodes}-episode training wall, this / other",
+        goals.append(goal(f"{args.algo}: {args.episodes}-episode training CPU, this / other",
                           this_s / other_s, GOAL, "x", "ratio", at_most=True))
     print()
     print(format_table(["figure", "this", "other", "this / other", "load (1 min)"], rows))

@@ -119,10 +119,10 @@ class MultiHeadActor(nn.Module):
 
     def output(self, logits: torch.Tensor, obs: torch.Tensor
                ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
-        """Eq. 17-20 from the heads' logits: ``a = Σ_k softmax(logits)_k F_k``; with
-        ``(weights, forces)`` for ``output_grad``."""
+        """Eq. 17-20 from the heads' logits: ``a = Σ_k softmax(logits)_k F_k`` (as ``forward``,
+        one batched product); with ``(weights, forces)`` for ``output_grad``."""
         weights, forces = torch.softmax(logits, dim=-1), self.head_forces(obs)
-        return (weights.unsqueeze(-1) * forces).sum(dim=-2), (weights, forces)
+        return torch.bmm(weights.unsqueeze(-2), forces).squeeze(-2), (weights, forces)
 
     @staticmethod
     def output_grad(saved: tuple[torch.Tensor, torch.Tensor], grad_a: torch.Tensor
@@ -130,8 +130,8 @@ class MultiHeadActor(nn.Module):
         """∂L/∂logits from ∂L/∂a: ``g_w = F g_a``, then the softmax Jacobian
         ``w ⊙ (g_w - Σ_k w_k g_w,k)``."""
         weights, forces = saved
-        grad_w = (forces * grad_a.unsqueeze(-2)).sum(dim=-1)
-        return weights * (grad_w - (weights * grad_w).sum(dim=-1, keepdim=True))
+        grad_w = torch.bmm(forces, grad_a.unsqueeze(-1)).squeeze(-1)
+        return torch._softmax_backward_data(grad_w, weights, -1, weights.dtype)
 
     def explained(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(a, weights (N, K), forces (N, K, 2))`` with ``a`` of Eq. 18/20."""

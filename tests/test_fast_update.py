@@ -1,0 +1,263 @@
+"""The hand-written DDPG update (``DDPG.update``) against the plain autograd math of Eq. 22-25,
+its determinism, and the checkpoints it reads and writes.
+
+The reference below is written here, the straightforward way (autograd, ``zero_grad`` /
+``backward`` / ``step``), so that it shares nothing with the fast path but the networks and
+their optimisers. Along 200 updates of the fast learner, before each one the reference learner
+takes the fast one's state (weights, Adam moments, the buffer's stream), both take one
+step on the same batch, and every weight of the actor, the critic and both targets must agree:
+rtol 1e-4, atol 1e-6. The two sides sum in other orders (bias gradients, the softmax Jacobian
+written out), a few float32 ulps on weights of order 0.1 (differences up to about 5e-7 are
+seen), while a wrong term (the actor loss through the critic before its step, a wrong ReLU
+mask, a missing head) moves weights by about a learning rate, 1e-4 to 1e-3, in one step.
+
+Why step by step and not two free-running trainings: this training is chaotic at the ulp level.
+Two plain autograd versions of the same math (``mse_loss`` against ``((q - y) ** 2).mean()``,
+or Eq. 25 rounded as ``τ θ + (1 - τ) θ'`` against ``θ' + τ (θ - θ')``) drift 1e-4 to 1e-3 apart
+within 200 free steps on these batches, as Adam turns the sign of a near-zero gradient
+into a full step; a free-running bound tight enough to mean something would fail for reasons
+unrelated to the update.
+"""
+
+from __future__ import annotations
+
+import copy
+import io
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from pe_mujoco.algos.common import EnvSpec
+from pe_mujoco.algos.common.buffer import ReplayBuffer
+from pe_mujoco.algos.common.seeding import RandomStream
+from pe_mujoco.algos.ddpg import DDPG, DDPGConfig
+from pe_mujoco.algos.mhddpg import MHDDPGConfig, MultiHeadDDPG
+from pe_mujoco.observe import observation_dim, state_dim
+
+SIX_HEADS = ("goal", "coh", "sep", "flank", "search", "hold")
+CASES = {"mhddpg-3": (MultiHeadDDPG, ()), "mhddpg-6": (MultiHeadDDPG, SIX_HEADS),
+         "ddpg": (DDPG, ())}
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    """The training protocol's torch_threads=1 (and no thread pool spinning on a busy
+    machine)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def _learner(case: str, seed: int = 0, samples: int = 3000) -> DDPG:
+    """A learner of ``case`` on the paper game's sizes, its buffer filled with seeded rows."""
+    cls, heads = CASES[case]
+    extra = tuple(f for f in ("flank", "search") if f in heads)
+    spec = EnvSpec(obs_dim=observation_dim(False, extra), state_dim=state_dim(10, 1),
+                   n_pursuers=10, extra_forces=extra)
+    cfg = MHDDPGConfig(heads=heads) if heads else (
+        MHDDPGConfig() if cls is MultiHeadDDPG else DDPGConfig())
+    learner = cls(cfg, spec, seed)
+    rng = np.random.default_rng(seed + 1)
+    rows = {k: rng.standard_normal((samples, *v.shape[1:])).astype(np.float32)
+            for k, v in learner.buffer.data.items()}
+    rows["terminated"] = (rng.random(samples) < 0.1).astype(np.float32)
+    learner.buffer.add(**rows)
+    return learner
+
+
+def _reference_update(learner: DDPG) -> None:
+    """Eq. 22-25 with autograd, the plain way."""
+    cfg = learner.cfg
+    b = learner.buffer.sample(cfg.batch_size)
+    with torch.no_grad():  # Eq. 23
+        next_q = learner.critic_target(b["next_state"], b["next_obs"],
+                                       learner.actor_target(b["next_obs"]))
+        y = b["reward"] + cfg.gamma * (1.0 - b["terminated"]) * next_q
+    critic_loss = ((learner.critic(b["state"], b["obs"], b["action"]) - y) ** 2).mean()
+    learner.critic_opt.zero_grad()  # Eq. 22
+    critic_loss.backward()
+    learner.critic_opt.step()
+    actor_loss = -learner.critic(b["state"], b["obs"], learner.actor(b["obs"])).mean()
+    learner.actor_opt.zero_grad()  # Eq. 24, through the critic just updated
+    actor_loss.backward()
+    learner.actor_opt.step()
+    with torch.no_grad():  # Eq. 25
+        for target, source in ((learner.critic_target, learner.critic),
+                               (learner.actor_target, learner.actor)):
+            for t, s in zip(target.parameters(), source.parameters(), strict=True):
+                t.copy_(t + cfg.tau * (s - t))
+
+
+def _take_state(ref: DDPG, fast: DDPG) -> None:
+    """``ref`` gets what ``fast`` holds that an update reads: weights, Adam moments, the
+    buffer's stream (both buffers hold the same rows)."""
+    for part in ("actor", "critic", "actor_target", "critic_target"):
+        getattr(ref, part).load_state_dict(getattr(fast, part).state_dict())
+    for opt in ("actor_opt", "critic_opt"):
+        getattr(ref, opt).load_state_dict(copy.deepcopy(getattr(fast, opt).state_dict()))
+    ref.buffer.rng.load_state_dict(fast.buffer.rng.state_dict())
+
+
+def _weights(learner: DDPG) -> dict[str, torch.Tensor]:
+    return {f"{part}.{k}": v.detach().clone() for part in ("actor", "critic", "actor_target",
+                                                  "critic_target")
+            for k, v in getattr(learner, part).state_dict().items()}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_fast_update_follows_the_autograd_math_for_200_steps(case):
+    fast, ref = _learner(case, samples=600), _learner(case, samples=600)
+    start, worst = _weights(fast), 0.0
+    for step in range(200):
+        _take_state(ref, fast)
+        fast.update()
+        _reference_update(ref)
+        got, want = _weights(fast), _weights(ref)
+        g, w = torch.cat([v.flatten() for v in got.values()]), torch.cat(
+            [v.flatten() for v in want.values()])
+        if not bool(((g - w).abs() <= 1e-6 + 1e-4 * w.abs()).all()):
+            for name in want:  # names the first tensor outside the tolerance
+                torch.testing.assert_close(got[name], want[name], rtol=1e-4, atol=1e-6,
+                                           msg=lambda m, n=name, s=step: f"step {s} {n}: {m}")
+        worst = max(worst, float((g - w).abs().max()))
+    assert fast.updates == 200 and worst > 0.0  # two computations, not one run twice
+    # Learning happened: a path that did nothing would match a reference that did nothing.
+    assert all((got[n] - start[n]).abs().max() > 1e-3 for n in got if "target" not in n)
+    # The optimiser states (what checkpoints hold) have the same layout, steps and moments.
+    for opt in ("actor_opt", "critic_opt"):
+        a, b = getattr(fast, opt).state_dict(), getattr(ref, opt).state_dict()
+        assert a["param_groups"] == b["param_groups"] and a["state"].keys() == b["state"].keys()
+        for i, state in a["state"].items():
+            assert int(state["step"]) == int(b["state"][i]["step"]) == 200
+            torch.testing.assert_close(state["exp_avg"], b["state"][i]["exp_avg"],
+                                       rtol=1e-4, atol=1e-6)
+
+
+def test_fast_update_reports_the_losses_of_the_autograd_path():
+    fast, plain = _learner("mhddpg-3"), _learner("mhddpg-3")
+    for _ in range(5):
+        a, b = fast.update(), plain.update_autograd()
+        assert a.keys() == b.keys() == {"critic_loss", "actor_loss", "q_mean"}
+        for k in a:
+            assert a[k] == pytest.approx(b[k], rel=1e-5, abs=1e-7), k
+
+
+def test_a_non_finite_loss_is_refused_before_any_step():
+    learner = _learner("mhddpg-3", samples=200)
+    learner.buffer.data["reward"][:] = np.nan
+    before = _weights(learner)
+    with pytest.raises(FloatingPointError, match=r"critic loss nan \(Eq. 22\)"):
+        learner.update()
+    after = _weights(learner)
+    assert all(torch.equal(before[k], after[k]) for k in before)
+
+
+_CHILD = """
+import hashlib, json, sys
+import torch
+torch.set_num_threads(1)
+sys.path.insert(0, {tests!r})
+from test_fast_update import _learner
+learner = _learner("mhddpg-3", seed=7, samples=500)
+for _ in range(30):
+    learner.update()
+digest = hashlib.sha256()
+for part in ("actor", "critic", "actor_target", "critic_target"):
+    for k, v in getattr(learner, part).state_dict().items():
+        digest.update(k.encode()); digest.update(v.numpy().tobytes())
+print(json.dumps(digest.hexdigest()))
+"""
+
+
+def test_two_learners_with_one_seed_end_with_identical_weights():
+    a, b = _learner("mhddpg-3", seed=7, samples=500), _learner("mhddpg-3", seed=7, samples=500)
+    for _ in range(30):
+        assert a.update() == b.update()
+    wa, wb = _weights(a), _weights(b)
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
+@pytest.mark.slow
+def test_two_processes_with_one_seed_end_with_identical_weights():
+    code = _CHILD.format(tests=str(__import__("pathlib").Path(__file__).parent))
+    procs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [err for _, err in outs]
+    digests = [json.loads(out.strip().splitlines()[-1]) for out, _ in outs]
+    assert digests[0] == digests[1]
+
+
+def test_save_and_load_midway_gives_the_same_next_updates():
+    a = _learner("mhddpg-3", seed=3, samples=1000)
+    for _ in range(10):
+        a.update()
+    blob = io.BytesIO()
+    torch.save(a.state_dict(), blob)
+    blob.seek(0)
+    b = _learner("mhddpg-3", seed=11, samples=300)  # other weights, buffer and streams
+    b.load_state_dict(torch.load(blob, weights_only=True))
+    for _ in range(10):
+        assert a.update() == b.update()
+    wa, wb = _weights(a), _weights(b)
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
+class _MainBuffer:
+    """The replay buffer's checkpoint as the code before the one float32 store wrote it: one
+    array per field, only the filled part, the stream's state."""
+
+    def __init__(self, capacity: int, fields: dict, seed: int):
+        self.capacity, self.pos, self.size = capacity, 0, 0
+        self.data = {k: np.zeros((capacity, *shape), dtype) for k, (shape, dtype)
+                     in fields.items()}
+        self.rng = RandomStream(seed)
+
+    def add(self, **batch: np.ndarray) -> None:
+        n = len(next(iter(batch.values())))
+        idx = (self.pos + np.arange(n)) % self.capacity
+        for k, v in batch.items():
+            self.data[k][idx] = v
+        self.pos, self.size = (self.pos + n) % self.capacity, min(self.size + n, self.capacity)
+
+    def sample(self, batch_size: int) -> dict:
+        idx = self.rng.integers(0, self.size, size=batch_size)
+        return {k: torch.as_tensor(v[idx]) for k, v in self.data.items()}
+
+    def state_dict(self) -> dict:
+        return {"data": {k: torch.as_tensor(v[: self.size]) for k, v in self.data.items()},
+                "pos": self.pos, "size": self.size, "capacity": self.capacity,
+                "rng": self.rng.state_dict()}
+
+
+def test_checkpoints_of_the_per_field_buffer_load_and_draw_the_same_batches():
+    fields = {"state": ((4,), np.float32), "obs": ((3,), np.float32),
+              "action": ((2,), np.float32), "reward": ((), np.float32),
+              "terminated": ((), np.float32)}
+    old = _MainBuffer(50, fields, seed=5)
+    rng = np.random.default_rng(0)
+    for n in (30, 30):  # wraps around the ring
+        old.add(**{k: rng.standard_normal((n, *shape)).astype(np.float32)
+                   for k, (shape, _) in fields.items()})
+    old.sample(8)
+    blob = io.BytesIO()
+    torch.save(old.state_dict(), blob)
+    blob.seek(0)
+    new = ReplayBuffer(50, fields, seed=99)
+    new.load_state_dict(torch.load(blob, weights_only=True))
+    assert new.size == old.size and new.pos == old.pos
+    for _ in range(3):
+        a, b = old.sample(16), new.sample(16)
+        assert a.keys() == b.keys()
+        assert all(torch.equal(a[k], b[k]) and a[k].shape == b[k].shape for k in a)
+    # ... and what the buffer writes now is the same format, field by field.
+    mine, theirs = new.state_dict(), old.state_dict()
+    assert mine.keys() == theirs.keys() and mine["data"].keys() == theirs["data"].keys()
+    for k, v in theirs["data"].items():
+        assert mine["data"][k].shape == v.shape and torch.equal(mine["data"][k], v)
+        assert mine["data"][k].untyped_storage().nbytes() == v.numel() * 4  # no whole store
