@@ -26,6 +26,7 @@ import io
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -184,7 +185,7 @@ def test_two_learners_with_one_seed_end_with_identical_weights():
 
 @pytest.mark.slow
 def test_two_processes_with_one_seed_end_with_identical_weights():
-    code = _CHILD.format(tests=str(__import__("pathlib").Path(__file__).parent))
+    code = _CHILD.format(tests=str(Path(__file__).parent))
     procs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True) for _ in range(2)]
     outs = [p.communicate(timeout=120) for p in procs]
@@ -261,3 +262,22 @@ def test_checkpoints_of_the_per_field_buffer_load_and_draw_the_same_batches():
     for k, v in theirs["data"].items():
         assert mine["data"][k].shape == v.shape and torch.equal(mine["data"][k], v)
         assert mine["data"][k].untyped_storage().nbytes() == v.numel() * 4  # no whole store
+
+
+def test_bench_update_refuses_a_checkout_without_the_package(tmp_path):
+    from pe_mujoco.commands.bench import benchmark_parser
+
+    parser, module = benchmark_parser("update")
+    with pytest.raises(SystemExit, match="--against .*no pe_mujoco/ package there"):
+        module.run(parser.parse_args(["--against", str(tmp_path), "--episodes", "0"]))
+
+
+@pytest.mark.slow
+def test_bench_update_measures_both_sides_and_judges_the_ratio(capsys):
+    from pe_mujoco.commands.cli import main
+
+    root = Path(__file__).resolve().parents[1]
+    assert main(["bench", "update", "--against", str(root), "--updates", "20",
+                 "--episodes", "0", "--rounds", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "update alone (CPU ms/update)" in out and "update time, this / other" in out

@@ -2,14 +2,17 @@
 
 Two figures, each measured in subprocesses whose ``PYTHONPATH`` is this checkout or the
 other one (``--against``, e.g. a worktree of an older commit), the two sides alternated
-round by round (A B A B ...), the median of each side counting:
+(A B A B ...):
 
 - **the update alone**: CPU ms per ``update()`` of a learner (default ``mhddpg``, the paper
   game's spec, Table 2 defaults, torch threads 1) on a buffer filled with seeded random
-  samples, after a warm-up;
+  samples, after a warm-up. Both sides' processes stay up and take turns, ``--chunks``
+  chunks of ``--updates`` updates each, so that both see the same load moment by moment; the
+  median of the ratios of the chunk pairs counts;
 - **a whole training**: the CPU time (and the wall) of ``pe-mujoco train`` with
   ``--episodes`` (default 300) on ``--scenario`` (default ``paper``), every other setting at
-  its default (validation evaluations included), from process start to exit.
+  its default (validation evaluations included), from process start to exit, ``--rounds``
+  per side, the medians counting.
 
 Both are printed with the ratio this / other against the goal (<= 0.5), and the load average
 beside each round, since only ratios of the same run mean anything on a shared machine. The
@@ -42,7 +45,7 @@ import numpy as np, torch
 from pe_mujoco.algos.run_config import RunConfig
 from pe_mujoco.algos.trainer import env_spec, resolve_algorithm
 
-algo, scenario, updates, warmup = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+algo, scenario, warmup = sys.argv[1], sys.argv[2], int(sys.argv[3])
 torch.set_num_threads(1)
 run = RunConfig(algo=algo, scenario=scenario, seed=0)
 learner_cls, cfg_cls = resolve_algorithm(algo)
@@ -55,10 +58,14 @@ batch["terminated"] = (rng.random(n) < 0.05).astype(np.float32)
 learner.buffer.add(**batch)
 for _ in range(warmup):
     learner.update()
-start = time.process_time()
-for _ in range(updates):
-    learner.update()
-print(json.dumps({"ms_per_update": 1e3 * (time.process_time() - start) / updates}))
+import pe_mujoco.algos.ddpg as ddpg_module
+print("ready", ddpg_module.__file__, flush=True)
+for line in sys.stdin:  # one chunk of updates per line read
+    n = int(line)
+    start = time.process_time()
+    for _ in range(n):
+        learner.update()
+    print(json.dumps({"ms_per_update": 1e3 * (time.process_time() - start) / n}), flush=True)
 """
 
 
@@ -70,31 +77,64 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algo", choices=("mhddpg", "ddpg"), default="mhddpg",
                         help="learner to measure (default: mhddpg)")
     parser.add_argument("--scenario", default="paper", help="scenario preset (default: paper)")
-    parser.add_argument("--updates", type=positive_int, default=2000,
-                        help="measured updates per round of the update alone (default: 2000)")
+    parser.add_argument("--updates", type=positive_int, default=100,
+                        help="updates per chunk of the update alone (default: 100)")
+    parser.add_argument("--chunks", type=positive_int, default=40,
+                        help="alternated chunks per side of the update alone; the median "
+                             "counts (default: 40)")
     parser.add_argument("--episodes", type=int, default=300,
                         help="episodes of the whole training (default: 300; 0 = skip it)")
     parser.add_argument("--rounds", type=positive_int, default=2,
-                        help="alternated rounds per side of each figure (default: 2)")
+                        help="alternated rounds per side of the whole training (default: 2)")
 
 
 def _child_env(root: Path) -> dict[str, str]:
+    """The environment of a child running ``root``; the child also runs in ``root``, since
+    ``python -c`` and ``-m`` put the working directory ahead of ``PYTHONPATH``."""
     return {**os.environ, "PYTHONPATH": str(root)}
+
+
+def _cli_module(root: Path) -> str:
+    """The CLI module of the checkout ``root``: ``commands.cli``, or ``experiments.cli`` in
+    checkouts older than the commands/ room."""
+    return ("pe_mujoco.commands.cli" if (root / "pe_mujoco" / "commands" / "cli.py").is_file()
+            else "pe_mujoco.experiments.cli")
 
 
 def _load() -> float:
     return os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
 
 
-def update_ms(root: Path, algo: str, scenario: str, updates: int) -> float:
-    """ms per update of ``algo`` in a child process running the checkout ``root``."""
-    out = subprocess.run(
-        [sys.executable, "-c", _UPDATE_CHILD, algo, scenario, str(updates),
-         str(max(50, updates // 10))],
-        env=_child_env(root), capture_output=True, text=True, check=False)
-    if out.returncode != 0:
-        raise RuntimeError(f"update measurement in {root} failed:\n{out.stderr[-2000:]}")
-    return float(json.loads(out.stdout.strip().splitlines()[-1])["ms_per_update"])
+def update_ms(roots: dict[str, Path], algo: str, scenario: str, updates: int, chunks: int
+              ) -> dict[str, list[float]]:
+    """CPU ms per update of ``algo`` in one child process per checkout of ``roots``, the
+    children taking turns chunk by chunk. Each child first prints the file its ``ddpg``
+    module came from, checked against its checkout."""
+    children = {side: subprocess.Popen(
+        [sys.executable, "-c", _UPDATE_CHILD, algo, scenario, str(max(50, updates))],
+        env=_child_env(root), cwd=root, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True) for side, root in roots.items()}
+    results: dict[str, list[float]] = {side: [] for side in roots}
+    try:
+        for side, child in children.items():
+            ready = child.stdout.readline().split(maxsplit=1)
+            if not ready or ready[0] != "ready":
+                raise RuntimeError(f"update measurement in {roots[side]} failed:\n"
+                                   f"{child.communicate()[1][-2000:]}")
+            if not Path(ready[1].strip()).resolve().is_relative_to(roots[side]):
+                raise RuntimeError(f"the child meant to run {roots[side]} imported "
+                                   f"{ready[1].strip()}")
+        for _ in range(chunks):
+            for side, child in children.items():
+                child.stdin.write(f"{updates}\n")
+                child.stdin.flush()
+                results[side].append(float(json.loads(child.stdout.readline())
+                                           ["ms_per_update"]))
+    finally:
+        for child in children.values():
+            child.stdin.close()
+            child.wait()
+    return results
 
 
 def training_s(root: Path, algo: str, scenario: str, episodes: int
@@ -103,12 +143,12 @@ def training_s(root: Path, algo: str, scenario: str, episodes: int
     child running the checkout ``root``, and the gradient updates it made."""
     with tempfile.TemporaryDirectory(prefix="bench-update-") as tmp:
         out_dir = Path(tmp) / "run"
-        cmd = [sys.executable, "-m", "pe_mujoco.commands.cli", "train", "--out", str(out_dir),
+        cmd = [sys.executable, "-m", _cli_module(root), "train", "--out", str(out_dir),
                "--algo", algo, "--scenario", scenario, "--episodes", str(episodes),
                "--no-progress", "--no-tensorboard", "--torch-threads", "1"]
         cpu0, start = _children_cpu(), time.perf_counter()
-        out = subprocess.run(cmd, env=_child_env(root), capture_output=True, text=True,
-                             check=False)
+        out = subprocess.run(cmd, env=_child_env(root), cwd=root, capture_output=True,
+                             text=True, check=False)
         wall, cpu = time.perf_counter() - start, _children_cpu() - cpu0
         if out.returncode != 0:
             raise RuntimeError(f"training in {root} failed:\n{out.stderr[-2000:]}")
@@ -145,15 +185,21 @@ def run(args: argparse.Namespace) -> int:
     roots = {"this": HERE, "other": other}
     print(machine_header("update", machine_now()))
     print(f"{args.algo} on {args.scenario}, torch threads 1; this = {HERE}, other = {other}; "
-          f"{args.rounds} alternated rounds per side, median\n", flush=True)
+          f"medians of alternated runs\n", flush=True)
     rows, goals = [], []
-    ms = _alternate(lambda root: round(update_ms(root, args.algo, args.scenario,
-                                                  args.updates), 3),
-                    roots, args.rounds, "update ms")
-    this_ms, other_ms = (median(v for v, _ in ms[s]) for s in ("this", "other"))
+    load0 = _load()
+    ms = update_ms(roots, args.algo, args.scenario, args.updates, args.chunks)
+    this_ms, other_ms = (median(ms[side]) for side in ("this", "other"))
+    # Each chunk's ratio to the other side's chunk right after it: the load of that moment
+    # cancels; their median is the judged figure.
+    pairs = sorted(a / b for a, b in zip(ms["this"], ms["other"], strict=True))
+    ratio = median(pairs)
+    print(f"  update alone: {args.chunks} chunks of {args.updates} updates per side, "
+          f"this / other per chunk pair {pairs[0]:.2f}-{pairs[-1]:.2f}, median {ratio:.3f}",
+          flush=True)
     rows.append(["update alone (CPU ms/update)", f"{this_ms:.3f}", f"{other_ms:.3f}",
-                 f"{this_ms / other_ms:.3f}", _loads(ms)])
-    goals.append(goal(f"{args.algo}: update time, this / other", this_ms / other_ms, GOAL,
+                 f"{ratio:.3f}", f"{min(load0, _load()):.1f}-{max(load0, _load()):.1f}"])
+    goals.append(goal(f"{args.algo}: update time, this / other", ratio, GOAL,
                       "x", "ratio", at_most=True))
     if args.episodes > 0:
         tr = _alternate(lambda root: training_s(root, args.algo, args.scenario, args.episodes),
