@@ -148,6 +148,30 @@ def test_fast_update_reports_the_losses_of_the_autograd_path():
             assert a[k] == pytest.approx(b[k], rel=1e-5, abs=1e-7), k
 
 
+class _TanhActorDDPG(DDPG):
+    """DDPG with an actor that has no output layer for the hand-written passes."""
+
+    def make_actor(self) -> torch.nn.Module:
+        return torch.nn.Sequential(torch.nn.Linear(self.spec.obs_dim, 16), torch.nn.Tanh(),
+                                   torch.nn.Linear(16, 2), torch.nn.Tanh())
+
+
+def test_an_actor_without_output_grad_learns_through_autograd():
+    spec = EnvSpec(obs_dim=observation_dim(), state_dim=state_dim(10, 1), n_pursuers=10)
+    learners = [_TanhActorDDPG(DDPGConfig(), spec, 0) for _ in range(2)]
+    rows = {k: np.random.default_rng(1).standard_normal((300, *v.shape[1:])).astype(np.float32)
+            for k, v in learners[0].buffer.data.items()}
+    for learner in learners:
+        learner.buffer.add(**rows)
+    assert learners[0]._fast is None
+    start = _weights(learners[0])
+    for _ in range(3):
+        assert learners[0].update() == learners[1].update_autograd()
+    got, want = _weights(learners[0]), _weights(learners[1])
+    assert all(torch.equal(got[k], want[k]) for k in got)
+    assert not torch.equal(got["actor.0.weight"], start["actor.0.weight"])
+
+
 def test_a_non_finite_loss_is_refused_before_any_step():
     learner = _learner("mhddpg-3", samples=200)
     learner.buffer.data["reward"][:] = np.nan

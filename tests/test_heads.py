@@ -170,6 +170,18 @@ class ThreeHeadActor(nn.Module):
         weights = torch.softmax(self.heads(self.backbone(obs)), dim=-1)
         return (weights.unsqueeze(-1) * obs[..., 47:53].reshape(*obs.shape[:-1], 3, 2)).sum(-2)
 
+    def output(self, logits: torch.Tensor, obs: torch.Tensor):
+        """Eq. 17-20 from the logits, for DDPG's hand-written update."""
+        weights = torch.softmax(logits, dim=-1)
+        forces = obs[..., 47:53].reshape(*obs.shape[:-1], 3, 2)
+        return torch.bmm(weights.unsqueeze(-2), forces).squeeze(-2), (weights, forces)
+
+    @staticmethod
+    def output_grad(saved, grad_a: torch.Tensor) -> torch.Tensor:
+        weights, forces = saved
+        grad_w = torch.bmm(forces, grad_a.unsqueeze(-1)).squeeze(-1)
+        return torch._softmax_backward_data(grad_w, weights, -1, weights.dtype)
+
 
 class ThreeHeadDDPG(MultiHeadDDPG):
     """Multi-Head DDPG with the fixed three-head actor: the reference run."""

@@ -156,8 +156,11 @@ class DDPG(OffPolicyLearner):
                       if cfg.noise == "ou" else GaussianNoise(cfg.noise_sigma, noise_seed))
         self.learning_starts = cfg.batch_size
         self.updates_per_step = cfg.updates_per_step
+        # The hand-written passes need the actor's output layer and its gradient
+        # (``output`` / ``output_grad``); an actor without them learns through autograd.
         self._fast = UpdatePasses(self.actor, self.critic, self.actor_target,
-                                  self.critic_target, spec.state_dim + spec.obs_dim)
+                                  self.critic_target, spec.state_dim + spec.obs_dim
+                                  ) if hasattr(self.actor, "output_grad") else None
 
     def make_actor(self) -> nn.Module:
         """μ(O; θ_μ) = tanh(MLP(O)) in [-1, 1]²."""
@@ -191,8 +194,11 @@ class DDPG(OffPolicyLearner):
         The math of ``update_autograd``, in its order, through hand-written passes
         (``nets.MLPPass``): no autograd graph, the batch gathered into one reused tensor, the
         fused Adam kernel called directly (``adam_step``). Equal to ``update_autograd`` to
-        float rounding (``tests/test_fast_update.py`` holds them together over 200 steps)."""
+        float rounding (``tests/test_fast_update.py`` checks it against a plain autograd step at
+        each of 200 updates)."""
         cfg, fast = self.cfg, self._fast
+        if fast is None:
+            return self.update_autograd()
         b = self.buffer.sample(cfg.batch_size)
         with torch.no_grad():
             # Eq. 23: y = r + (1 - terminated) γ Q'(s', O', μ'(O')).

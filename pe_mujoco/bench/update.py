@@ -95,10 +95,12 @@ def _child_env(root: Path) -> dict[str, str]:
 
 
 def _cli_module(root: Path) -> str:
-    """The CLI module of the checkout ``root``: ``commands.cli``, or ``experiments.cli`` in
-    checkouts older than the commands/ room."""
-    return ("pe_mujoco.commands.cli" if (root / "pe_mujoco" / "commands" / "cli.py").is_file()
-            else "pe_mujoco.experiments.cli")
+    """The module of the ``pe-mujoco`` script that the checkout ``root`` declares (its
+    pyproject's ``[project.scripts]``): older checkouts keep their CLI elsewhere."""
+    import tomllib
+
+    with open(root / "pyproject.toml", "rb") as f:
+        return tomllib.load(f)["project"]["scripts"]["pe-mujoco"].partition(":")[0]
 
 
 def _load() -> float:
@@ -180,8 +182,10 @@ def run(args: argparse.Namespace) -> int:
     from .goals import goal, goal_table, machine_header, machine_now
 
     other = args.against.resolve()
-    if not (other / "pe_mujoco" / "__init__.py").is_file():
-        raise SystemExit(f"--against {args.against}: no pe_mujoco/ package there")
+    if not (other / "pe_mujoco" / "__init__.py").is_file() \
+            or not (other / "pyproject.toml").is_file():
+        raise SystemExit(f"--against {args.against}: no pe_mujoco/ package there (a checkout's "
+                         f"root holds pe_mujoco/ and pyproject.toml)")
     roots = {"this": HERE, "other": other}
     print(machine_header("update", machine_now()))
     print(f"{args.algo} on {args.scenario}, torch threads 1; this = {HERE}, other = {other}; "
