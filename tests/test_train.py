@@ -245,9 +245,11 @@ def test_ddpg_learns_the_tiny_preset(tmp_path):
     from pe_mujoco.algos.ddpg import DDPG
 
     # The plain actor starts far from pursuit; a 10x larger actor
-    # step than Table 2's 1e-4 makes the short budget of a test enough.
+    # step than Table 2's 1e-4 makes the short budget of a test enough. 100 episodes, not
+    # fewer: where a 60-episode run ends depends on float rounding (two exact versions of the
+    # update end 0.2-0.5 apart in success), after 100 it has learned either way.
     small = {**TINY, "width": 8, "height": 8}
-    run = _run(episodes=60, checkpoint_every=60, algo="ddpg", scenario_overrides=small)
+    run = _run(episodes=100, checkpoint_every=100, algo="ddpg", scenario_overrides=small)
     cfg = DDPGConfig(actor_lr=1e-3)
     from pe_mujoco.config import make_scenario
 
