@@ -82,6 +82,10 @@ class MultiHeadDDPG(DDPG):
         return MultiHeadActor(spec.obs_dim, self.cfg.hidden, heads, layout,
                               logit_bound=self.cfg.logit_bound)
 
+    def aids_on(self) -> bool:
+        """DDPG's aids, the head entropy or the logit bound (DESIGN §6)."""
+        return super().aids_on() or self.cfg.head_entropy > 0 or self.cfg.logit_bound > 0
+
     def _control(self, obs: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """Eq. 15-18/20: the continuous control vector of every pursuer, and its weights."""
         action, weights, _ = self.actor.explained(obs)
