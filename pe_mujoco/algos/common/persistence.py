@@ -36,11 +36,13 @@ def adam_step(opt: torch.optim.Adam) -> None:
     if any(p.grad is not None and p not in opt.state for g in groups for p in g["params"]):
         opt.step()
         return
+    # Every group is checked before any is stepped: a fallback after a kernel call would
+    # step the groups already done a second time.
+    if any(g["amsgrad"] or g["weight_decay"] or g["maximize"]
+           or g.get("decoupled_weight_decay") or not g["fused"] for g in groups):
+        opt.step()
+        return
     for group in groups:
-        if group["amsgrad"] or group["weight_decay"] or group["maximize"] \
-                or group.get("decoupled_weight_decay") or not group["fused"]:
-            opt.step()
-            return
         params = [p for p in group["params"] if p.grad is not None]
         if not params:
             continue
