@@ -44,9 +44,9 @@ from .paths import CONFIRM_PREFIX, STRIP_PNG, evaluation_output
 # step for step, so running it again would only repeat the grid numbers.
 MUJOCO_OPTIONS = {"conflicts": "physics"}
 STRIP_FRAMES = 6
-TRACE_WEIGHTS = ("alpha", "beta", "gamma")
+TRACE_WEIGHTS = ("alpha", "beta", "gamma")  # the paper's heads; other heads trace as w_<head>
 # The kinds of result meta whose policy is a run directory of the sweep.
-RUN_KINDS = ("trained", "confirmed")  # the paper's heads; other heads trace as w_<head>
+RUN_KINDS = ("trained", "confirmed")
 
 
 @dataclass(frozen=True)
@@ -197,26 +197,24 @@ def best_row_job(sweep_dir: Path, output: Path, group: str, scenario: str,
     from ..config import make_scenario
     from ..evaluation.episodes import evaluate
 
+    def play(row: str, run: str, episodes: int, seeds: str, options: dict[str, Any]) -> Any:
+        """``run``'s ``best.pt`` on the arena, under its row's scenario fields."""
+        scenario_cfg = make_scenario(scenario, **overrides[row])
+        return evaluate(make_policy(str(sweep_dir / run), scenario_cfg), scenario=scenario_cfg,
+                        backend="mujoco", episodes=episodes, seeds=seeds, **options)
+
     start = time.perf_counter()
     select_options = {**MUJOCO_OPTIONS, "physics_profile": select_profile}
-    validation: dict[str, list[float | None]] = {}
-    for row, names in runs.items():
-        scenario_cfg = make_scenario(scenario, **overrides[row])
-        validation[row] = [
-            float(evaluate(make_policy(str(sweep_dir / run), scenario_cfg),
-                           scenario=scenario_cfg, backend="mujoco", episodes=select_episodes,
-                           seeds="validation", **select_options).success_rate)
-            for run in names]
+    validation: dict[str, list[float | None]] = {
+        row: [float(play(row, run, select_episodes, "validation", select_options).success_rate)
+              for run in names]
+        for row, names in runs.items()}
     chosen = best_row(validation)
     options = {**MUJOCO_OPTIONS, "physics_profile": profile, "body": "diffdrive"}
     evaluations = []
     if chosen is not None:
-        scenario_cfg = make_scenario(scenario, **overrides[chosen])
         for run, meta in zip(runs[chosen], metas[chosen], strict=True):
-            result = evaluate(make_policy(str(sweep_dir / run), scenario_cfg),
-                              scenario=scenario_cfg, backend="mujoco", episodes=episodes,
-                              seeds="evaluation", **options)
-            data = result.to_dict()
+            data = play(chosen, run, episodes, "evaluation", options).to_dict()
             data.pop("wall_time_s")
             evaluations.append({"policy_id": run, **meta, **data})
     atomic_write_json(output, {
