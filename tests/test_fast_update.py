@@ -305,3 +305,95 @@ def test_bench_update_measures_both_sides_and_judges_the_ratio(capsys):
                  "--episodes", "0", "--rounds", "1"]) == 0
     out = capsys.readouterr().out
     assert "update alone (CPU ms/update)" in out and "update time, this / other" in out
+    assert "its matrix products alone" in out
+
+
+def _mlp_and_twin(seed: int) -> tuple[torch.nn.Module, torch.nn.Module]:
+    torch.manual_seed(seed)
+    net = torch.nn.Sequential(torch.nn.Linear(5, 7), torch.nn.ReLU(), torch.nn.Linear(7, 3))
+    return net, copy.deepcopy(net)
+
+
+def _set_grads(net: torch.nn.Module, step: int) -> None:
+    gen = torch.Generator().manual_seed(100 + step)
+    for p in net.parameters():
+        p.grad.copy_(torch.randn(p.shape, generator=gen))
+
+
+def test_flat_adam_steps_as_the_optimiser_does_and_binds_a_loaded_state_again():
+    from pe_mujoco.algos.common.nets import flatten_parameters
+    from pe_mujoco.algos.common.persistence import FlatAdam, adam
+
+    flat_net, plain_net = _mlp_and_twin(0)
+    params = flatten_parameters(flat_net)
+    grads = torch.zeros_like(params)
+    offset = 0
+    for p in flat_net.parameters():
+        p.grad = grads[offset:offset + p.numel()].view_as(p)
+        offset += p.numel()
+    for p in plain_net.parameters():
+        p.grad = torch.zeros_like(p)
+    flat_opt, plain_opt = adam([(flat_net, 1e-2)]), adam([(plain_net, 1e-2)])
+    stepper = FlatAdam(flat_opt, params, grads)
+    for step in range(5):
+        _set_grads(flat_net, step)
+        _set_grads(plain_net, step)
+        stepper.step()
+        plain_opt.step()
+    for a, b in zip(flat_net.parameters(), plain_net.parameters(), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-6, atol=1e-7)
+    state = flat_opt.state_dict()  # Adam's own layout, each parameter's step counted once
+    assert [float(s["step"]) for s in state["state"].values()] == [5.0] * 4
+    # A loaded state is copied into the flat moments and the kernel goes on from it.
+    saved = copy.deepcopy(plain_opt.state_dict())
+    stepper.exp_avg.zero_()
+    flat_opt.load_state_dict(saved)
+    assert all(s["exp_avg"].data_ptr() >= stepper.exp_avg.data_ptr()
+               for s in flat_opt.state.values())
+    torch.testing.assert_close(stepper.exp_avg, torch.cat(
+        [s["exp_avg"].flatten() for s in saved["state"].values()]))
+    # opt.step() on the bound state counts each step once and keeps the views.
+    _set_grads(flat_net, 9)
+    _set_grads(plain_net, 9)
+    flat_opt.step()
+    plain_opt.step()
+    assert stepper.steps.tolist() == [6.0] * 4
+    for a, b in zip(flat_net.parameters(), plain_net.parameters(), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-6, atol=1e-7)
+
+
+def test_flat_adam_refuses_parameters_that_are_not_the_flat_views():
+    from pe_mujoco.algos.common.persistence import FlatAdam, adam
+
+    net, _ = _mlp_and_twin(1)
+    flat = torch.cat([p.detach().flatten() for p in net.parameters()])
+    with pytest.raises(ValueError, match="not the flat tensor's views"):
+        FlatAdam(adam([(net, 1e-3)]), flat, torch.zeros_like(flat))
+
+
+def test_spare_columns_ride_in_each_batch_but_never_in_the_checkpoint():
+    fields = {"a": ((2,), np.float32), "b": ((3,), np.float32)}
+    buf = ReplayBuffer(20, fields, seed=1, spare={"c": 2})
+    buf.add(a=np.ones((5, 2), np.float32), b=np.full((5, 3), 2.0, np.float32))
+    batch = buf.sample(4)
+    assert batch["c"].shape == (4, 2) and set(buf.data) == {"a", "b"}
+    batch["c"].copy_(torch.full((4, 2), 7.0))
+    block = buf.span("b", "c")
+    assert block.shape == (4, 5) and torch.equal(block[:, :3], batch["b"])
+    assert bool((block[:, 3:] == 7.0).all()) and buf.span("a", "a").shape == (4, 2)
+    assert set(buf.state_dict()["data"]) == {"a", "b"}
+    with pytest.raises(ValueError, match="comes before"):
+        buf.span("c", "a")
+    with pytest.raises(ValueError, match="new names"):
+        ReplayBuffer(20, fields, seed=1, spare={"a": 2})
+
+
+def test_the_hand_written_passes_refuse_to_run_with_autograd_on():
+    from pe_mujoco.algos.common.nets import MLPPass
+
+    net, _ = _mlp_and_twin(2)
+    passes = MLPPass(net)
+    with pytest.raises(RuntimeError, match="torch.no_grad"):
+        passes.forward(torch.zeros(4, 5))
+    with torch.no_grad():
+        torch.testing.assert_close(passes.forward(torch.ones(4, 5)), net(torch.ones(4, 5)))

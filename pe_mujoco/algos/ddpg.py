@@ -48,10 +48,10 @@ from ..validate import ConfigError, check_bool, check_choice, check_int, check_n
 from .common.buffer import ReplayBuffer
 from .common.config import AlgoConfig
 from .common.learner import ActOutput, EnvSpec, Transition
-from .common.nets import CentralCritic, MLPPass, PlainActor, polyak_update
+from .common.nets import CentralCritic, MLPPass, PlainActor, flatten_parameters, polyak_update
 from .common.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from .common.off_policy import OffPolicyLearner
-from .common.persistence import adam, adam_step
+from .common.persistence import FlatAdam, adam
 from .common.policy import ActorPolicy
 from .common.seeding import RandomStream, child_seeds, seeded_init
 
@@ -108,32 +108,31 @@ class DDPGConfig(AlgoConfig):
 
 class UpdatePasses:
     """The hand-written passes of ``DDPG.update`` over the learner's four networks, and the
-    buffers they reuse: the critic's input ``[s, O, a]`` and the constant ∂L_μ/∂Q."""
+    constant ∂L_μ/∂Q they reuse. The critics' inputs ``[s, O, a]`` are blocks of the replay
+    batch (``ReplayBuffer.span``), in ``CentralCritic``'s order."""
 
     def __init__(self, actor: nn.Module, critic: nn.Module, actor_target: nn.Module,
-                 critic_target: nn.Module, action_start: int):
+                 critic_target: nn.Module, actor_opt: torch.optim.Adam,
+                 critic_opt: torch.optim.Adam, action_start: int):
         self.actor_net, self.actor_target_net = actor, actor_target
-        self.actor, self.critic = MLPPass(actor), MLPPass(critic)
+        # Each network's parameters become views of one flat tensor, its gradients views of
+        # another: Adam and Eq. 25 are then one kernel call per network.
+        flat = {net: flatten_parameters(net) for net in (actor, critic, actor_target,
+                                                         critic_target)}
+        actor_grads, critic_grads = torch.zeros_like(flat[actor]), torch.zeros_like(flat[critic])
+        self.actor, self.critic = MLPPass(actor, actor_grads), MLPPass(critic, critic_grads)
         self.actor_target, self.critic_target = MLPPass(actor_target), MLPPass(critic_target)
+        self.actor_adam = FlatAdam(actor_opt, flat[actor], actor_grads)
+        self.critic_adam = FlatAdam(critic_opt, flat[critic], critic_grads)
         self.action_columns = slice(action_start, None)
-        self.targets = [*critic_target.parameters(), *actor_target.parameters()]
-        self.sources = [*critic.parameters(), *actor.parameters()]
-        self._inputs: dict[int, torch.Tensor] = {}
+        self.targets = [flat[critic_target], flat[actor_target]]
+        self.sources = [flat[critic], flat[actor]]
         self._mean_grad: dict[int, torch.Tensor] = {}
 
     def act(self, net: MLPPass, obs: torch.Tensor) -> tuple[torch.Tensor, Any]:
         """μ(O) of the actor (or target actor) ``net``, and what its ``output_grad`` needs."""
         module = self.actor_net if net is self.actor else self.actor_target_net
         return module.output(net.forward(obs), obs)
-
-    def q(self, net: MLPPass, state: torch.Tensor, obs: torch.Tensor, action: torch.Tensor
-          ) -> torch.Tensor:
-        """Q(s, O, a) (N,) of the critic (or target critic) ``net``, as ``CentralCritic``."""
-        x = self._inputs.get(id(net))
-        if x is None or x.shape[0] != state.shape[0]:
-            width = state.shape[1] + obs.shape[1] + action.shape[1]
-            x = self._inputs[id(net)] = state.new_empty((state.shape[0], width))
-        return net.forward(torch.cat([state, obs, action], dim=-1, out=x)).squeeze(-1)
 
     def mean_grad(self, n: int) -> torch.Tensor:
         """∂(-mean Q)/∂Q: -1/N for each of the N rows, (N, 1)."""
@@ -177,11 +176,13 @@ class DDPG(OffPolicyLearner):
             self.smoothing_rng = RandomStream(smoothing_seed)
             self.persistent = (*self.persistent, "smoothing_rng")
         f32 = np.float32
+        # [s, O, a] and [s', O', a'] lie side by side in each batch (a' in a spare column the
+        # update writes), so the critics read blocks of it, not concatenated copies.
         self.buffer = ReplayBuffer(cfg.buffer_size, {
             "state": ((spec.state_dim,), f32), "obs": ((spec.obs_dim,), f32),
-            "action": ((ACTION_DIM,), f32), "reward": ((), f32),
-            "next_state": ((spec.state_dim,), f32), "next_obs": ((spec.obs_dim,), f32),
-            "terminated": ((), f32)}, seed=buffer_seed)
+            "action": ((ACTION_DIM,), f32), "reward": ((), f32), "terminated": ((), f32),
+            "next_state": ((spec.state_dim,), f32), "next_obs": ((spec.obs_dim,), f32)},
+            seed=buffer_seed, spare={"next_action": ACTION_DIM})
         self.noise = (OrnsteinUhlenbeckNoise(cfg.noise_sigma, noise_seed, theta=cfg.ou_theta)
                       if cfg.noise == "ou" else GaussianNoise(cfg.noise_sigma, noise_seed))
         self.learning_starts = cfg.batch_size
@@ -190,7 +191,8 @@ class DDPG(OffPolicyLearner):
         # (``output`` / ``output_grad``) and cover the plain Eq. 22-25; an actor without them,
         # or an opt-in aid, learns through autograd.
         self._fast = UpdatePasses(self.actor, self.critic, self.actor_target,
-                                  self.critic_target, spec.state_dim + spec.obs_dim
+                                  self.critic_target, self.actor_opt, self.critic_opt,
+                                  spec.state_dim + spec.obs_dim
                                   ) if hasattr(self.actor, "output_grad") and not self.aids_on(
                                   ) else None
 
@@ -269,36 +271,41 @@ class DDPG(OffPolicyLearner):
         """One gradient step of critic and actor, then the target networks (Eq. 22-25).
 
         The math of ``update_autograd``, in its order, through hand-written passes
-        (``nets.MLPPass``): no autograd graph, the batch gathered into one reused tensor, the
-        fused Adam kernel called directly (``adam_step``). Equal to ``update_autograd`` to
-        float rounding (``tests/test_fast_update.py`` checks it against a plain autograd step at
-        each of 200 updates)."""
+        (``nets.MLPPass``): no autograd graph, the batch gathered into one reused tensor whose
+        column blocks are the critics' inputs, the fused Adam kernel called once per network
+        on flat tensors (``FlatAdam``). Equal to ``update_autograd`` to float rounding
+        (``tests/test_fast_update.py`` checks it against a plain autograd step at each of 200
+        updates)."""
         cfg, fast = self.cfg, self._fast
         if fast is None:
             return self.update_autograd()
         b = self.buffer.sample(cfg.batch_size)
+        critic_input = self.buffer.span("state", "action")  # [s, O, a]
         with torch.no_grad():
             # Eq. 23: y = r + (1 - terminated) γ Q'(s', O', μ'(O')).
             next_action, _ = fast.act(fast.actor_target, b["next_obs"])
-            next_q = fast.q(fast.critic_target, b["next_state"], b["next_obs"], next_action)
+            b["next_action"].copy_(next_action)
+            next_q = fast.critic_target.forward(
+                self.buffer.span("next_state", "next_action")).squeeze(-1)
             y = b["reward"] + cfg.gamma * (1.0 - b["terminated"]) * next_q
             # Eq. 22: L_Q = mean (y - Q(s, O, a_noisy))²; ∂L_Q/∂Q = 2 (Q - y) / N.
-            q = fast.q(fast.critic, b["state"], b["obs"], b["action"])
+            q = fast.critic.forward(critic_input).squeeze(-1)
             td = q - y
             critic_loss = self._finite(td.square().mean(), "critic", 22)
             q_mean = q.mean().item()  # now: the next critic pass reuses q's buffer
             fast.critic.backward(td.unsqueeze(-1).mul_(2.0 / td.shape[0]))
-            adam_step(self.critic_opt)
+            fast.critic_adam.step()
             # Eq. 24: L_μ = -mean Q(s, O, μ(O)) through the updated critic; ∂L_μ/∂Q = -1/N,
             # carried to the action only (the critic's weights stay as they are), then into
             # the actor.
+            # The stored a has served Eq. 22: μ(O) takes its columns of the critic's input.
             action, saved = fast.act(fast.actor, b["obs"])
-            actor_loss = self._finite(-fast.q(fast.critic, b["state"], b["obs"], action).mean(),
-                                      "actor", 24)
+            b["action"].copy_(action)
+            actor_loss = self._finite(-fast.critic.forward(critic_input).mean(), "actor", 24)
             grad_a = fast.critic.backward(fast.mean_grad(td.shape[0]), weight_grads=False,
                                           input_columns=fast.action_columns)
             fast.actor.backward(self.actor.output_grad(saved, grad_a))
-            adam_step(self.actor_opt)
+            fast.actor_adam.step()
             # Eq. 25: θ' <- τ θ + (1 - τ) θ' (critic and actor in one fused lerp).
             torch._foreach_lerp_(fast.targets, fast.sources, cfg.tau)
         self.updates += 1

@@ -8,7 +8,10 @@ other one (``--against``, e.g. a worktree of an older commit), the two sides alt
   game's spec, Table 2 defaults, torch threads 1) on a buffer filled with seeded random
   samples, after a warm-up. Both sides' processes stay up and take turns, ``--chunks``
   chunks of ``--updates`` updates each, so that both see the same load moment by moment; the
-  median of the ratios of the chunk pairs counts;
+  median of the ratios of the chunk pairs counts. Beside it, each side's **matrix products
+  alone**: the ``mm``/``addmm``/``bmm`` calls of one update, recorded once (sizes and
+  strides) and replayed after every chunk on random tensors; this side's, over the other
+  side's whole update, is the floor of the ratio for any update doing the same products;
 - **a whole training**: the CPU time (and the wall) of ``pe-mujoco train`` with
   ``--episodes`` (default 300) on ``--scenario`` (default ``paper``), every other setting at
   its default (validation evaluations included), from process start to exit, ``--rounds``
@@ -58,14 +61,49 @@ batch["terminated"] = (rng.random(n) < 0.05).astype(np.float32)
 learner.buffer.add(**batch)
 for _ in range(warmup):
     learner.update()
+# The matrix products of one update (forward and backward, autograd's included), to replay
+# alone on tensors of the same sizes and strides.
+from torch.utils._python_dispatch import TorchDispatchMode
+aten = torch.ops.aten
+PRODUCTS = {aten.mm.default, aten.mm.out, aten.addmm.default, aten.addmm.out,
+            aten.bmm.default, aten.bmm.out, aten.baddbmm.default, aten.baddbmm.out}
+products = []
+
+class Record(TorchDispatchMode):
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        kwargs = kwargs or {}
+        if func in PRODUCTS:
+            products.append((func, [(tuple(a.shape), a.stride()) if isinstance(a, torch.Tensor)
+                                    else a for a in args],
+                             {k: (tuple(v.shape), v.stride()) if isinstance(v, torch.Tensor)
+                              else v for k, v in kwargs.items()}))
+        return func(*args, **kwargs)
+
+with Record():
+    learner.update()
+
+def tensor(arg):
+    if isinstance(arg, tuple) and len(arg) == 2 and isinstance(arg[0], tuple):
+        return torch.empty_strided(arg[0], arg[1]).normal_()
+    return arg
+
+calls = [(func, [tensor(a) for a in args], {k: tensor(v) for k, v in kw.items()})
+         for func, args, kw in products]
 import pe_mujoco.algos.ddpg as ddpg_module
 print("ready", ddpg_module.__file__, flush=True)
-for line in sys.stdin:  # one chunk of updates per line read
+for line in sys.stdin:  # one chunk per line read: updates, then the products alone
     n = int(line)
     start = time.process_time()
     for _ in range(n):
         learner.update()
-    print(json.dumps({"ms_per_update": 1e3 * (time.process_time() - start) / n}), flush=True)
+    mid = time.process_time()
+    for _ in range(n):
+        for func, args, kw in calls:
+            func(*args, **kw)
+    end = time.process_time()
+    print(json.dumps({"ms_per_update": 1e3 * (mid - start) / n,
+                      "products_ms": 1e3 * (end - mid) / n, "products": len(calls)}),
+          flush=True)
 """
 
 
@@ -108,15 +146,16 @@ def _load() -> float:
 
 
 def update_ms(roots: dict[str, Path], algo: str, scenario: str, updates: int, chunks: int
-              ) -> dict[str, list[float]]:
-    """CPU ms per update of ``algo`` in one child process per checkout of ``roots``, the
-    children taking turns chunk by chunk. Each child first prints the file its ``ddpg``
-    module came from, checked against its checkout."""
+              ) -> dict[str, list[dict[str, float]]]:
+    """Per chunk, CPU ms per update of ``algo`` (``ms_per_update``) and of the same update's
+    matrix products replayed alone (``products_ms``, ``products`` of them), in one child
+    process per checkout of ``roots``, the children taking turns chunk by chunk. Each child
+    first prints the file its ``ddpg`` module came from, checked against its checkout."""
     children = {side: subprocess.Popen(
         [sys.executable, "-c", _UPDATE_CHILD, algo, scenario, str(max(50, updates))],
         env=_child_env(root), cwd=root, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True) for side, root in roots.items()}
-    results: dict[str, list[float]] = {side: [] for side in roots}
+    results: dict[str, list[dict[str, float]]] = {side: [] for side in roots}
     try:
         for side, child in children.items():
             ready = child.stdout.readline().split(maxsplit=1)
@@ -130,8 +169,7 @@ def update_ms(roots: dict[str, Path], algo: str, scenario: str, updates: int, ch
             for side, child in children.items():
                 child.stdin.write(f"{updates}\n")
                 child.stdin.flush()
-                results[side].append(float(json.loads(child.stdout.readline())
-                                           ["ms_per_update"]))
+                results[side].append(json.loads(child.stdout.readline()))
     finally:
         for child in children.values():
             child.stdin.close()
@@ -192,17 +230,29 @@ def run(args: argparse.Namespace) -> int:
           f"medians of alternated runs\n", flush=True)
     rows, goals = [], []
     load0 = _load()
-    ms = update_ms(roots, args.algo, args.scenario, args.updates, args.chunks)
+    chunks = update_ms(roots, args.algo, args.scenario, args.updates, args.chunks)
+    ms = {side: [c["ms_per_update"] for c in chunks[side]] for side in roots}
     this_ms, other_ms = (median(ms[side]) for side in ("this", "other"))
     # Each chunk's ratio to the other side's chunk right after it: the load of that moment
     # cancels; their median is the judged figure.
     pairs = sorted(a / b for a, b in zip(ms["this"], ms["other"], strict=True))
     ratio = median(pairs)
+    # The floor: this side's products alone against the other's whole update, per chunk pair.
+    floor_pairs = sorted(c["products_ms"] / b for c, b in zip(chunks["this"], ms["other"],
+                                                               strict=True))
+    products = {side: (median(c["products_ms"] for c in chunks[side]),
+                       chunks[side][0]["products"]) for side in roots}
     print(f"  update alone: {args.chunks} chunks of {args.updates} updates per side, "
           f"this / other per chunk pair {pairs[0]:.2f}-{pairs[-1]:.2f}, median {ratio:.3f}",
           flush=True)
     rows.append(["update alone (CPU ms/update)", f"{this_ms:.3f}", f"{other_ms:.3f}",
                  f"{ratio:.3f}", f"{min(load0, _load()):.1f}-{max(load0, _load()):.1f}"])
+    rows.append([f"  its matrix products alone ({products['this'][1]} / "
+                 f"{products['other'][1]} per update)", f"{products['this'][0]:.3f}",
+                 f"{products['other'][0]:.3f}", f"{median(floor_pairs):.3f}", ""])
+    print(f"  matrix products alone: this side's, replayed on tensors of the same sizes, "
+          f"{median(floor_pairs):.3f} of the other's whole update: no update doing the same "
+          f"products with this BLAS gets below that ratio", flush=True)
     goals.append(goal(f"{args.algo}: update time, this / other", ratio, GOAL,
                       "x", "ratio", at_most=True))
     if args.episodes > 0:

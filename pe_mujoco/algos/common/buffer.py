@@ -21,26 +21,38 @@ class ReplayBuffer:
     exactly what an uninterrupted one would. When every field is float32 (DDPG, Multi-Head
     DDPG) the fields are column blocks of one ``(capacity, width)`` store, in the order given,
     so that ``sample`` is one gather into a reused batch; ``data[name]`` is then a view of its
-    block and the checkpoint format (one array per field) is unchanged.
+    block and the checkpoint format (one array per field) is unchanged. ``spare`` appends
+    named float32 columns after the fields, never stored or saved, that each batch carries
+    for the learner to write into: with ``span`` a network's input can be a block of the
+    batch (e.g. ``[s', O', a']`` with ``a'`` written in) instead of a concatenated copy.
     """
 
     def __init__(self, capacity: int, fields: dict[str, tuple[tuple[int, ...], Any]],
-                 seed: int):
+                 seed: int, spare: dict[str, int] | None = None):
         if capacity < 1:
             raise ValueError(f"buffer capacity must be >= 1, got {capacity}")
+        spare = dict(spare or {})
+        if spare and not all(np.dtype(dtype) == np.float32 for _, dtype in fields.values()):
+            raise ValueError("spare columns need every field float32 (one store)")
+        if set(spare) & set(fields) or any(int(w) < 1 for w in spare.values()):
+            raise ValueError(f"spare columns {spare} must be new names of width >= 1")
         self.capacity = int(capacity)
         self._store: torch.Tensor | None = None
         self._batch: torch.Tensor | None = None
         self._views: dict[str, torch.Tensor] = {}
         if all(np.dtype(dtype) == np.float32 for _, dtype in fields.values()):
             widths = {k: int(np.prod(shape, dtype=np.int64)) for k, (shape, _) in fields.items()}
-            store = np.zeros((self.capacity, sum(widths.values())), np.float32)
+            store = np.zeros((self.capacity, sum(widths.values()) + sum(spare.values())),
+                             np.float32)
             self._store = torch.from_numpy(store)
             self.data, self._columns, start = {}, {}, 0
             for k, (shape, _) in fields.items():
                 self._columns[k] = (start, start + widths[k], tuple(shape))
                 self.data[k] = store[:, start:start + widths[k]].reshape(self.capacity, *shape)
                 start += widths[k]
+            for k, width in spare.items():
+                self._columns[k] = (start, start + int(width), (int(width),))
+                start += int(width)
         else:
             self.data = {k: np.zeros((self.capacity, *shape), dtype) for k, (shape, dtype)
                          in fields.items()}
@@ -71,6 +83,16 @@ class ReplayBuffer:
                            for k, (start, stop, shape) in self._columns.items()}
         torch.index_select(self._store, 0, torch.from_numpy(idx), out=self._batch)
         return dict(self._views)
+
+    def span(self, first: str, last: str) -> torch.Tensor:
+        """The columns of the last batch from field ``first`` through ``last`` (in the store's
+        order, spare columns included), as one (batch, width) view."""
+        if self._batch is None:
+            raise RuntimeError("span() needs a sample() first (and the one float32 store)")
+        start, stop = self._columns[first][0], self._columns[last][1]
+        if stop <= start:
+            raise ValueError(f"span({first!r}, {last!r}): {last!r} comes before {first!r}")
+        return self._batch[:, start:stop]
 
     def __len__(self) -> int:
         return self.size

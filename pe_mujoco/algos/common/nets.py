@@ -69,6 +69,21 @@ def polyak_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     torch._foreach_lerp_(targets, sources, tau)
 
 
+@torch.no_grad()
+def flatten_parameters(module: nn.Module) -> torch.Tensor:
+    """Move ``module``'s parameters into one contiguous tensor, returned; each parameter
+    stays the same object, its data now a view of it (in-place updates and
+    ``load_state_dict`` keep the views). One flat tensor lets Adam and Eq. 25 run as one
+    kernel call each instead of one per tensor."""
+    params = list(module.parameters())
+    flat = torch.cat([p.detach().reshape(-1) for p in params])
+    offset = 0
+    for p in params:
+        p.data = flat[offset:offset + p.numel()].view_as(p)
+        offset += p.numel()
+    return flat
+
+
 def observed_forces(obs: torch.Tensor) -> torch.Tensor:
     """(N, 3, 2) F_goal, F_coh, F_sep stored in observations (N, 53) (DESIGN §3)."""
     return obs[..., _FORCES].reshape(*obs.shape[:-1], 3, 2)
@@ -209,6 +224,16 @@ class CentralCritic(nn.Module):
         return self.body(torch.cat([state, obs, action], dim=-1)).squeeze(-1)
 
 
+# The in-place ReLU backward, looked up once: ``torch.ops`` resolves the name on every access.
+_RELU_BACKWARD = torch.ops.aten.threshold_backward.grad_input
+
+
+def _check_no_grad() -> None:
+    if torch.is_grad_enabled():
+        raise RuntimeError("MLPPass runs under torch.no_grad(): its out= products of "
+                           "parameters have no autograd")
+
+
 class MLPPass:
     """Hand-written forward and backward of ``module``'s ``Linear -> ReLU -> ... -> Linear``
     stack (every ``nn.Linear`` in registration order, ReLU between them), without autograd.
@@ -218,10 +243,15 @@ class MLPPass:
     ``∂L/∂W_l = gᵀ h_{l-1}``, ``∂L/∂b_l = Σ_n g``, ``g <- (g W_l) ⊙ [h_{l-1} > 0]``; the weight
     gradients are written into each parameter's ``.grad``. The activations of the last
     ``forward`` are kept in buffers reused from call to call, so a ``backward`` belongs to the
-    ``forward`` just before it. The results equal autograd's to rounding.
+    ``forward`` just before it. The results equal autograd's to rounding. Both passes run
+    under ``torch.no_grad()`` (the caller's: a context entered per call costs more than the
+    small layers' arithmetic).
     """
 
-    def __init__(self, module: nn.Module):
+    def __init__(self, module: nn.Module, grads: torch.Tensor | None = None):
+        """``grads``: a flat tensor laid out as ``flatten_parameters(module)``, whose views
+        become the parameters' ``.grad`` and take every weight gradient ``backward`` writes
+        (None: each ``.grad`` is made on the first ``backward``)."""
         linears = [m for m in module.modules() if isinstance(m, nn.Linear)]
         if not linears or any(m.bias is None for m in linears):
             raise ValueError(f"MLPPass: {type(module).__name__} needs Linear layers with bias")
@@ -230,6 +260,14 @@ class MLPPass:
         self.weights = [m.weight for m in linears]
         self.biases = [m.bias for m in linears]
         self.weights_t = [w.t() for w in self.weights]
+        self._weight_grads: list[torch.Tensor] | None = None
+        if grads is not None:
+            offset, views = 0, {}
+            for p in module.parameters():
+                views[p] = p.grad = grads[offset:offset + p.numel()].view_as(p)
+                offset += p.numel()
+            self._weight_grads = [views[w] for w in self.weights]
+            self._bias_grads = [views[b] for b in self.biases]
         self._first_columns: dict[tuple[int, int | None], torch.Tensor] = {}
         self._batch = -1
         self._input: torch.Tensor | None = None
@@ -239,9 +277,9 @@ class MLPPass:
         self._outs = [x.new_empty((n, w.shape[0])) for w in self.weights]
         self._grads = [x.new_empty((n, w.shape[0])) for w in self.weights[:-1]]
 
-    @torch.no_grad()
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """The last layer's output (before any output activation), (N, out)."""
+        _check_no_grad()
         if x.shape[0] != self._batch:
             self._allocate(x)
         self._input = h = x
@@ -251,32 +289,37 @@ class MLPPass:
             h = torch.addmm(b, h, w_t, out=out).clamp_min_(0.0)
         return torch.addmm(self.biases[-1], h, self.weights_t[-1], out=self._outs[-1])
 
-    @torch.no_grad()
     def backward(self, grad: torch.Tensor, weight_grads: bool = True,
                  input_columns: slice | None = None) -> torch.Tensor | None:
         """Back-propagate ``grad`` (∂L/∂out); with ``weight_grads`` set each parameter's
         ``.grad``, and return ∂L/∂x of ``input_columns`` (None: no input gradient)."""
+        _check_no_grad()
         if self._input is None:
             raise RuntimeError("MLPPass.backward needs a forward first")
-        if weight_grads and self.weights[0].grad is None:
+        if weight_grads and self._weight_grads is None:
             for p in (*self.weights, *self.biases):
                 p.grad = torch.empty_like(p)
+            self._weight_grads = [w.grad for w in self.weights]
+            self._bias_grads = [b.grad for b in self.biases]
         inputs = [self._input, *self._outs[:-1]]
         for i in range(len(self.weights) - 1, -1, -1):
             if weight_grads:
-                torch.mm(grad.t(), inputs[i], out=self.weights[i].grad)
-                torch.sum(grad, dim=0, out=self.biases[i].grad)
+                torch.mm(grad.t(), inputs[i], out=self._weight_grads[i])
+                torch.sum(grad, dim=0, out=self._bias_grads[i])
             if i > 0:
                 grad = torch.mm(grad, self.weights[i], out=self._grads[i - 1])
                 # ReLU backward: zero where h_{l-1} = relu(pre) is 0, i.e. where pre <= 0
-                torch.ops.aten.threshold_backward.grad_input(grad, self._outs[i - 1], 0.0,
-                                                             grad_input=grad)
+                _RELU_BACKWARD(grad, self._outs[i - 1], 0.0, grad_input=grad)
             elif input_columns is not None:
                 return torch.mm(grad, self._columns(input_columns))
         return None
 
     def _columns(self, columns: slice) -> torch.Tensor:
+        """The first layer's ``columns`` (out, c), copied into a reused row-major (c, out)
+        buffer and returned as its transpose: a product with the strided slice itself costs
+        several times more."""
         key = (columns.start, columns.stop)
+        view = self.weights[0][:, columns]
         if key not in self._first_columns:
-            self._first_columns[key] = self.weights[0][:, columns]
-        return self._first_columns[key]
+            self._first_columns[key] = view.new_empty((view.shape[1], view.shape[0]))
+        return self._first_columns[key].copy_(view.t()).t()

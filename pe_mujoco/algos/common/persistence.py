@@ -25,35 +25,70 @@ def adam(groups: Iterable[tuple[nn.Module, float]]) -> torch.optim.Adam:
                             fused=True)
 
 
-def adam_step(opt: torch.optim.Adam) -> None:
-    """``opt.step()`` of an ``adam`` optimiser, as one call of the same fused kernel.
+class FlatAdam:
+    """The fused Adam step of an ``adam`` optimiser over one flat module, as one kernel call.
 
-    ``Optimizer.step`` spends most of its time in Python around that kernel for these small
-    MLPs; this does what its fused branch does (count the step, then ``torch._fused_adam_``)
-    on the optimiser's own state, so ``opt.state_dict()`` stays what it is. The first step
-    (state not created yet) and any non-default option go through ``opt.step()``."""
-    groups = opt.param_groups
-    if any(p.grad is not None and p not in opt.state for g in groups for p in g["params"]):
-        opt.step()
-        return
-    # Every group is checked before any is stepped: a fallback after a kernel call would
-    # step the groups already done a second time.
-    if any(g["amsgrad"] or g["weight_decay"] or g["maximize"]
-           or g.get("decoupled_weight_decay") or not g["fused"] for g in groups):
-        opt.step()
-        return
-    for group in groups:
-        params = [p for p in group["params"] if p.grad is not None]
-        if not params:
-            continue
-        states = [opt.state[p] for p in params]
-        steps = [s["step"] for s in states]
-        torch._foreach_add_(steps, 1)
-        beta1, beta2 = group["betas"]
-        torch._fused_adam_(params, [p.grad for p in params], [s["exp_avg"] for s in states],
-                           [s["exp_avg_sq"] for s in states], [], steps, amsgrad=False,
-                           lr=group["lr"], beta1=beta1, beta2=beta2, weight_decay=0.0,
-                           eps=group["eps"], maximize=False, grad_scale=None, found_inf=None)
+    ``Optimizer.step`` spends most of its time in Python and per-tensor work around the
+    fused kernel for these small MLPs. Here the parameters are views of one flat tensor
+    (``nets.flatten_parameters``), their gradients views of ``grads``, and the optimiser's
+    own state is bound to views of one flat ``exp_avg``, one flat ``exp_avg_sq`` and one
+    vector of steps (element i is parameter i's ``step``). A ``step`` is then one increment
+    and one ``torch._fused_adam_`` call on four tensors: elementwise, the math of
+    ``opt.step()`` on each parameter. ``opt.state_dict()`` keeps its layout, ``opt.step()``
+    still works on the bound state, and a ``load_state_dict`` is bound again (its moments
+    and steps copied in) by a hook. The optimiser must have one plain fused group."""
+
+    def __init__(self, opt: torch.optim.Adam, params: torch.Tensor, grads: torch.Tensor):
+        (group,) = opt.param_groups
+        if group["amsgrad"] or group["weight_decay"] or group["maximize"] \
+                or group.get("decoupled_weight_decay") or not group["fused"]:
+            raise ValueError("FlatAdam needs a plain fused Adam (no amsgrad, weight decay, "
+                             "maximize)")
+        members = group["params"]
+        offsets = [0]
+        for p in members:
+            if p.data_ptr() != params[offsets[-1]:].data_ptr():
+                raise ValueError("FlatAdam: the parameters are not the flat tensor's views, "
+                                 "in order")
+            offsets.append(offsets[-1] + p.numel())
+        if offsets[-1] != params.numel() or grads.shape != params.shape:
+            raise ValueError("FlatAdam: the flat parameters and gradients do not cover the "
+                             "group")
+        self.opt, self.group, self.members, self.offsets = opt, group, members, offsets
+        self.params, self.grads = params, grads
+        self.exp_avg, self.exp_avg_sq = torch.zeros_like(params), torch.zeros_like(params)
+        self.steps = torch.zeros(len(members))
+        self.bind()
+        opt.register_load_state_dict_post_hook(lambda _opt: self.bind())
+
+    def bind(self) -> None:
+        """Point the optimiser's state at the flat tensors, taking over what it holds."""
+        for i, p in enumerate(self.members):
+            lo, hi = self.offsets[i], self.offsets[i + 1]
+            m, v = self.exp_avg[lo:hi].view_as(p), self.exp_avg_sq[lo:hi].view_as(p)
+            state = self.opt.state.get(p)
+            if state:
+                m.copy_(state["exp_avg"])
+                v.copy_(state["exp_avg_sq"])
+                self.steps[i] = state["step"]
+            else:
+                m.zero_()
+                v.zero_()
+                self.steps[i] = 0.0
+            self.opt.state[p] = {"step": self.steps[i], "exp_avg": m, "exp_avg_sq": v}
+        if not bool((self.steps == self.steps[0]).all()):
+            raise ValueError(f"FlatAdam: the parameters' step counts differ "
+                             f"({self.steps.tolist()}); one flat step needs them equal")
+
+    def step(self) -> None:
+        """``opt.step()`` on the flat gradients ``grads``."""
+        g = self.group
+        self.steps.add_(1.0)
+        beta1, beta2 = g["betas"]
+        torch._fused_adam_([self.params], [self.grads], [self.exp_avg], [self.exp_avg_sq], [],
+                           [self.steps[0]], amsgrad=False, lr=g["lr"], beta1=beta1,
+                           beta2=beta2, weight_decay=0.0, eps=g["eps"], maximize=False,
+                           grad_scale=None, found_inf=None)
 
 
 class Persistent:
