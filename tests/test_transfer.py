@@ -291,6 +291,27 @@ def test_the_transfer_table_gives_known_cells_gaps_and_holm_verdicts(hand_data):
     assert block.count("\n") < 30 and "65.0 ± 5.0 ▲" in block
 
 
+def test_the_best_row_is_written_as_a_train_file_of_its_settings(hand_data, tmp_path):
+    from pe_mujoco.commands.cli import build_parser
+    from pe_mujoco.commands.train import resolve_configs
+    from pe_mujoco.report.selection import chosen_tomls
+
+    study = load_study(hand_data)
+    files = chosen_tomls(study, summarise(study))
+    assert list(files) == ["chosen-mhddpg.toml"]
+    text = files["chosen-mhddpg.toml"]
+    assert "the row 'mhddpg-plus'" in text and "mean success 0.6 over 200 episodes" in text
+    assert "under 'harsh'" in text
+    path = tmp_path / "chosen-mhddpg.toml"
+    path.write_text(text)
+    argv = ["train", "--config", str(path), "--seed", "0", "--out", str(tmp_path / "run")]
+    run_cfg, algo_cfg = resolve_configs(build_parser(argv).parse_args(argv))
+    entry = study.spec["variants"]["mhddpg-plus"]
+    assert algo_cfg.heads == tuple(entry["hyperparameters"]["heads"])
+    assert entry["scenario"].items() <= run_cfg.scenario_overrides.items()
+    assert run_cfg.eval_every == 4
+
+
 def test_trained_on_reads_the_backend_settings_of_the_spec(hand_data, tmp_path):
     from pe_mujoco.report.transfer import trained_on
 

@@ -242,35 +242,54 @@ def selection_block(summary: dict[str, Any], labels: dict[str, str],
 def chosen_tomls(study: Study, summary: dict[str, Any]) -> dict[str, str]:
     """Per group with a pick, its settings as a ``pe-mujoco train --config`` file:
     ``chosen-<group>.toml``, or ``chosen-<group>-<scenario>.toml`` when the SPEC trains on
-    several scenarios (the pick may differ between them)."""
+    several scenarios (the pick may differ between them). The same is written for each ``[transfer]`` group's best row, chosen on the validation
+    seeds under the group's ``select_profile`` (``train/mhddpg-arena.toml`` is such a file)."""
     scenarios = list(summary)
     out = {}
     for scenario, s in summary.items():
+        name = (lambda group, sc=scenario: f"chosen-{group}.toml" if len(scenarios) == 1
+                else f"chosen-{group}-{sc}.toml")
         for group, g in (s.get("selection") or {}).get("groups", {}).items():
             if g["chosen"] is None:
                 continue
-            file = (f"chosen-{group}.toml" if len(scenarios) == 1
-                    else f"chosen-{group}-{scenario}.toml")
-            out[file] = _train_file(study, group, scenario, g, file)
+            validation = g["candidates"][g["chosen"]]
+            why = [f"# The pick of the [selection] group {group!r} on {scenario}: the "
+                   f"candidate {g['chosen']!r},",
+                   f"# chosen on the validation seeds (mean "
+                   f"{study.spec['selection'].get('metric', 'success_rate')} "
+                   f"{validation['mean']:.4g} over the selection seeds "
+                   f"{', '.join(map(str, study.spec['seeds']))})."]
+            out[name(group)] = _train_file(study, g["chosen"], scenario, why, name(group))
+        for group, b in ((s.get("transfer") or {}).get("best_rows") or {}).items():
+            if b["chosen"] is None:
+                continue
+            profile = (b.get("validation_options") or {}).get("physics_profile", "harsh")
+            why = [f"# The best row of the [transfer] group {group!r} on {scenario}: the row "
+                   f"{b['chosen']!r},",
+                   f"# chosen on the validation seeds 20000+i (mean success "
+                   f"{b['validation'][b['chosen']]:.4g} over {b.get('validation_episodes')} "
+                   f"episodes per training seed",
+                   f"# {', '.join(map(str, study.spec['seeds']))}, on the arena in physics "
+                   f"mode under {profile!r})."]
+            out[name(group)] = _train_file(study, b["chosen"], scenario, why, name(group))
     return out
 
 
-def _train_file(study: Study, group: str, scenario: str, g: dict[str, Any], file: str) -> str:
-    entry = saved_entry(study.spec, g["chosen"])
+def _train_file(study: Study, chosen: str, scenario: str, why: list[str], file: str) -> str:
+    entry = saved_entry(study.spec, chosen)
     run = {k: v for k, v in entry.run.items() if k not in LEFT_TO_TRAIN}
     tables = {k: run.pop(k, None) for k in ("scenario_overrides", "backend_options",
                                              "curriculum")}
-    validation = g["candidates"][g["chosen"]]
-    lines = [f"# The pick of the [selection] group {group!r} on {scenario}: the candidate "
-             f"{g['chosen']!r},",
-             f"# chosen on the validation seeds (mean "
-             f"{study.spec['selection'].get('metric', 'success_rate')} "
-             f"{validation['mean']:.4g} over the selection seeds "
-             f"{', '.join(map(str, study.spec['seeds']))}).",
+    group = file.removeprefix("chosen-").removesuffix(".toml")
+    lines = [*why,
              "# Written by pe-mujoco report; copy it over a preset in train/ to adopt the pick.",
              f"#   pe-mujoco train --config {file} --seed 0 --out runs/{group}-s0",
              f"algo = {_toml(entry.algo)}", f"scenario = {_toml(scenario)}",
              f"episodes = {_toml(entry.episodes or study.spec['episodes'])}"]
+    if entry.init_from:  # a fine-tune starts from a run of its source entry
+        lines += [f"# It fine-tunes a run of {entry.init_from!r}: train that one first "
+                  f"(chosen-style file or SPEC entry), then point init_from at it.",
+                  f"init_from = {_toml(f'runs/{entry.init_from}-s0')}"]
     lines += [f"{k} = {_toml(v)}" for k, v in run.items() if v is not None]
     for name, table in [*tables.items(), ("hyperparameters", entry.hyperparameters)]:
         if table:
