@@ -242,13 +242,16 @@ def selection_block(summary: dict[str, Any], labels: dict[str, str],
 def chosen_tomls(study: Study, summary: dict[str, Any]) -> dict[str, str]:
     """Per group with a pick, its settings as a ``pe-mujoco train --config`` file:
     ``chosen-<group>.toml``, or ``chosen-<group>-<scenario>.toml`` when the SPEC trains on
-    several scenarios (the pick may differ between them). The same is written for each ``[transfer]`` group's best row, chosen on the validation
-    seeds under the group's ``select_profile`` (``train/mhddpg-arena.toml`` is such a file)."""
+    several scenarios (the pick may differ between them). The same is written for each
+    ``[transfer]`` group's best row, chosen on the validation seeds under the group's
+    ``select_profile`` (``train/mhddpg-arena.toml`` is such a file)."""
     scenarios = list(summary)
     out = {}
     for scenario, s in summary.items():
-        name = (lambda group, sc=scenario: f"chosen-{group}.toml" if len(scenarios) == 1
-                else f"chosen-{group}-{sc}.toml")
+        def name(group: str, sc: str = scenario) -> str:
+            return (f"chosen-{group}.toml" if len(scenarios) == 1
+                    else f"chosen-{group}-{sc}.toml")
+
         for group, g in (s.get("selection") or {}).get("groups", {}).items():
             if g["chosen"] is None:
                 continue
