@@ -81,6 +81,7 @@ class ReplayBuffer:
             self._batch = batch = self._store.new_empty((batch_size, self._store.shape[1]))
             self._views = {k: batch[:, start:stop].view(batch_size, *shape)
                            for k, (start, stop, shape) in self._columns.items()}
+            self._spans: dict[tuple[str, str], torch.Tensor] = {}
         torch.index_select(self._store, 0, torch.from_numpy(idx), out=self._batch)
         return dict(self._views)
 
@@ -89,10 +90,13 @@ class ReplayBuffer:
         order, spare columns included), as one (batch, width) view."""
         if self._batch is None:
             raise RuntimeError("span() needs a sample() first (and the one float32 store)")
-        start, stop = self._columns[first][0], self._columns[last][1]
-        if stop <= start:
-            raise ValueError(f"span({first!r}, {last!r}): {last!r} comes before {first!r}")
-        return self._batch[:, start:stop]
+        view = self._spans.get((first, last))
+        if view is None:  # the batch is reused, so is the view
+            start, stop = self._columns[first][0], self._columns[last][1]
+            if stop <= start:
+                raise ValueError(f"span({first!r}, {last!r}): {last!r} comes before {first!r}")
+            view = self._spans[first, last] = self._batch[:, start:stop]
+        return view
 
     def __len__(self) -> int:
         return self.size

@@ -276,6 +276,8 @@ class MLPPass:
         n = self._batch = x.shape[0]
         self._outs = [x.new_empty((n, w.shape[0])) for w in self.weights]
         self._grads = [x.new_empty((n, w.shape[0])) for w in self.weights[:-1]]
+        self._hidden = list(zip(self.biases[:-1], self.weights_t[:-1], self._outs[:-1],
+                                strict=True))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """The last layer's output (before any output activation), (N, out)."""
@@ -283,8 +285,7 @@ class MLPPass:
         if x.shape[0] != self._batch:
             self._allocate(x)
         self._input = h = x
-        for b, w_t, out in zip(self.biases[:-1], self.weights_t[:-1], self._outs[:-1],
-                               strict=True):
+        for b, w_t, out in self._hidden:
             # ReLU in place: the kept h_l is also its backward mask
             h = torch.addmm(b, h, w_t, out=out).clamp_min_(0.0)
         return torch.addmm(self.biases[-1], h, self.weights_t[-1], out=self._outs[-1])
