@@ -210,6 +210,10 @@ def test_a_grown_sweep_confirms_its_pick_and_reports_it(selected_sweep, tmp_path
     assert "### The picks confirmed on fresh seeds" in readme
     assert "| mh | " in readme and "**picked**" in readme
     assert "(figures/selection-paper.png)" in readme
+    # What each candidate's trainings saw, read from their logs.
+    seen = summary["paper"]["selection"]["trainings"]
+    assert set(seen) == set(results) and all(v["seeds"] == 2 for v in seen.values())
+    assert "### What the candidates' trainings saw" in readme
     block = readme_block(summary, "docs/results/selection/README.md", "selection")
     assert block.startswith("<!-- results:selection:start -->")
     assert "| group | pick | seeds | success % (mean ± std) | 95 % CI (bootstrap) |" in block

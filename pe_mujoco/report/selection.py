@@ -22,6 +22,7 @@ from ..study.jobs import choose, run_id
 from ..study.spec import parse_selection, saved_entry
 from ..validate import ConfigError
 from .data import Study
+from .learning import training_signals, training_signals_markdown
 from .stats import Episodes, bootstrap_mean, holm, seed_summary, welch, welch_episodes
 
 # RunConfig fields a train file leaves to its command line (the run's seed, its bar, its
@@ -76,9 +77,11 @@ def selection_summary(study: Study, scenario: str) -> dict[str, Any] | None:
                              "ci95": bootstrap_mean(success),
                              "steps": seed_summary(steps)["mean"],
                              "episodes": rows[0]["episodes"] if rows else None}}
+    candidates = [c for names in sel.groups.values() for c in names]
     return {"metric": sel.metric, "episodes": sel.episodes, "selection_seeds": seeds,
             "confirm_seeds": list(sel.confirm_seeds), "groups": groups,
-            "tests": _tests(study, scenario, groups)}
+            "tests": _tests(study, scenario, groups),
+            "trainings": training_signals(study, scenario, candidates)}
 
 
 def _tests(study: Study, scenario: str, groups: dict[str, Any]) -> list[dict[str, Any]]:
@@ -172,6 +175,11 @@ def selection_markdown(summary: dict[str, Any], scenario: str, labels: dict[str,
     if pending:
         lines += ["Waiting for validation results of: " + "; ".join(
             f"{g}: {', '.join(m)}" for g, m in pending.items()) + ".", ""]
+    if summary.get("trainings"):
+        lines += ["### What the candidates' trainings saw", "",
+                  *training_signals_markdown(summary["trainings"],
+                                             {c: labels.get(c) or names.get(c, c)
+                                              for c in summary["trainings"]})]
     lines += ["### The picks confirmed on fresh seeds", "",
               *confirmation_table(summary, labels, names), "",
               f"Each group's pick trained again on the confirmation seeds "
