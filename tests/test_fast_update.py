@@ -335,6 +335,7 @@ def test_flat_adam_steps_as_the_optimiser_does_and_binds_a_loaded_state_again():
         p.grad = torch.zeros_like(p)
     flat_opt, plain_opt = adam([(flat_net, 1e-2)]), adam([(plain_net, 1e-2)])
     stepper = FlatAdam(flat_opt, params, grads)
+    assert flat_opt.state_dict()["state"] == {}  # fresh, as Adam's own, until a first step
     for step in range(5):
         _set_grads(flat_net, step)
         _set_grads(plain_net, step)
@@ -348,16 +349,20 @@ def test_flat_adam_steps_as_the_optimiser_does_and_binds_a_loaded_state_again():
     saved = copy.deepcopy(plain_opt.state_dict())
     stepper.exp_avg.zero_()
     flat_opt.load_state_dict(saved)
+    _set_grads(flat_net, 8)
+    _set_grads(plain_net, 8)
+    stepper.step()
+    plain_opt.step()
     assert all(s["exp_avg"].data_ptr() >= stepper.exp_avg.data_ptr()
                for s in flat_opt.state.values())
     torch.testing.assert_close(stepper.exp_avg, torch.cat(
-        [s["exp_avg"].flatten() for s in saved["state"].values()]))
+        [s["exp_avg"].flatten() for s in plain_opt.state.values()]), rtol=1e-6, atol=1e-7)
     # opt.step() on the bound state counts each step once and keeps the views.
     _set_grads(flat_net, 9)
     _set_grads(plain_net, 9)
     flat_opt.step()
     plain_opt.step()
-    assert stepper.steps.tolist() == [6.0] * 4
+    assert stepper.steps.tolist() == [7.0] * 4
     for a, b in zip(flat_net.parameters(), plain_net.parameters(), strict=True):
         torch.testing.assert_close(a, b, rtol=1e-6, atol=1e-7)
 

@@ -34,9 +34,10 @@ class FlatAdam:
     own state is bound to views of one flat ``exp_avg``, one flat ``exp_avg_sq`` and one
     vector of steps (element i is parameter i's ``step``). A ``step`` is then one increment
     and one ``torch._fused_adam_`` call on four tensors: elementwise, the math of
-    ``opt.step()`` on each parameter. ``opt.state_dict()`` keeps its layout, ``opt.step()``
-    still works on the bound state, and a ``load_state_dict`` is bound again (its moments
-    and steps copied in) by a hook. The optimiser must have one plain fused group."""
+    ``opt.step()`` on each parameter. ``opt.state_dict()`` keeps its layout (and stays empty
+    until a first step), ``opt.step()`` still works on the bound state, and a loaded state is
+    bound again (its moments and steps copied in) on the next ``step``. The optimiser must
+    have one plain fused group."""
 
     def __init__(self, opt: torch.optim.Adam, params: torch.Tensor, grads: torch.Tensor):
         (group,) = opt.param_groups
@@ -58,8 +59,10 @@ class FlatAdam:
         self.params, self.grads = params, grads
         self.exp_avg, self.exp_avg_sq = torch.zeros_like(params), torch.zeros_like(params)
         self.steps = torch.zeros(len(members))
-        self.bind()
-        opt.register_load_state_dict_post_hook(lambda _opt: self.bind())
+        # Bound on the first step, so an optimiser that never stepped saves no state, as
+        # Adam's own; a loaded state is bound again on the step after it.
+        self.bound = False
+        opt.register_load_state_dict_post_hook(lambda _opt: setattr(self, "bound", False))
 
     def bind(self) -> None:
         """Point the optimiser's state at the flat tensors, taking over what it holds."""
@@ -79,9 +82,12 @@ class FlatAdam:
         if not bool((self.steps == self.steps[0]).all()):
             raise ValueError(f"FlatAdam: the parameters' step counts differ "
                              f"({self.steps.tolist()}); one flat step needs them equal")
+        self.bound = True
 
     def step(self) -> None:
         """``opt.step()`` on the flat gradients ``grads``."""
+        if not self.bound:
+            self.bind()
         g = self.group
         self.steps.add_(1.0)
         beta1, beta2 = g["betas"]
