@@ -349,11 +349,11 @@ def test_the_transfer_protocol_plans_its_matrix():
 
     root = Path(__file__).resolve().parents[1]
     spec = load_spec(root / "train" / "protocol-transfer.toml")
-    assert len(spec.seeds) == 5 and len(spec.algos) == 22
+    assert len(spec.seeds) == 5 and len(spec.algos) == 25
     assert spec.evaluate.episodes == 1000 and spec.evaluate.mujoco_episodes >= 500
     jobs = {j.key: j for j in plan(spec)}
     for group, rows in spec.transfer.groups.items():
-        assert len(rows) == (7 if group == "mhddpg" else 5), group
+        assert len(rows) == (7 if group == "mhddpg" else 6), group
         for row in rows:
             for c in ("paper-grid", "paper-mujoco", "paper-mujoco-realistic",
                       "paper-mujoco-harsh", "fast-evaders-mujoco-harsh"):
@@ -361,10 +361,18 @@ def test_the_transfer_protocol_plans_its_matrix():
         assert f"best-row/{group}/paper" in jobs
         finetune = jobs[f"train/{rows[3]}-paper-s0"]
         assert f"train/{rows[0]}-paper-s0" in finetune.needs  # (d) starts from (a)
-        arena, predictor = spec.entry(rows[2]), spec.entry(rows[-1])  # (c) and (g)
+        # (g) is (c) with the predictor; (h) of the other learners (a) with it, like (f).
+        grid, arena = spec.entry(rows[0]), spec.entry(rows[2])
+        predictor = spec.entry(rows[-1] if group == "mhddpg" else rows[-2])
         assert predictor.scenario == {**arena.scenario, "dead_reckoning": True}
         assert {k: v for k, v in predictor.run.items() if k != "scenario_overrides"} == \
             {k: v for k, v in arena.run.items() if k != "scenario_overrides"}
+        if group != "mhddpg":
+            on_grid = spec.entry(rows[-1])
+            assert on_grid.scenario == {**grid.scenario, "dead_reckoning": True}
+            assert on_grid.hyperparameters == grid.hyperparameters
+            assert {k: v for k, v in on_grid.run.items() if k != "scenario_overrides"} == \
+                {k: v for k, v in grid.run.items() if k != "scenario_overrides"}
     mh = spec.transfer.groups["mhddpg"]
     assert spec.entry(mh[4]).scenario == {"history": 3}  # (e)
     assert spec.entry(mh[5]).scenario == {"dead_reckoning": True}  # (f): (a) + the predictor
