@@ -144,7 +144,9 @@ def test_bench_train_arena_alternates_and_judges_the_ratio(capsys):
     row = next(line.split() for line in text.splitlines() if line.startswith("dqn ")
                and line.rstrip().endswith("x") and "ratio" not in line)
     grid, arena, ratio = float(row[1]), float(row[2]), float(row[3].rstrip("x"))
-    assert ratio == pytest.approx(grid / arena, rel=0.02, abs=0.01)
+    # steps/s are printed whole, so on a slow machine their quotient is only known to within
+    # the rounding of each (the ratio itself to 0.005)
+    assert (grid - 0.5) / (arena + 0.5) - 0.005 <= ratio <= (grid + 0.5) / (arena - 0.5) + 0.005
     goal_line = next(line for line in text.splitlines()
                      if line.startswith("dqn: arena / grid wall per training step"))
     assert "ratio, same run" in goal_line
