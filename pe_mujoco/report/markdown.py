@@ -20,6 +20,7 @@ from typing import Any
 
 from ..files import atomic_directory, atomic_write_json, atomic_write_text, json_text
 from ..validate import ConfigError
+from .budget import budget_markdown
 from .selection import chosen_tomls
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
@@ -202,6 +203,10 @@ def report_markdown(study: Any, summary: dict[str, Any],
         if scenario == "paper":
             lines += ["The paper's own Table 4, as printed (grid only; not measured here):", "",
                       paper_table4_markdown(), ""]
+        if "budget" in summary[scenario]:
+            lines += budget_markdown(summary[scenario]["budget"], {
+                e: name(e, labels_of(summary, scenario))
+                for curve in summary[scenario]["budget"] for e in curve["entries"]})
         if "transfer" in summary[scenario]:
             lines += transfer_markdown(summary[scenario]["transfer"],
                                        labels_of(summary, scenario), NAMES)

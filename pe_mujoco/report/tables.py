@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from .budget import budget_summary
 from .data import Study
 from .figures import profile_scores
 from .robustness import robustness_summary
@@ -163,6 +164,9 @@ def summarise(study: Study) -> dict[str, Any]:
         selection = selection_summary(study, scenario)
         if selection is not None:  # likewise only SPECs with [selection]
             out[scenario]["selection"] = selection
+        budget = budget_summary(study, table3)
+        if budget is not None:  # likewise only SPECs training one setting at several budgets
+            out[scenario]["budget"] = budget
     return out
 
 
