@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import tomllib
 
-from pe_mujoco.report.budget import budget_curves, budget_markdown, budget_summary
+from pe_mujoco.report.budget import (
+    budget_curves,
+    budget_figure,
+    budget_markdown,
+    budget_summary,
+)
 from pe_mujoco.report.data import Study
 from pe_mujoco.report.stats import seed_summary
 from pe_mujoco.study.spec import parse_spec
@@ -50,7 +55,7 @@ def test_entries_equal_but_for_episodes_form_one_curve_by_budget():
     assert budget_curves(_study()) == [[("mh", 1000), ("mh-2k", 2000), ("mh-4k", 4000)]]
 
 
-def test_each_point_is_the_entrys_table3_success():
+def test_each_point_is_the_entrys_table3_success(tmp_path):
     values = {"mh": [0.2, 0.4], "mh-2k": [0.5, 0.7], "mh-4k": [0.9, 0.9],
               "mh-ent": [0.1, 0.1], "ppo": [0.0, 0.0]}
     table3 = {k: {"success": seed_summary(v)} for k, v in values.items()}
@@ -58,8 +63,12 @@ def test_each_point_is_the_entrys_table3_success():
     assert curve["entries"] == ["mh", "mh-2k", "mh-4k"]
     assert [p["episodes"] for p in curve["points"]] == [1000, 2000, 4000]
     assert [round(p["mean"], 6) for p in curve["points"]] == [0.3, 0.6, 0.9]
-    lines = budget_markdown([curve], {"mh": "six heads"})
+    lines = budget_markdown([curve], {"mh": "six heads"}, "surround-k3")
     assert "| six heads | 2,000 | 2 | 60.0 ± 14.1 |" in lines
+    assert "![Success against training episodes, surround-k3]" \
+           "(figures/budget-surround-k3.png)" in lines
+    budget_figure([curve], {"mh": "six heads"}, tmp_path / "budget.png")
+    assert (tmp_path / "budget.png").stat().st_size > 1000
 
 
 def test_a_spec_without_such_entries_has_no_curve():

@@ -102,7 +102,25 @@ def _draw_figures(study: Any, summary: dict[str, Any], figures: Path | None
             shown.setdefault(f.scenario, []).append((f.caption, f.file))
     if figures is not None:
         _draw_selection(study, summary, figures)
+        _draw_budget(summary, figures)
     return shown, robustness, roles
+
+
+def _budget_names(summary: dict[str, Any], scenario: str) -> dict[str, str]:
+    from .tables import labels_of, name
+
+    return {e: name(e, labels_of(summary, scenario))
+            for curve in summary[scenario]["budget"] for e in curve["entries"]}
+
+
+def _draw_budget(summary: dict[str, Any], figures: Path) -> None:
+    """The budget figure of each scenario with a curve to draw (its section links it)."""
+    from .budget import budget_figure, figure_file, has_figure
+
+    for scenario, s in summary.items():
+        if "budget" in s and has_figure(s["budget"]):
+            budget_figure(s["budget"], _budget_names(summary, scenario),
+                          figures / figure_file(scenario))
 
 
 def _draw_selection(study: Any, summary: dict[str, Any], figures: Path) -> None:
@@ -204,9 +222,8 @@ def report_markdown(study: Any, summary: dict[str, Any],
             lines += ["The paper's own Table 4, as printed (grid only; not measured here):", "",
                       paper_table4_markdown(), ""]
         if "budget" in summary[scenario]:
-            lines += budget_markdown(summary[scenario]["budget"], {
-                e: name(e, labels_of(summary, scenario))
-                for curve in summary[scenario]["budget"] for e in curve["entries"]})
+            lines += budget_markdown(summary[scenario]["budget"],
+                                     _budget_names(summary, scenario), scenario)
         if "transfer" in summary[scenario]:
             lines += transfer_markdown(summary[scenario]["transfer"],
                                        labels_of(summary, scenario), NAMES)
