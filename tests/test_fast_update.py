@@ -41,7 +41,8 @@ from pe_mujoco.observe import observation_dim, state_dim
 
 SIX_HEADS = ("goal", "coh", "sep", "flank", "search", "hold")
 CASES = {"mhddpg-3": (MultiHeadDDPG, ()), "mhddpg-6": (MultiHeadDDPG, SIX_HEADS),
-         "ddpg": (DDPG, ())}
+         "ddpg": (DDPG, ()), "mhddpg-bound": (MultiHeadDDPG, ("goal", "coh", "sep"))}
+BOUNDS = {"mhddpg-bound": 1.0}  # tight enough that tanh bends the logits
 
 
 @pytest.fixture(autouse=True)
@@ -60,7 +61,7 @@ def _learner(case: str, seed: int = 0, samples: int = 3000) -> DDPG:
     extra = tuple(f for f in ("flank", "search") if f in heads)
     spec = EnvSpec(obs_dim=observation_dim(False, extra), state_dim=state_dim(10, 1),
                    n_pursuers=10, extra_forces=extra)
-    cfg = MHDDPGConfig(heads=heads) if heads else (
+    cfg = MHDDPGConfig(heads=heads, logit_bound=BOUNDS.get(case, 0.0)) if heads else (
         MHDDPGConfig() if cls is MultiHeadDDPG else DDPGConfig())
     learner = cls(cfg, spec, seed)
     rng = np.random.default_rng(seed + 1)

@@ -83,8 +83,9 @@ class MultiHeadDDPG(DDPG):
                               logit_bound=self.cfg.logit_bound)
 
     def aids_on(self) -> bool:
-        """DDPG's aids, the head entropy or the logit bound (DESIGN §6)."""
-        return super().aids_on() or self.cfg.head_entropy > 0 or self.cfg.logit_bound > 0
+        """DDPG's aids or the head entropy (DESIGN §6). The logit bound is part of the
+        actor's output layer, which the hand-written passes differentiate."""
+        return super().aids_on() or self.cfg.head_entropy > 0
 
     def _control(self, obs: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """Eq. 15-18/20: the continuous control vector of every pursuer, and its weights."""

@@ -154,20 +154,29 @@ class MultiHeadActor(nn.Module):
         return torch.minimum(torch.maximum(action, forces.amin(dim=-2)), forces.amax(dim=-2))
 
     def output(self, logits: torch.Tensor, obs: torch.Tensor
-               ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+               ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]]:
         """Eq. 17-20 from the heads' logits: ``a = Σ_k softmax(logits)_k F_k`` (as ``forward``,
-        one batched product); with ``(weights, forces)`` for ``output_grad``."""
+        one batched product, the logit bound first); with ``(weights, forces, tanh(z / b))``
+        (None without a bound) for ``output_grad``."""
+        squashed = None
+        if self.logit_bound > 0:
+            squashed = torch.tanh(logits / self.logit_bound)
+            logits = self.logit_bound * squashed
         weights, forces = torch.softmax(logits, dim=-1), self.head_forces(obs)
-        return torch.bmm(weights.unsqueeze(-2), forces).squeeze(-2), (weights, forces)
+        return torch.bmm(weights.unsqueeze(-2), forces).squeeze(-2), (weights, forces,
+                                                                        squashed)
 
     @staticmethod
-    def output_grad(saved: tuple[torch.Tensor, torch.Tensor], grad_a: torch.Tensor
-                    ) -> torch.Tensor:
+    def output_grad(saved: tuple[torch.Tensor, torch.Tensor, torch.Tensor | None],
+                    grad_a: torch.Tensor) -> torch.Tensor:
         """∂L/∂logits from ∂L/∂a: ``g_w = F g_a``, then the softmax Jacobian
-        ``w ⊙ (g_w - Σ_k w_k g_w,k)``."""
-        weights, forces = saved
+        ``w ⊙ (g_w - Σ_k w_k g_w,k)``; under a logit bound times ``1 - tanh²(z / b)``."""
+        weights, forces, squashed = saved
         grad_w = torch.bmm(forces, grad_a.unsqueeze(-1)).squeeze(-1)
-        return torch._softmax_backward_data(grad_w, weights, -1, weights.dtype)
+        grad = torch._softmax_backward_data(grad_w, weights, -1, weights.dtype)
+        if squashed is not None:
+            grad = grad * (1.0 - squashed * squashed)
+        return grad
 
     def explained(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(a, weights (N, K), forces (N, K, 2))`` with ``a`` of Eq. 18/20."""
