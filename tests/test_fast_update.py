@@ -41,8 +41,13 @@ from pe_mujoco.observe import observation_dim, state_dim
 
 SIX_HEADS = ("goal", "coh", "sep", "flank", "search", "hold")
 CASES = {"mhddpg-3": (MultiHeadDDPG, ()), "mhddpg-6": (MultiHeadDDPG, SIX_HEADS),
-         "ddpg": (DDPG, ()), "mhddpg-bound": (MultiHeadDDPG, ("goal", "coh", "sep"))}
-BOUNDS = {"mhddpg-bound": 1.0}  # tight enough that tanh bends the logits
+         "ddpg": (DDPG, ()), "mhddpg-bound": (MultiHeadDDPG, ("goal", "coh", "sep")),
+         "mhddpg-entropy": (MultiHeadDDPG, SIX_HEADS)}
+# The aids the hand-written passes differentiate: a bound tight enough that tanh bends the
+# logits; the head entropy, annealed to 0 within the test, under a bound as well.
+AIDS = {"mhddpg-bound": {"logit_bound": 1.0},
+        "mhddpg-entropy": {"head_entropy": 0.05, "head_entropy_updates": 150,
+                           "logit_bound": 2.0}}
 
 
 @pytest.fixture(autouse=True)
@@ -61,7 +66,7 @@ def _learner(case: str, seed: int = 0, samples: int = 3000) -> DDPG:
     extra = tuple(f for f in ("flank", "search") if f in heads)
     spec = EnvSpec(obs_dim=observation_dim(False, extra), state_dim=state_dim(10, 1),
                    n_pursuers=10, extra_forces=extra)
-    cfg = MHDDPGConfig(heads=heads, logit_bound=BOUNDS.get(case, 0.0)) if heads else (
+    cfg = MHDDPGConfig(heads=heads, **AIDS.get(case, {})) if heads else (
         MHDDPGConfig() if cls is MultiHeadDDPG else DDPGConfig())
     learner = cls(cfg, spec, seed)
     rng = np.random.default_rng(seed + 1)
@@ -111,7 +116,7 @@ def _weights(learner: DDPG) -> dict[str, torch.Tensor]:
             for k, v in getattr(learner, part).state_dict().items()}
 
 
-@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("case", [c for c in CASES if "head_entropy" not in AIDS.get(c, {})])
 def test_fast_update_follows_the_autograd_math_for_200_steps(case):
     fast, ref = _learner(case, samples=600), _learner(case, samples=600)
     start, worst = _weights(fast), 0.0
@@ -138,6 +143,24 @@ def test_fast_update_follows_the_autograd_math_for_200_steps(case):
             assert int(state["step"]) == int(b["state"][i]["step"]) == 200
             torch.testing.assert_close(state["exp_avg"], b["state"][i]["exp_avg"],
                                        rtol=1e-4, atol=1e-6)
+
+
+def test_the_head_entropy_follows_update_autograd_through_the_hand_written_passes():
+    """The entropy term (DESIGN §6), whose gradient the passes add on the logits, against
+    the learner's own autograd path, step by step as above, until it has annealed away."""
+    fast, ref = _learner("mhddpg-entropy", samples=600), _learner("mhddpg-entropy", samples=600)
+    assert fast._fast is not None
+    for step in range(160):
+        _take_state(ref, fast)
+        got, want = fast.update(), ref.update_autograd()
+        assert got.keys() == want.keys(), step
+        assert ("head_entropy" in got) == (step < 150)
+        for k in got:
+            assert got[k] == pytest.approx(want[k], rel=1e-4, abs=1e-6), (step, k)
+        g, w = _weights(fast), _weights(ref)
+        for name in w:
+            torch.testing.assert_close(g[name], w[name], rtol=1e-4, atol=1e-6,
+                                       msg=lambda m, n=name, s=step: f"step {s} {n}: {m}")
 
 
 def test_fast_update_reports_the_losses_of_the_autograd_path():

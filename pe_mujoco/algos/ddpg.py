@@ -301,15 +301,26 @@ class DDPG(OffPolicyLearner):
             # The stored a has served Eq. 22: μ(O) takes its columns of the critic's input.
             action, saved = fast.act(fast.actor, b["obs"])
             b["action"].copy_(action)
-            actor_loss = self._finite(-fast.critic.forward(critic_input).mean(), "actor", 24)
+            term = self.output_regulariser(saved, td.shape[0])
+            loss = -fast.critic.forward(critic_input).mean()
+            actor_loss = self._finite(loss if term is None else loss + term[1], "actor", 24)
             grad_a = fast.critic.backward(fast.mean_grad(td.shape[0]), weight_grads=False,
                                           input_columns=fast.action_columns)
-            fast.actor.backward(self.actor.output_grad(saved, grad_a))
+            fast.actor.backward(self.actor.output_grad(saved, grad_a) if term is None
+                                else self.actor.output_grad(saved, grad_a, term[0]))
             fast.actor_adam.step()
             # Eq. 25: θ' <- τ θ + (1 - τ) θ' (critic and actor in one fused lerp).
             torch._foreach_lerp_(fast.targets, fast.sources, cfg.tau)
         self.updates += 1
-        return {"critic_loss": critic_loss, "actor_loss": actor_loss, "q_mean": q_mean}
+        losses = {"critic_loss": critic_loss, "actor_loss": actor_loss, "q_mean": q_mean}
+        return losses if term is None else {**losses, **term[2]}
+
+    def output_regulariser(self, saved: Any, n: int
+                           ) -> tuple[torch.Tensor, float, dict[str, float]] | None:
+        """``actor_regulariser`` for the hand-written passes: the term's gradient with respect
+        to the actor's output layer (what ``output_grad`` takes as ``extra``), its value and
+        what to log, from what ``output`` saved on a batch of ``n``. DDPG has none."""
+        return None
 
     def update_autograd(self) -> dict[str, float]:
         """``update`` written plainly with autograd: the reference of the fast path (and the

@@ -82,11 +82,6 @@ class MultiHeadDDPG(DDPG):
         return MultiHeadActor(spec.obs_dim, self.cfg.hidden, heads, layout,
                               logit_bound=self.cfg.logit_bound)
 
-    def aids_on(self) -> bool:
-        """DDPG's aids or the head entropy (DESIGN §6). The logit bound is part of the
-        actor's output layer, which the hand-written passes differentiate."""
-        return super().aids_on() or self.cfg.head_entropy > 0
-
     def _control(self, obs: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """Eq. 15-18/20: the continuous control vector of every pursuer, and its weights."""
         action, weights, _ = self.actor.explained(obs)
@@ -111,3 +106,18 @@ class MultiHeadDDPG(DDPG):
         entropy = -(torch.softmax(logits, dim=-1) * torch.log_softmax(logits, dim=-1)).sum(-1)
         entropy = entropy.mean()
         return -c * entropy, {"head_entropy": entropy.item()}
+
+    def output_regulariser(self, saved: Any, n: int
+                           ) -> tuple[torch.Tensor, float, dict[str, float]] | None:
+        """``actor_regulariser`` for the hand-written passes, from the saved weights ``w`` and
+        (bounded) logits ``z``: with ``H = -Σ_k w_k log w_k`` per row, the gradient of
+        ``-c(t) mean H`` is ``(c / n) w_k (log w_k + H)`` on each logit."""
+        c = self.entropy_coef(self.updates)
+        if c <= 0:
+            return None
+        weights, logits = saved[0], saved[3]
+        log_w = torch.log_softmax(logits, dim=-1)
+        row = -(weights * log_w).sum(-1)
+        entropy = float(row.mean())
+        grad = weights * (log_w + row.unsqueeze(-1)) * (c / n)
+        return grad, -c * entropy, {"head_entropy": entropy}

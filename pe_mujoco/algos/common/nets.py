@@ -164,16 +164,20 @@ class MultiHeadActor(nn.Module):
             logits = self.logit_bound * squashed
         weights, forces = torch.softmax(logits, dim=-1), self.head_forces(obs)
         return torch.bmm(weights.unsqueeze(-2), forces).squeeze(-2), (weights, forces,
-                                                                        squashed)
+                                                                        squashed, logits)
 
     @staticmethod
-    def output_grad(saved: tuple[torch.Tensor, torch.Tensor, torch.Tensor | None],
-                    grad_a: torch.Tensor) -> torch.Tensor:
+    def output_grad(saved: tuple[torch.Tensor, ...], grad_a: torch.Tensor,
+                    extra: torch.Tensor | None = None) -> torch.Tensor:
         """∂L/∂logits from ∂L/∂a: ``g_w = F g_a``, then the softmax Jacobian
-        ``w ⊙ (g_w - Σ_k w_k g_w,k)``; under a logit bound times ``1 - tanh²(z / b)``."""
-        weights, forces, squashed = saved
+        ``w ⊙ (g_w - Σ_k w_k g_w,k)``, plus ``extra`` (a loss term's gradient with respect
+        to the bounded logits, e.g. the head entropy's); under a logit bound times
+        ``1 - tanh²(z / b)``."""
+        weights, forces, squashed, _ = saved
         grad_w = torch.bmm(forces, grad_a.unsqueeze(-1)).squeeze(-1)
         grad = torch._softmax_backward_data(grad_w, weights, -1, weights.dtype)
+        if extra is not None:
+            grad = grad + extra
         if squashed is not None:
             grad = grad * (1.0 - squashed * squashed)
         return grad
