@@ -69,6 +69,16 @@ def polyak_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     torch._foreach_lerp_(targets, sources, tau)
 
 
+def flat_views(params: Sequence[torch.Tensor], flat: torch.Tensor) -> list[torch.Tensor]:
+    """Views of ``flat`` shaped as ``params``, one after the other in their order (the
+    layout of ``flatten_parameters``)."""
+    views, offset = [], 0
+    for p in params:
+        views.append(flat[offset:offset + p.numel()].view_as(p))
+        offset += p.numel()
+    return views
+
+
 @torch.no_grad()
 def flatten_parameters(module: nn.Module) -> torch.Tensor:
     """Move ``module``'s parameters into one contiguous tensor, returned; each parameter
@@ -77,10 +87,8 @@ def flatten_parameters(module: nn.Module) -> torch.Tensor:
     kernel call each instead of one per tensor."""
     params = list(module.parameters())
     flat = torch.cat([p.detach().reshape(-1) for p in params])
-    offset = 0
-    for p in params:
-        p.data = flat[offset:offset + p.numel()].view_as(p)
-        offset += p.numel()
+    for p, view in zip(params, flat_views(params, flat), strict=True):
+        p.data = view
     return flat
 
 
@@ -138,10 +146,14 @@ class MultiHeadActor(nn.Module):
     def role_logits(self, obs: torch.Tensor) -> torch.Tensor:
         """Eq. 15-16: (α̃, β̃, γ̃, ...) = heads(backbone(O)), as ``b tanh(· / b)`` under a
         logit bound ``b``."""
-        logits = self.heads(self.backbone(obs))
-        if self.logit_bound > 0:
-            logits = self.logit_bound * torch.tanh(logits / self.logit_bound)
-        return logits
+        return self.bounded(self.heads(self.backbone(obs)))[0]
+
+    def bounded(self, logits: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """``(b tanh(z / b), tanh(z / b))`` under a logit bound ``b``, else ``(z, None)``."""
+        if self.logit_bound <= 0:
+            return logits, None
+        squashed = torch.tanh(logits / self.logit_bound)
+        return self.logit_bound * squashed, squashed
 
     def role_weights(self, obs: torch.Tensor) -> torch.Tensor:
         """Eq. 17: weights = softmax of the role logits."""
@@ -154,14 +166,13 @@ class MultiHeadActor(nn.Module):
         return torch.minimum(torch.maximum(action, forces.amin(dim=-2)), forces.amax(dim=-2))
 
     def output(self, logits: torch.Tensor, obs: torch.Tensor
-               ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]]:
+               ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor, torch.Tensor | None,
+                                              torch.Tensor]]:
         """Eq. 17-20 from the heads' logits: ``a = Σ_k softmax(logits)_k F_k`` (as ``forward``,
-        one batched product, the logit bound first); with ``(weights, forces, tanh(z / b))``
-        (None without a bound) for ``output_grad``."""
-        squashed = None
-        if self.logit_bound > 0:
-            squashed = torch.tanh(logits / self.logit_bound)
-            logits = self.logit_bound * squashed
+        one batched product, the logit bound first); with ``(weights, forces, tanh(z / b),
+        bounded logits)`` (the tanh None without a bound) for ``output_grad`` and a loss
+        term on the logits."""
+        logits, squashed = self.bounded(logits)
         weights, forces = torch.softmax(logits, dim=-1), self.head_forces(obs)
         return torch.bmm(weights.unsqueeze(-2), forces).squeeze(-2), (weights, forces,
                                                                         squashed, logits)
@@ -275,10 +286,10 @@ class MLPPass:
         self.weights_t = [w.t() for w in self.weights]
         self._weight_grads: list[torch.Tensor] | None = None
         if grads is not None:
-            offset, views = 0, {}
-            for p in module.parameters():
-                views[p] = p.grad = grads[offset:offset + p.numel()].view_as(p)
-                offset += p.numel()
+            params = list(module.parameters())
+            views = dict(zip(params, flat_views(params, grads), strict=True))
+            for p, view in views.items():
+                p.grad = view
             self._weight_grads = [views[w] for w in self.weights]
             self._bias_grads = [views[b] for b in self.biases]
         self._first_columns: dict[tuple[int, int | None], torch.Tensor] = {}

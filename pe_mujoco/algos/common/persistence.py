@@ -15,6 +15,8 @@ from typing import Any
 import torch
 from torch import nn
 
+from .nets import flat_views
+
 
 def adam(groups: Iterable[tuple[nn.Module, float]]) -> torch.optim.Adam:
     """Adam over ``(module, learning rate)`` groups (Table 2's optimiser for every learner).
@@ -46,18 +48,18 @@ class FlatAdam:
             raise ValueError("FlatAdam needs a plain fused Adam (no amsgrad, weight decay, "
                              "maximize)")
         members = group["params"]
-        offsets = [0]
-        for p in members:
-            if p.data_ptr() != params[offsets[-1]:].data_ptr():
-                raise ValueError("FlatAdam: the parameters are not the flat tensor's views, "
-                                 "in order")
-            offsets.append(offsets[-1] + p.numel())
-        if offsets[-1] != params.numel() or grads.shape != params.shape:
+        if sum(p.numel() for p in members) != params.numel() or grads.shape != params.shape:
             raise ValueError("FlatAdam: the flat parameters and gradients do not cover the "
                              "group")
-        self.opt, self.group, self.members, self.offsets = opt, group, members, offsets
+        if any(p.data_ptr() != v.data_ptr() for p, v in zip(members, flat_views(members, params),
+                                                             strict=True)):
+            raise ValueError("FlatAdam: the parameters are not the flat tensor's views, "
+                             "in order")
+        self.opt, self.group, self.members = opt, group, members
         self.params, self.grads = params, grads
         self.exp_avg, self.exp_avg_sq = torch.zeros_like(params), torch.zeros_like(params)
+        self._moments = list(zip(flat_views(members, self.exp_avg),
+                                 flat_views(members, self.exp_avg_sq), strict=True))
         self.steps = torch.zeros(len(members))
         # Bound on the first step, so an optimiser that never stepped saves no state, as
         # Adam's own; a loaded state is bound again on the step after it.
@@ -66,9 +68,7 @@ class FlatAdam:
 
     def bind(self) -> None:
         """Point the optimiser's state at the flat tensors, taking over what it holds."""
-        for i, p in enumerate(self.members):
-            lo, hi = self.offsets[i], self.offsets[i + 1]
-            m, v = self.exp_avg[lo:hi].view_as(p), self.exp_avg_sq[lo:hi].view_as(p)
+        for i, (p, (m, v)) in enumerate(zip(self.members, self._moments, strict=True)):
             state = self.opt.state.get(p)
             if state:
                 m.copy_(state["exp_avg"])
