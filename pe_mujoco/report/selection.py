@@ -256,10 +256,6 @@ def chosen_tomls(study: Study, summary: dict[str, Any]) -> dict[str, str]:
     scenarios = list(summary)
     out = {}
     for scenario, s in summary.items():
-        def name(group: str, sc: str = scenario) -> str:
-            return (f"chosen-{group}.toml" if len(scenarios) == 1
-                    else f"chosen-{group}-{sc}.toml")
-
         for group, g in (s.get("selection") or {}).get("groups", {}).items():
             if g["chosen"] is None:
                 continue
@@ -270,7 +266,8 @@ def chosen_tomls(study: Study, summary: dict[str, Any]) -> dict[str, str]:
                    f"{study.spec['selection'].get('metric', 'success_rate')} "
                    f"{validation['mean']:.4g} over the selection seeds "
                    f"{', '.join(map(str, study.spec['seeds']))})."]
-            out[name(group)] = _train_file(study, g["chosen"], scenario, why, name(group))
+            file = _chosen_file(group, scenario, len(scenarios))
+            out[file] = _train_file(study, g["chosen"], group, scenario, why, file)
         for group, b in ((s.get("transfer") or {}).get("best_rows") or {}).items():
             if b["chosen"] is None:
                 continue
@@ -282,16 +279,21 @@ def chosen_tomls(study: Study, summary: dict[str, Any]) -> dict[str, str]:
                    f"episodes per training seed",
                    f"# {', '.join(map(str, study.spec['seeds']))}, on the arena in physics "
                    f"mode under {profile!r})."]
-            out[name(group)] = _train_file(study, b["chosen"], scenario, why, name(group))
+            file = _chosen_file(group, scenario, len(scenarios))
+            out[file] = _train_file(study, b["chosen"], group, scenario, why, file)
     return out
 
 
-def _train_file(study: Study, chosen: str, scenario: str, why: list[str], file: str) -> str:
+def _chosen_file(group: str, scenario: str, scenarios: int) -> str:
+    return f"chosen-{group}.toml" if scenarios == 1 else f"chosen-{group}-{scenario}.toml"
+
+
+def _train_file(study: Study, chosen: str, group: str, scenario: str, why: list[str],
+                file: str) -> str:
     entry = saved_entry(study.spec, chosen)
     run = {k: v for k, v in entry.run.items() if k not in LEFT_TO_TRAIN}
     tables = {k: run.pop(k, None) for k in ("scenario_overrides", "backend_options",
                                              "curriculum")}
-    group = file.removeprefix("chosen-").removesuffix(".toml")
     lines = [*why,
              "# Written by pe-mujoco report; copy it over a preset in train/ to adopt the pick.",
              f"#   pe-mujoco train --config {file} --seed 0 --out runs/{group}-s0",
